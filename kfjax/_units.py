@@ -1,0 +1,71 @@
+"""Unit conversions between human units and the SI units used inside kfjax.
+
+Every converter is a named constant: multiply a value in the human unit by the constant to get SI,
+divide to get back.  Inside kfjax all quantities are SI (rad, rad/s, m/s^2, m, s).
+
+``G0_M_PER_S2`` is the g that defines micro-g: PSINS' ``glv.g0 = 9.7803267715`` m/s^2 (WGS-84 normal
+gravity at the equator, rounded as PSINS does).  It is *not* local gravity.
+"""
+
+from __future__ import annotations
+
+import math
+
+#: Standard gravity used for micro-g and g conversions (PSINS glv.g0), m/s^2.
+G0_M_PER_S2 = 9.7803267715
+
+#: Degrees to radians.
+DEG = math.pi / 180.0
+#: Arc-seconds to radians.
+ARCSEC = DEG / 3600.0
+#: One hour in seconds.
+HOUR_S = 3600.0
+
+#: deg/h -> rad/s (gyro bias, bias instability).
+DEG_PER_H = DEG / HOUR_S
+#: deg/s -> rad/s.
+DEG_PER_S = DEG
+#: micro-g -> m/s^2 (accelerometer bias, bias instability).
+UG = 1e-6 * G0_M_PER_S2
+#: milli-g -> m/s^2.
+MG = 1e-3 * G0_M_PER_S2
+#: deg/sqrt(h) -> rad/sqrt(s) (angle random walk).  1 deg/sqrt(h) = (pi/180)/60 rad/sqrt(s).
+DEG_PER_SQRT_H = DEG / math.sqrt(HOUR_S)
+#: micro-g/sqrt(Hz) -> m/s^2/sqrt(Hz) = m/s/sqrt(s) (velocity random walk).
+UG_PER_SQRT_HZ = UG
+#: m/s/sqrt(h) -> m/s/sqrt(s) (velocity random walk, the other common unit).
+M_PER_S_PER_SQRT_H = 1.0 / math.sqrt(HOUR_S)
+#: deg/h/sqrt(h) -> rad/s/sqrt(s) (gyro rate random walk).
+DEG_PER_H_PER_SQRT_H = DEG_PER_H / math.sqrt(HOUR_S)
+#: micro-g*sqrt(Hz) -> m/s^2/sqrt(s)  (accelerometer rate random walk: micro-g per sqrt(s)).
+UG_PER_SQRT_S = UG
+
+
+def deg_per_h_to_rad_per_s(x):
+    """Gyro bias: deg/h -> rad/s."""
+    return x * DEG_PER_H
+
+
+def rad_per_s_to_deg_per_h(x):
+    """Gyro bias: rad/s -> deg/h."""
+    return x / DEG_PER_H
+
+
+def ug_to_m_per_s2(x):
+    """Accelerometer bias: micro-g (g = G0_M_PER_S2) -> m/s^2."""
+    return x * UG
+
+
+def m_per_s2_to_ug(x):
+    """Accelerometer bias: m/s^2 -> micro-g (g = G0_M_PER_S2)."""
+    return x / UG
+
+
+def arw_deg_per_sqrt_h_to_rad_per_sqrt_s(x):
+    """Angle random walk: deg/sqrt(h) -> rad/sqrt(s)."""
+    return x * DEG_PER_SQRT_H
+
+
+def vrw_ug_per_sqrt_hz_to_si(x):
+    """Velocity random walk: micro-g/sqrt(Hz) -> m/s^2/sqrt(Hz) (= m/s/sqrt(s))."""
+    return x * UG_PER_SQRT_HZ

@@ -1,0 +1,66 @@
+"""The ``kfjax`` command line.
+
+Each sub-command lives in its own module under :mod:`kfjax._commands`; a module there defines
+``register(subparsers)`` which adds its parser and sets ``func`` (called with the parsed args; it
+returns an exit status or None).  Modules are discovered automatically and listed alphabetically.
+
+Errors from the :class:`kfjax.KfjaxError` family print one line ``kfjax: <message>`` on stderr and
+exit with status 2; ``--debug`` shows the traceback instead.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import pkgutil
+import sys
+
+
+def _enable_x64() -> None:
+    import jax
+
+    jax.config.update("jax_enable_x64", True)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from . import _commands, __version__
+
+    parser = argparse.ArgumentParser(
+        prog="kfjax",
+        description="Differentiable inertial-navigation calibration (strapdown, two-position KF, "
+        "the KF-based loss F) in JAX.",
+    )
+    parser.add_argument("--version", action="version", version=f"kfjax {__version__}")
+    parser.add_argument("--debug", action="store_true", help="show tracebacks on errors")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub.required = True
+    for info in sorted(pkgutil.iter_modules(_commands.__path__), key=lambda m: m.name):
+        if info.name.startswith("_"):
+            continue
+        module = importlib.import_module(f"{_commands.__name__}.{info.name}")
+        module.register(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    from ._errors import KfjaxError
+
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    _enable_x64()
+    try:
+        status = args.func(args)
+    except KfjaxError as exc:
+        if args.debug:
+            raise
+        msg = " ".join(str(exc).split())
+        print(f"kfjax: {msg}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("kfjax: interrupted", file=sys.stderr)
+        return 130
+    return int(status or 0)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
