@@ -1,0 +1,96 @@
+"""``lax.scan`` with nested checkpointing, so reverse-mode memory does not grow with every step.
+
+A scan of ``n`` steps is split into ``ceil(n / chunk)`` chunks; each chunk's inner scan is wrapped in
+``jax.checkpoint``, so the backward pass stores only the carry at chunk boundaries (plus the
+outputs) and recomputes the inside of one chunk at a time.  With ``chunk ~ sqrt(n)`` the stored
+residuals fall from O(n) to O(sqrt(n)) step-states for roughly one extra forward pass.  Forward
+evaluation and forward-mode AD (``jax.jvp``/``jax.jacfwd``) are unaffected.
+
+Steps past ``n`` in the last chunk are padding: their inputs are zeros and the carry is passed
+through unchanged (a ``where`` mask), and their outputs are dropped.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+from jax import lax
+
+#: Below this many steps ``"auto"`` checkpointing uses a plain scan.
+AUTO_CHECKPOINT_MIN_STEPS = 4096
+
+
+def auto_chunk(n_steps: int) -> int | None:
+    """The chunk length ``"auto"`` picks: ``ceil(sqrt(n))`` for long scans, else no checkpointing."""
+    if n_steps < AUTO_CHECKPOINT_MIN_STEPS:
+        return None
+    return int(math.ceil(math.sqrt(n_steps)))
+
+
+def _leading_length(xs) -> int:
+    leaves = jax.tree_util.tree_leaves(xs)
+    if not leaves:
+        raise ValueError("checkpointed_scan needs at least one scanned input")
+    return int(leaves[0].shape[0])
+
+
+def checkpointed_scan(
+    f: Callable[[Any, Any], tuple[Any, Any]],
+    init,
+    xs,
+    *,
+    chunk: int | str | None = "auto",
+    unroll: int = 1,
+):
+    """Like ``lax.scan(f, init, xs)`` but with nested ``sqrt(n)`` checkpointing.
+
+    **Arguments:**
+
+    - ``f``: the step, ``(carry, x) -> (carry, y)``.
+    - ``init``: the initial carry (a pytree).
+    - ``xs``: the scanned inputs (a pytree of arrays with equal leading length ``n``).
+    - ``chunk``: steps per checkpointed chunk; ``"auto"`` (``ceil(sqrt(n))`` when ``n >= 4096``),
+      an int, or ``None`` for a plain scan.
+    - ``unroll``: passed to the inner ``lax.scan`` (keep <= 4 on the CPU).
+
+    **Returns:** ``(final_carry, ys)`` exactly as ``lax.scan``.
+    """
+    n = _leading_length(xs)
+    if chunk == "auto":
+        chunk = auto_chunk(n)
+    if chunk is None or chunk >= n:
+        return lax.scan(f, init, xs, unroll=unroll)
+    chunk = int(chunk)
+    if chunk < 1:
+        raise ValueError(f"chunk must be >= 1, got {chunk}")
+    n_outer = -(-n // chunk)
+    n_pad = n_outer * chunk - n
+
+    def pad(x):
+        if n_pad == 0:
+            return x
+        return jnp.concatenate([x, jnp.zeros((n_pad,) + x.shape[1:], x.dtype)], axis=0)
+
+    valid = jnp.arange(n_outer * chunk) < n
+    xs_padded = (jax.tree_util.tree_map(pad, xs), valid)
+    xs_chunked = jax.tree_util.tree_map(
+        lambda x: x.reshape((n_outer, chunk) + x.shape[1:]), xs_padded
+    )
+
+    def masked_step(carry, inp):
+        x, ok = inp
+        new_carry, y = f(carry, x)
+        new_carry = jax.tree_util.tree_map(lambda a, b: jnp.where(ok, a, b), new_carry, carry)
+        return new_carry, y
+
+    @jax.checkpoint
+    def outer_step(carry, inp_chunk):
+        return lax.scan(masked_step, carry, inp_chunk, unroll=unroll)
+
+    carry, ys = lax.scan(outer_step, init, xs_chunked)
+    ys = jax.tree_util.tree_map(lambda y: y.reshape((n_outer * chunk,) + y.shape[2:])[:n], ys)
+    return carry, ys
