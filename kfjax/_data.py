@@ -112,10 +112,14 @@ class ImuLog:
         return self.n_samples * self.dt_s
 
     def increments(self) -> tuple[np.ndarray, np.ndarray]:
-        """``(dtheta_rad, dv_m_per_s)`` per sample, shape (N, 3) each (rates times dt)."""
+        """``(dtheta_rad, dv_m_per_s)`` per sample, shape (N, 3) each.
+
+        Rate samples are instantaneous values at ``t_s[k]``; the increment over the interval ending
+        there is the trapezoid :func:`increments_from_rates`.
+        """
         if self.kind == "increment":
             return self.gyro, self.accel
-        return self.gyro * self.dt_s, self.accel * self.dt_s
+        return increments_from_rates(self.gyro, self.dt_s), increments_from_rates(self.accel, self.dt_s)
 
     def rates(self) -> tuple[np.ndarray, np.ndarray]:
         """``(omega_rad_per_s, f_m_per_s2)`` per sample, shape (N, 3) each."""
@@ -143,6 +147,19 @@ class ImuLog:
 
     def static_segments(self) -> list[Segment]:
         return [s for s in self.segments if s.kind == "static"]
+
+
+def increments_from_rates(rate: np.ndarray, dt_s: float) -> np.ndarray:
+    """Trapezoidal increments ``(r[k-1] + r[k]) dt / 2`` of instantaneous rate samples (N, 3).
+
+    The first sample has no predecessor and gets ``r[0] dt``.  This is the linear-rate model pyins
+    uses; coning/sculling then act in the navigation through the previous increment.
+    """
+    rate = np.asarray(rate, dtype=np.float64)
+    inc = np.empty_like(rate)
+    inc[0] = rate[0] * dt_s
+    inc[1:] = 0.5 * (rate[1:] + rate[:-1]) * dt_s
+    return inc
 
 
 def nominal_dt(rate_hz: float) -> float:

@@ -90,6 +90,8 @@ class StrapdownConfig(eqx.Module):
     - ``decimation``: IMU samples summed into one navigation update (default 1 = full rate).
     - ``checkpoint``: ``"auto"``, an int chunk length, or None (see :func:`checkpointed_scan`).
     - ``unroll``: scan unroll (keep <= 4 on the CPU).
+    - ``record_attitude``: also return ``C_bn`` after every update in the history (memory: 72
+      bytes per update).
     """
 
     attitude_update: Literal["exact", "first-order"] = eqx.field(static=True, default="exact")
@@ -98,6 +100,7 @@ class StrapdownConfig(eqx.Module):
     decimation: int = eqx.field(static=True, default=1)
     checkpoint: int | str | None = eqx.field(static=True, default="auto")
     unroll: int = eqx.field(static=True, default=1)
+    record_attitude: bool = eqx.field(static=True, default=False)
 
     def __check_init__(self):
         if self.attitude_update not in ("exact", "first-order"):
@@ -114,11 +117,13 @@ class StrapdownConfig(eqx.Module):
 
 class NavHistory(eqx.Module):
     """Per-update outputs: ``t_s`` (time since start, s), horizontal position offset from the start
-    ``pos_en_m`` ([east, north], m), ``vel_enu_m_per_s``."""
+    ``pos_en_m`` ([east, north], m), ``vel_enu_m_per_s``, and ``C_bn`` (only with
+    ``record_attitude``, else None)."""
 
     t_s: jax.Array
     pos_en_m: jax.Array
     vel_enu_m_per_s: jax.Array
+    C_bn: jax.Array | None = None
 
 
 def require_float64(*arrays, what: str = "navigation input") -> None:
@@ -287,13 +292,24 @@ def navigate(
         phi, dv_sf = accumulate_increments(bth, bdv, pa, pv, config.coning_sculling)
         new = strapdown_update(state, phi, dv_sf, T, config)
         pos = new.offset_en_m() - start_en
-        return (new, (bth[-1], bdv[-1])), (pos, new.vel_enu_m_per_s)
+        out = (pos, new.vel_enu_m_per_s, new.C_bn if config.record_attitude else None)
+        return (new, (bth[-1], bdv[-1])), out
 
-    (final, _), (pos, vel) = checkpointed_scan(
+    (final, _), (pos, vel, att) = checkpointed_scan(
         step, (initial, prev), blocks, chunk=config.checkpoint, unroll=config.unroll
     )
     t = T * jnp.arange(1, n + 1, dtype=jnp.float64)
-    return final, NavHistory(t_s=t, pos_en_m=pos, vel_enu_m_per_s=vel)
+    return final, NavHistory(t_s=t, pos_en_m=pos, vel_enu_m_per_s=vel, C_bn=att)
+
+
+def history_lat_lon(initial: NavState, history: NavHistory):
+    """Absolute ``(lat_rad, lon_rad)`` per update, undoing :meth:`NavState.offset_en_m` exactly."""
+    r_m, r_n = earth.radii(initial.lat0_rad)
+    h = initial.height_m
+    pos = history.pos_en_m + initial.offset_en_m()
+    lat = initial.lat0_rad + pos[:, 1] / (r_m + h)
+    lon = initial.lon0_rad + pos[:, 0] / ((r_n + h) * jnp.cos(initial.lat0_rad))
+    return lat, lon
 
 
 def horizontal_rmse_m(pos_en_m) -> jax.Array:

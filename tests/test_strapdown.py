@@ -1,0 +1,275 @@
+"""Strapdown navigation against external facts (PIPELINE.md 3) and against pyins."""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from kfjax import _earth as earth
+from kfjax._data import increments_from_rates
+from kfjax._errors import PrecisionError
+from kfjax._rotation import dcm_from_euler, euler_from_dcm
+from kfjax._strapdown import (
+    StrapdownConfig,
+    history_lat_lon,
+    horizontal_rmse_m,
+    navigate,
+    navigate_jit,
+    static_state,
+)
+from kfjax._units import DEG_PER_H, UG
+
+from helpers import central_difference_gradient, static_increments
+
+
+def test_error_free_static_pyins_case():
+    # pyins' stationary test: 55 N, 37 E, 150 m, roll/pitch/heading -5/10/110 deg; here 1 h at
+    # 100 Hz.  Thresholds: horizontal < 1e-3 m, velocity < 1e-6 m/s.
+    dt, n = 0.01, 360_000
+    C, dth, dv = static_increments(-5, 10, 110, 55.0, 150.0, dt, n)
+    s0 = static_state(C, np.deg2rad(55.0), np.deg2rad(37.0), 150.0)
+    final, hist = navigate_jit(dth, dv, dt, s0)
+    assert hist.pos_en_m.shape == (n, 2)
+    assert float(jnp.max(jnp.abs(hist.pos_en_m))) < 1e-3
+    assert float(jnp.max(jnp.abs(hist.vel_enu_m_per_s))) < 1e-6
+    r, p, h = euler_from_dcm(final.C_bn)
+    np.testing.assert_allclose(np.rad2deg([r, p, h]), [-5, 10, 110], atol=1e-8)
+    # the drift is really computed, not lost to rounding of an absolute latitude
+    assert float(jnp.max(jnp.abs(hist.pos_en_m))) > 0.0
+
+
+def _level_static(lat_deg, dt, n, gyro_bias_b=(0, 0, 0), accel_bias_b=(0, 0, 0)):
+    C, dth, dv = static_increments(0, 0, 0, lat_deg, 0.0, dt, n)
+    dth = dth + jnp.asarray(gyro_bias_b) * dt
+    dv = dv + jnp.asarray(accel_bias_b) * dt
+    return static_state(C, np.deg2rad(lat_deg), 0.0, 0.0), dth, dv
+
+
+def test_schuler_oscillation_north_accel_bias():
+    # A north accelerometer bias nab alone: north error R nab / g (1 - cos(w_s t)), peak 2 R nab / g
+    # at half the Schuler period (84.4 min).  Earth-rate (Foucault) coupling turns the error vector
+    # by W sin(L) t: at 34 N that is 0.05 rad after 20 min (cos: -0.12%) and lowers the peak by
+    # ~0.13%, so: north component within 1% over 2-20 min, peak within 0.5% in size and time.
+    lat_deg, dt = 34.0, 0.1
+    nab = 100 * UG
+    n = int(60 * 60 / dt)
+    s0, dth, dv = _level_static(lat_deg, dt, n, accel_bias_b=(0, nab, 0))  # heading 0: y = north
+    _, hist = navigate_jit(dth, dv, dt, s0)
+    t = np.asarray(hist.t_s)
+    north = np.asarray(hist.pos_en_m[:, 1])
+    lat = np.deg2rad(lat_deg)
+    r_m, _ = earth.radii(lat)
+    g = float(earth.normal_gravity(lat))
+    w_s = np.sqrt(g / float(r_m))
+    expected = float(r_m) * nab / g * (1 - np.cos(w_s * t))
+    sel = (t >= 120) & (t <= 1200)
+    np.testing.assert_allclose(north[sel], expected[sel], rtol=1e-2)
+    mag = np.linalg.norm(np.asarray(hist.pos_en_m), axis=1)
+    k = np.argmax(mag)
+    assert mag[k] == pytest.approx(2 * float(r_m) * nab / g, rel=5e-3)
+    assert t[k] == pytest.approx(np.pi / w_s, rel=5e-3)
+    assert 1265 < mag[k] < 1275  # PIPELINE.md 3: 1270.7 m measured at 34 N
+
+
+def test_east_gyro_bias_short_term_growth():
+    # Paper Table 2: an east gyro bias eps_E gives dL = -eps_E g t^3 / (6 R): in metres north
+    # -eps_E g t^3 / 6.  This is the first term of -R eps (t - sin(w_s t) / w_s), whose relative
+    # truncation error is (w_s t)^2 / 20 (0.7% at 5 min).
+    lat_deg, dt = 34.0, 0.1
+    eps = 0.01 * DEG_PER_H
+    n = int(15 * 60 / dt)
+    s0, dth, dv = _level_static(lat_deg, dt, n, gyro_bias_b=(eps, 0, 0))  # x = east
+    _, hist = navigate_jit(dth, dv, dt, s0)
+    t = np.asarray(hist.t_s)
+    north = np.asarray(hist.pos_en_m[:, 1])
+    lat = np.deg2rad(lat_deg)
+    r_m, _ = earth.radii(lat)
+    g = float(earth.normal_gravity(lat))
+    w_s = np.sqrt(g / float(r_m))
+    short = -eps * g * t**3 / 6
+    sel = (t >= 60) & (t <= 300)
+    rel = np.abs(north[sel] / short[sel] - 1)
+    assert np.all(rel <= (w_s * t[sel]) ** 2 / 20 * 1.2 + 1e-3)
+    assert north[t == 300][0] < 0  # south, for a positive east gyro bias
+    closed = -float(r_m) * eps * (t - np.sin(w_s * t) / w_s)
+    sel = t >= 60
+    np.testing.assert_allclose(north[sel], closed[sel], rtol=2e-3)
+
+
+SWAP = np.array([[0, 1, 0], [1, 0, 0], [0, 0, -1.0]])  # NED<->ENU and FRD<->RFU
+
+
+@pytest.fixture(scope="module")
+def pyins_motion():
+    from pyins import sim
+
+    ref, imu = sim.generate_sine_velocity_motion(
+        1e-2, 600, [55, 37, 1500], [5, -3, 0.0], velocity_change_amplitude=[1, 1, 0],
+        sensor_type="increment",
+    )
+    ref_rate, imu_rate = sim.generate_sine_velocity_motion(
+        1e-2, 600, [55, 37, 1500], [5, -3, 0.0], velocity_change_amplitude=[1, 1, 0],
+        sensor_type="rate",
+    )
+    return {"increment": (ref, imu), "rate": (ref_rate, imu_rate)}
+
+
+def _run_kfjax_on_pyins(ref, imu, sensor_type, dt):
+    gyro = imu[["gyro_x", "gyro_y", "gyro_z"]].values @ SWAP.T
+    accel = imu[["accel_x", "accel_y", "accel_z"]].values @ SWAP.T
+    if sensor_type == "increment":  # pyins duplicates the first increment sample
+        dth, dv = gyro[1:], accel[1:]
+    else:  # rate samples: the trapezoid over the interval ending at each sample (ImuLog's rule)
+        dth, dv = increments_from_rates(gyro, dt)[1:], increments_from_rates(accel, dt)[1:]
+    r0 = ref.iloc[0]
+    C0 = dcm_from_euler(*np.deg2rad([r0.roll, r0.pitch, r0.heading]))
+    s0 = static_state(C0, np.deg2rad(r0.lat), np.deg2rad(r0.lon), r0.alt, [r0.VE, r0.VN, -r0.VD])
+    _, hist = navigate_jit(jnp.asarray(dth), jnp.asarray(dv), dt, s0,
+                           config=StrapdownConfig(record_attitude=True))
+    lat, lon = history_lat_lon(s0, hist)
+    roll, pitch, heading = euler_from_dcm(hist.C_bn)
+    return {
+        "lat": np.rad2deg(np.asarray(lat)), "lon": np.rad2deg(np.asarray(lon)),
+        "VE": np.asarray(hist.vel_enu_m_per_s[:, 0]), "VN": np.asarray(hist.vel_enu_m_per_s[:, 1]),
+        "roll": np.rad2deg(np.asarray(roll)), "pitch": np.rad2deg(np.asarray(pitch)),
+        "heading": np.rad2deg(np.asarray(heading)),
+    }
+
+
+def _differences(ours, ref):
+    lat_ref = np.deg2rad(ref["lat"])
+    r_m, r_n = earth.radii(lat_ref)
+    ang = lambda a, b: np.abs((a - b + 180) % 360 - 180)
+    return {
+        "north": np.max(np.abs(np.deg2rad(ours["lat"] - ref["lat"]) * np.asarray(r_m))),
+        "east": np.max(np.abs(np.deg2rad(ours["lon"] - ref["lon"]) * np.asarray(r_n) * np.cos(lat_ref))),
+        "VN": np.max(np.abs(ours["VN"] - ref["VN"])), "VE": np.max(np.abs(ours["VE"] - ref["VE"])),
+        "roll": np.max(ang(ours["roll"], ref["roll"])), "pitch": np.max(ang(ours["pitch"], ref["pitch"])),
+        "heading": np.max(ang(ours["heading"], ref["heading"])),
+    }
+
+
+# pyins' own thresholds from its test_integrate_sine_velocity.
+PYINS_THRESHOLDS = {
+    "rate": {"north": 10.0, "east": 10.0, "VN": 1e-2, "VE": 1e-2, "roll": 1e-4, "pitch": 1e-4,
+             "heading": 1e-4},
+    "increment": {"north": 0.1, "east": 0.1, "VN": 1e-3, "VE": 1e-3, "roll": 1e-6, "pitch": 1e-6,
+                  "heading": 1e-5},
+}
+
+
+@pytest.mark.parametrize("sensor_type", ["increment", "rate"])
+def test_matches_pyins_reference_trajectory(pyins_motion, sensor_type):
+    ref, imu = pyins_motion[sensor_type]
+    ours = _run_kfjax_on_pyins(ref, imu, sensor_type, 1e-2)
+    truth = {k: ref[k].values[1:] for k in ["lat", "lon", "VE", "VN", "roll", "pitch", "heading"]}
+    diff = _differences(ours, truth)
+    for key, thr in PYINS_THRESHOLDS[sensor_type].items():
+        assert diff[key] < thr, (key, diff[key], thr)
+
+
+def test_matches_pyins_integrator(pyins_motion):
+    from pyins.strapdown import Integrator, compute_increments_from_imu
+
+    ref, imu = pyins_motion["increment"]
+    theirs = Integrator(ref.iloc[0], True).integrate(compute_increments_from_imu(imu, "increment"))
+    ours = _run_kfjax_on_pyins(ref, imu, "increment", 1e-2)
+    other = {k: theirs[k].values[1:] for k in ["lat", "lon", "VE", "VN", "roll", "pitch", "heading"]}
+    diff = _differences(ours, other)
+    for key, thr in PYINS_THRESHOLDS["increment"].items():
+        assert diff[key] < thr, (key, diff[key], thr)
+
+
+# --- differentiability -----------------------------------------------------------------------
+
+_DT = 0.1
+_N = 3000  # 5 min at 10 Hz
+
+
+@pytest.fixture(scope="module")
+def biased_static():
+    true_g = jnp.array([0.02, -0.01, 0.03]) * DEG_PER_H
+    true_a = jnp.array([80.0, -50.0, 20.0]) * UG
+    C, dth, dv = static_increments(2, -3, 40, 45.0, 100.0, _DT, _N)
+    s0 = static_state(C, np.deg2rad(45.0), np.deg2rad(7.0), 100.0)
+    return s0, dth + true_g * _DT, dv + true_a * _DT
+
+
+def _rmse_of_x(x_scaled, s0, dth, dv, config=StrapdownConfig()):
+    _, hist = navigate(dth, dv, _DT, s0, x_scaled[:3] * DEG_PER_H, x_scaled[3:] * UG, config)
+    return horizontal_rmse_m(hist.pos_en_m)
+
+
+_rmse_jit = jax.jit(_rmse_of_x, static_argnames="config")
+_grad_jit = jax.jit(jax.grad(_rmse_of_x), static_argnames="config")
+
+
+def test_gradient_matches_central_difference(biased_static):
+    x = np.array([0.0, 0.01, 0.0, 30.0, -20.0, 0.0])
+    g = np.asarray(_grad_jit(jnp.asarray(x), *biased_static))
+    fd = central_difference_gradient(lambda z: _rmse_jit(jnp.asarray(z), *biased_static), x,
+                                     h=[1e-3] * 3 + [1e-1] * 3)
+    np.testing.assert_allclose(g, fd, rtol=1e-5, atol=1e-5 * np.max(np.abs(fd)))
+    jf = jax.jacfwd(_rmse_of_x)(jnp.asarray(x), *biased_static)
+    np.testing.assert_allclose(jf, g, rtol=1e-10)
+
+
+def test_checkpointing_gives_the_same_gradient(biased_static):
+    x = jnp.array([0.01, 0.0, 0.0, 10.0, 0.0, 0.0])
+    g_plain = _grad_jit(x, *biased_static, config=StrapdownConfig(checkpoint=None))
+    g_ckpt = _grad_jit(x, *biased_static, config=StrapdownConfig(checkpoint=41))  # 3000 = 73*41+7
+    np.testing.assert_allclose(g_ckpt, g_plain, rtol=1e-12)
+
+
+def test_gradient_finite_at_zero_rotation():
+    # zero increments: every attitude update has phi = 0 (the small-angle branch)
+    z = jnp.zeros((200, 3))
+    s0 = static_state(jnp.eye(3), 0.3, 0.0, 0.0)
+    f = lambda b: jnp.sum(navigate(z, z, 0.01, s0, b, b)[1].pos_en_m ** 2)
+    g = jax.grad(f)(jnp.zeros(3))
+    assert np.all(np.isfinite(np.asarray(g)))
+
+
+def test_vmap_over_biases(biased_static):
+    xs = jnp.array([[0.0] * 6, [0.02, -0.01, 0.03, 80.0, -50.0, 20.0], [0.1] * 6])
+    batched = jax.vmap(lambda x: _rmse_of_x(x, *biased_static))(xs)
+    single = jnp.stack([_rmse_jit(x, *biased_static) for x in xs])
+    np.testing.assert_allclose(batched, single, rtol=1e-12)
+    assert float(batched[1]) < 1e-3 < float(batched[0])  # the true biases cancel the drift
+
+
+def test_decimation_stays_within_one_percent():
+    # Summing 10 samples per update on a static base keeps the position error within 1%.
+    dt, n = 0.01, 180_000  # 30 min at 100 Hz
+    s0, dth, dv = _level_static(34.0, dt, n, gyro_bias_b=(0.01 * DEG_PER_H, 0, 0),
+                                accel_bias_b=(0, 50 * UG, 0))
+    _, full = navigate_jit(dth, dv, dt, s0)
+    _, dec = navigate_jit(dth, dv, dt, s0, config=StrapdownConfig(decimation=10))
+    rm_full = float(horizontal_rmse_m(full.pos_en_m))
+    rm_dec = float(horizontal_rmse_m(dec.pos_en_m))
+    assert rm_dec == pytest.approx(rm_full, rel=1e-2)
+    np.testing.assert_allclose(dec.pos_en_m[-1], full.pos_en_m[-1], rtol=1e-2)
+
+
+def test_float32_is_refused():
+    z = np.zeros((10, 3), np.float32)
+    s0 = static_state(jnp.eye(3), 0.3, 0.0, 0.0)
+    with pytest.raises(PrecisionError, match="float64"):
+        navigate(z, z, 0.01, s0)
+
+
+def test_first_order_option_runs_and_differs():
+    # The paper's first-order attitude update is an option; on a rotating input it is worse.
+    dt, n = 0.01, 2000
+    rate = 0.5  # rad/s about body z for 20 s
+    dth = jnp.tile(jnp.array([0.0, 0.0, rate * dt]), (n, 1))
+    dv = jnp.tile(jnp.array([0.0, 0.0, float(earth.normal_gravity(0.5)) * dt]), (n, 1))
+    s0 = static_state(jnp.eye(3), 0.5, 0.0, 0.0)
+    cfg = StrapdownConfig(attitude_update="first-order", coning_sculling=False, record_attitude=True)
+    f_exact, h_exact = navigate_jit(dth, dv, dt, s0, config=StrapdownConfig(record_attitude=True))
+    f_first, _ = navigate_jit(dth, dv, dt, s0, config=cfg)
+    ortho = lambda C: float(jnp.max(jnp.abs(C.T @ C - jnp.eye(3))))
+    assert ortho(f_exact.C_bn) < 1e-13
+    assert ortho(f_first.C_bn) > 1e-4  # (I + w x) is not a rotation: it grows by (w dt)^2/2 a step
