@@ -1,0 +1,63 @@
+"""The single loading path: :func:`load_log` (every command uses it) and :func:`save_log`.
+
+``.mcap`` -> :func:`kfjax._mcap.read_log`; ``.imu`` -> :func:`kfjax._importers.import_psins`;
+``.csv`` -> :func:`kfjax._importers.import_csv` only when CSV options are given (otherwise an error
+tells the user to convert it once with ``kfjax import csv``).  A file with another suffix is read
+as MCAP when it starts with the MCAP magic.  Every path ends in
+:func:`kfjax._validate.validate_log`; input files are never modified.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+from ._data import ImuLog
+from ._errors import FormatError
+from ._importers import import_csv, import_psins
+from ._mcap import read_log, write_log
+from ._validate import validate_log
+
+_MCAP_MAGIC = b"\x89MCAP0\r\n"
+
+
+def load_log(path: str | os.PathLike, **csv_options) -> ImuLog:
+    """Load and validate an IMU log from ``path`` (``.mcap``, ``.imu`` or, with options, ``.csv``).
+
+    ``csv_options`` are the keyword arguments of :func:`kfjax._importers.import_csv`
+    (``gyro_unit``, ``accel_unit``, ``latitude_deg``, ...); they are only accepted for ``.csv``.
+    Raises :class:`FormatError` / :class:`DataError` with a one-line message on bad input.
+    """
+    path = Path(path)
+    src = str(path)
+    if not path.exists():
+        raise FormatError(f"{src}: no such file")
+    if path.is_dir():
+        raise FormatError(f"{src}: is a folder, not an IMU log file")
+    suffix = path.suffix.lower()
+    if suffix == ".csv":
+        if not csv_options:
+            raise FormatError(
+                f"{src}: CSV needs its columns, units and site stated once: run `kfjax import "
+                f"csv {src} --out {path.with_suffix('.mcap')} --gyro-columns a,b,c "
+                "--accel-columns d,e,f --gyro-unit U --accel-unit U --kind rate|increment "
+                "--latitude-deg L [--rate-hz R | --time-column t]` and use the .mcap file")
+        return validate_log(import_csv(path, **csv_options))
+    if csv_options:
+        raise FormatError(f"{src}: CSV options {sorted(csv_options)} given for a "
+                          f"{suffix or 'suffix-less'} file; they apply to .csv files only")
+    if suffix == ".mcap":
+        return validate_log(read_log(path))
+    if suffix == ".imu":
+        return validate_log(import_psins(path))
+    with open(path, "rb") as f:
+        head = f.read(len(_MCAP_MAGIC))
+    if head == _MCAP_MAGIC:
+        return validate_log(read_log(path))
+    raise FormatError(f"{src}: unknown file type {suffix or '(no suffix)'!r}: kfjax reads native "
+                      ".mcap and PSINS .imu; convert CSV with `kfjax import csv ... --out X.mcap`")
+
+
+def save_log(path: str | os.PathLike, log: ImuLog, *, samples_per_message: int = 1000) -> None:
+    """Write ``log`` as a native kfjax MCAP file, atomically (see :func:`kfjax._mcap.write_log`)."""
+    write_log(path, log, samples_per_message=samples_per_message)
