@@ -1,0 +1,680 @@
+"""The paper's 12-state two-position calibration Kalman filter (eqs. 4-12, Algorithm 2 loop 1).
+
+State (PIPELINE.md section 1; paper eq. 7; PSINS ``alignvn``)::
+
+    x = [phi_E phi_N phi_U, dv_E dv_N dv_U, eps_x eps_y eps_z, nab_x nab_y nab_z]
+
+``phi`` (rad) is the misalignment of the computed navigation frame, ``C_bn_est = (I - [phi x]) C_bn``
+(so the feedback is ``C_bn <- exp([phi x]) C_bn_est``); ``dv`` (m/s) is computed minus true ENU
+velocity; ``eps`` (rad/s) and ``nab`` (m/s^2) are the *remaining* gyro and accelerometer biases in
+body axes (measured minus true, after the running compensation is subtracted).
+
+Error dynamics (paper eqs. 4 and 8, ``G`` of eq. 9)::
+
+    phi' = -(w_ie^n x) phi - C_bn eps + w_g           F = [ -(w_ie x)  0  -C_bn   0    ]
+    dv'  =  (f^n x) phi + C_bn nab + w_a                  [  (f^n x)   0    0    C_bn  ]
+    eps' = w_eps,  nab' = w_nab                           [            0_{6x12}        ]
+
+Measurement: zero velocity, ``z = v^n_est = H x + v``, ``H = [0 I 0 0]`` (eq. 10).
+
+**Where F is built.**  ``linearise="nominal"`` (default) latches ``C_bn`` at the first KF step of
+every static segment and holds it, with ``f^n = -g^n``, for the rest of that segment; during rotations
+(and where the log says nothing about segments) the mechanised ``C_bn`` and measured ``f^n`` are used.
+``"estimated"`` always uses the mechanised attitude; on one static position that lets tiny
+noise-driven attitude corrections pose as attitude *changes* and gives false observability
+(PIPELINE.md 2.3).
+
+**Discretisation** per KF step of length ``T_kf = kf_decimation * dt`` (increments summed with
+coning/sculling, :func:`kfjax._strapdown.accumulate_increments`): ``Phi = I + F T_kf`` (first order)
+or ``I + F T + (F T)^2 / 2`` (second order, default).
+
+**Noise in density form** (so the posterior does not depend on the KF rate)::
+
+    Q_k = diag(arw^2 I3, vrw^2 I3, q_eps^2 I3, q_nab^2 I3) * T_kf      (G Q G^T with C orthogonal)
+    R_k = r^2 / T_kf * I3
+
+with ``arw`` the gyro angle random walk (rad/sqrt(s)), ``vrw`` the accelerometer velocity random
+walk (m/s/sqrt(s)), optional bias random walks, and ``r`` the zero-velocity measurement noise
+density (m/s * sqrt(s)).  A "0.01 m/s per update at 100 Hz" measurement noise (PSINS) is
+``r = 0.01 * sqrt(0.01 s) = 1e-3``; with ``R`` fixed per update instead, halving the KF rate would
+halve the information and the posterior sigma would grow with the KF period.
+
+**Update**: the gain uses the structure of ``H`` (it selects the velocity block) and a closed-form
+symmetric 3x3 inverse (no LU: batched LU can deadlock on this jaxlib); the covariance update is the
+Joseph form ``(I-KH) P (I-KH)^T + K R K^T``, symmetrised.  It is valid for any gain, which is how the
+bias states are *held* (a Schmidt "consider" filter: bias rows of ``K`` zeroed, their covariance kept)
+for fine alignment.
+
+**Feedback** (closed loop, the paper): after every update a fraction ``feedback`` (1.0 = full, PSINS
+style partial factors such as 0.91 allowed, 0.0 = open loop) of the estimate is applied -- attitude by
+``exp([phi x])``, velocity subtracted, biases added to the running compensation -- and removed from
+the state.  The calibrated bias is always ``compensation + remaining bias states``.
+
+Everything runs in one ``lax.scan`` (with :func:`kfjax._scan.checkpointed_scan`), float64, and is
+differentiable with respect to the initial bias compensation and the noise parameters.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Literal
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from . import _earth as earth
+from ._errors import ConfigError, NumericalError
+from ._rotation import dcm_from_rotvec, skew
+from ._scan import checkpointed_scan
+from ._strapdown import (
+    NavState,
+    StrapdownConfig,
+    accumulate_increments,
+    require_float64,
+    static_state,
+    strapdown_update,
+)
+from ._units import DEG, DEG_PER_H, DEG_PER_SQRT_H, UG, UG_PER_SQRT_HZ
+
+N_STATES = 12
+#: Slices of the state vector.
+PHI, DV, EPS, NAB = slice(0, 3), slice(3, 6), slice(6, 9), slice(9, 12)
+
+
+# --------------------------------------------------------------------------------------------
+# configuration, noise, data
+
+
+class KalmanConfig(eqx.Module):
+    """Static options of the calibration filter (changing one recompiles).
+
+    - ``kf_decimation``: IMU samples per KF step (``T_kf = kf_decimation * dt``).
+    - ``feedback``: fraction of the estimate fed back per step (1 closed loop, 0 open loop).
+    - ``discretisation``: ``"first-order"`` or ``"second-order"`` transition matrix.
+    - ``linearise``: ``"nominal"`` or ``"estimated"`` (see the module docstring).
+    - ``estimate_biases``: False holds the bias states (Schmidt consider filter; fine alignment).
+    - ``attitude_update``, ``coning_sculling``: the mechanisation (as :class:`StrapdownConfig`);
+      the calibration pass runs the vertical channel free (the zero-velocity update observes it).
+    - ``store_history``: also return per-step estimates and sigmas (memory: 30 floats a step).
+    - ``checkpoint``, ``unroll``: see :func:`kfjax._scan.checkpointed_scan`.
+    """
+
+    kf_decimation: int = eqx.field(static=True, default=1)
+    feedback: float = eqx.field(static=True, default=1.0)
+    discretisation: Literal["first-order", "second-order"] = eqx.field(
+        static=True, default="second-order"
+    )
+    linearise: Literal["nominal", "estimated"] = eqx.field(static=True, default="nominal")
+    estimate_biases: bool = eqx.field(static=True, default=True)
+    attitude_update: Literal["exact", "first-order"] = eqx.field(static=True, default="exact")
+    coning_sculling: bool = eqx.field(static=True, default=True)
+    store_history: bool = eqx.field(static=True, default=False)
+    checkpoint: int | str | None = eqx.field(static=True, default="auto")
+    unroll: int = eqx.field(static=True, default=1)
+
+    def __check_init__(self):
+        if not (isinstance(self.kf_decimation, int) and self.kf_decimation >= 1):
+            raise ConfigError(f"kf_decimation must be a positive int, got {self.kf_decimation!r}")
+        if not (0.0 <= float(self.feedback) <= 1.0):
+            raise ConfigError(f"feedback must be in [0, 1], got {self.feedback!r}")
+        if self.discretisation not in ("first-order", "second-order"):
+            raise ConfigError(f"unknown discretisation {self.discretisation!r}")
+        if self.linearise not in ("nominal", "estimated"):
+            raise ConfigError(f"linearise must be 'nominal' or 'estimated', got {self.linearise!r}")
+
+    def strapdown(self) -> StrapdownConfig:
+        return StrapdownConfig(
+            attitude_update=self.attitude_update,
+            coning_sculling=self.coning_sculling,
+            vertical_channel="free",
+            decimation=self.kf_decimation,
+            checkpoint=None,
+        )
+
+
+class KalmanNoise(eqx.Module):
+    """Noise densities and prior sigmas of the filter, SI, as arrays (differentiable, batchable).
+
+    ``arw`` gyro angle random walk (rad/sqrt(s)); ``vrw`` velocity random walk (m/s/sqrt(s));
+    ``gyro_bias_rw`` (rad/s/sqrt(s)) and ``accel_bias_rw`` (m/s^2/sqrt(s)) bias random walks;
+    ``vel_meas_density`` zero-velocity measurement noise density ``r`` (m/s * sqrt(s),
+    ``R = r^2 / T_kf``); ``phi0_sigma_rad`` (3,), ``dv0_sigma_m_per_s`` (3,),
+    ``gyro_bias0_sigma_rad_per_s`` (3,), ``accel_bias0_sigma_m_per_s2`` (3,): prior 1-sigma.
+    Build it in human units with :meth:`from_human`.
+    """
+
+    arw: jax.Array
+    vrw: jax.Array
+    gyro_bias_rw: jax.Array
+    accel_bias_rw: jax.Array
+    vel_meas_density: jax.Array
+    phi0_sigma_rad: jax.Array
+    dv0_sigma_m_per_s: jax.Array
+    gyro_bias0_sigma_rad_per_s: jax.Array
+    accel_bias0_sigma_m_per_s2: jax.Array
+
+    @classmethod
+    def from_human(
+        cls,
+        arw_deg_per_sqrt_h: float = 1e-4,
+        vrw_ug_per_sqrt_hz: float = 1.0,
+        gyro_bias_rw_deg_per_h_per_sqrt_h: float = 0.0,
+        accel_bias_rw_ug_per_sqrt_s: float = 0.0,
+        vel_noise_m_per_s: float = 0.01,
+        vel_noise_rate_hz: float = 100.0,
+        phi0_sigma_deg=(0.1, 0.1, 0.5),
+        dv0_sigma_m_per_s=(0.1, 0.1, 0.1),
+        gyro_bias0_sigma_deg_per_h=(0.1, 0.1, 0.1),
+        accel_bias0_sigma_ug=(1000.0, 1000.0, 1000.0),
+    ) -> KalmanNoise:
+        """Noise from human units.  Defaults: the PSINS two-position demo (ARW 1e-4 deg/sqrt(h),
+        VRW 1 micro-g/sqrt(Hz), velocity measurement 0.01 m/s at 100 Hz, initial attitude error
+        [0.1, 0.1, 0.5] deg) with bias priors 0.1 deg/h and 1000 micro-g (10x a navigation-grade
+        IMU).  ``vel_noise_m_per_s`` at ``vel_noise_rate_hz`` becomes the density
+        ``r = vel_noise_m_per_s / sqrt(vel_noise_rate_hz)``."""
+        f = lambda v: jnp.asarray(v, jnp.float64)  # noqa: E731
+        from ._units import DEG_PER_H_PER_SQRT_H, UG_PER_SQRT_S
+
+        return cls(
+            arw=f(arw_deg_per_sqrt_h * DEG_PER_SQRT_H),
+            vrw=f(vrw_ug_per_sqrt_hz * UG_PER_SQRT_HZ),
+            gyro_bias_rw=f(gyro_bias_rw_deg_per_h_per_sqrt_h * DEG_PER_H_PER_SQRT_H),
+            accel_bias_rw=f(accel_bias_rw_ug_per_sqrt_s * UG_PER_SQRT_S),
+            vel_meas_density=f(vel_noise_m_per_s / math.sqrt(vel_noise_rate_hz)),
+            phi0_sigma_rad=f(np.broadcast_to(phi0_sigma_deg, 3) * DEG),
+            dv0_sigma_m_per_s=f(np.broadcast_to(dv0_sigma_m_per_s, 3)),
+            gyro_bias0_sigma_rad_per_s=f(np.broadcast_to(gyro_bias0_sigma_deg_per_h, 3) * DEG_PER_H),
+            accel_bias0_sigma_m_per_s2=f(np.broadcast_to(accel_bias0_sigma_ug, 3) * UG),
+        )
+
+    def initial_covariance(self) -> jax.Array:
+        sig = jnp.concatenate(
+            [
+                self.phi0_sigma_rad,
+                self.dv0_sigma_m_per_s,
+                self.gyro_bias0_sigma_rad_per_s,
+                self.accel_bias0_sigma_m_per_s2,
+            ]
+        )
+        return jnp.diag(sig**2)
+
+    def process_density(self) -> jax.Array:
+        """Diagonal of the continuous-time ``G Qc G^T`` (12,), per second."""
+        one = jnp.ones(3)
+        return jnp.concatenate(
+            [one * self.arw**2, one * self.vrw**2, one * self.gyro_bias_rw**2,
+             one * self.accel_bias_rw**2]
+        )
+
+
+class CalData(eqx.Module):
+    """Calibration data as arrays (a pytree: batchable with ``vmap``, differentiable).
+
+    - ``dtheta_rad``, ``dv_m_per_s``: increments (N, 3), N a multiple of the KF decimation.
+    - ``dt_s``: IMU sample interval (s); ``lat_rad``, ``lon_rad``, ``height_m``: the site.
+    - ``C_bn0``: initial attitude estimate (3, 3).
+    - ``hold``: (n_kf,) 1.0 where the KF step lies inside a static segment after its first step (the
+      linearisation attitude is held there), 0.0 elsewhere.
+    - ``jump``: (n_kf, 3, 3) body rotation applied before the step (identity, except at the first step
+      of a separate static log: the nominal relative rotation ``C_b1b2``, ``C_bn2 = C_bn1 C_b1b2``).
+    - ``jump_phi_var_rad2``: (n_kf,) attitude variance added at a jump (its uncertainty).
+    """
+
+    dtheta_rad: jax.Array
+    dv_m_per_s: jax.Array
+    dt_s: jax.Array
+    lat_rad: jax.Array
+    lon_rad: jax.Array
+    height_m: jax.Array
+    C_bn0: jax.Array
+    hold: jax.Array
+    jump: jax.Array
+    jump_phi_var_rad2: jax.Array
+
+    @property
+    def n_kf(self) -> int:
+        return int(self.hold.shape[-1])
+
+
+class KalmanResult(eqx.Module):
+    """Output of :func:`kalman_filter` (SI units, body axes).
+
+    ``gyro_bias_rad_per_s``/``accel_bias_m_per_s2``: calibrated biases (compensation + remaining
+    states); ``*_sigma_*``: their 1-sigma from the covariance; ``P``: final covariance (12, 12);
+    ``x``: remaining (not fed back) state; ``C_bn``: final attitude with the remaining ``phi``
+    applied; ``vel_enu_m_per_s``: final velocity; ``bad_step``: first KF step (0-based) with a
+    non-finite state or covariance, -1 if none; ``history``: dict of per-step arrays or None
+    (``t_s``, ``bias`` (n, 6) SI, ``sigma`` (n, 12), ``vel_enu_m_per_s`` (n, 3)).
+    """
+
+    gyro_bias_rad_per_s: jax.Array
+    accel_bias_m_per_s2: jax.Array
+    gyro_bias_sigma_rad_per_s: jax.Array
+    accel_bias_sigma_m_per_s2: jax.Array
+    P: jax.Array
+    x: jax.Array
+    C_bn: jax.Array
+    vel_enu_m_per_s: jax.Array
+    bad_step: jax.Array
+    history: dict | None
+
+
+# --------------------------------------------------------------------------------------------
+# the linear-algebra pieces (pure, tested alone)
+
+
+def error_dynamics(C_bn, f_n, w_ie_n) -> jax.Array:
+    """The continuous-time error-state matrix ``F`` (12, 12) of paper eq. 8."""
+    F = jnp.zeros((N_STATES, N_STATES), C_bn.dtype)
+    F = F.at[PHI, PHI].set(-skew(w_ie_n))
+    F = F.at[PHI, EPS].set(-C_bn)
+    F = F.at[DV, PHI].set(skew(f_n))
+    F = F.at[DV, NAB].set(C_bn)
+    return F
+
+
+def transition_matrix(F, T, order: str = "second-order") -> jax.Array:
+    """``Phi = I + F T`` (first order) or ``I + F T + (F T)^2 / 2`` (second order)."""
+    FT = F * T
+    Phi = jnp.eye(F.shape[0], dtype=F.dtype) + FT
+    if order == "second-order":
+        Phi = Phi + 0.5 * FT @ FT
+    return Phi
+
+
+def inv3_sym(S) -> jax.Array:
+    """Closed-form inverse of a symmetric positive-definite 3x3 matrix (adjugate / determinant)."""
+    a, b, c = S[0, 0], S[0, 1], S[0, 2]
+    d, e = S[1, 1], S[1, 2]
+    f = S[2, 2]
+    A = d * f - e * e
+    B = c * e - b * f
+    C = b * e - c * d
+    D = a * f - c * c
+    E = b * c - a * e
+    Fm = a * d - b * b
+    det = a * A + b * B + c * C
+    adj = jnp.array([[A, B, C], [B, D, E], [C, E, Fm]])
+    return adj / det
+
+
+def kf_predict(x, P, Phi, Qk):
+    """``x <- Phi x``, ``P <- Phi P Phi^T + Q_k``."""
+    return Phi @ x, Phi @ P @ Phi.T + Qk
+
+
+def kf_update_velocity(x, P, z, R, gain_mask=None):
+    """Measurement update for ``z = x[3:6] + v``, ``cov(v) = R`` (3, 3), Joseph form, symmetrised.
+
+    ``gain_mask`` (12,) multiplies the rows of the gain (0 holds a state: Schmidt consider filter).
+    Returns ``(x, P, innovation, S)``.
+    """
+    PHt = P[:, DV]
+    S = P[DV, DV] + R
+    S = 0.5 * (S + S.T)
+    K = PHt @ inv3_sym(S)
+    if gain_mask is not None:
+        K = K * gain_mask[:, None]
+    y = z - x[DV]
+    x = x + K @ y
+    # Joseph form with H selecting the velocity block:
+    # (I-KH) P (I-KH)^T + K R K^T = P - K P[DV,:] - P[:,DV] K^T + K S K^T
+    KP = K @ P[DV, :]
+    P = P - KP - KP.T + K @ S @ K.T
+    P = 0.5 * (P + P.T)
+    return x, P, y, S
+
+
+def linear_filter(Phis, Qks, zs, Rs, x0, P0, gain_mask=None):
+    """A plain linear KF over given ``Phi_k``, ``Q_k``, ``z_k``, ``R_k`` with ``H = [0 I 0 0]``
+    (predict, then update, per step) -- the filter core on a linear model, for reference checks.
+    Returns per-step ``(x_k, P_k)``."""
+
+    def step(carry, inp):
+        x, P = carry
+        Phi, Qk, z, R = inp
+        x, P = kf_predict(x, P, Phi, Qk)
+        x, P, _, _ = kf_update_velocity(x, P, z, R, gain_mask)
+        return (x, P), (x, P)
+
+    _, (xs, Ps) = jax.lax.scan(step, (x0, P0), (Phis, Qks, zs, Rs))
+    return xs, Ps
+
+
+# --------------------------------------------------------------------------------------------
+# the filter
+
+
+def _finite_all(*trees):
+    ok = jnp.asarray(True)
+    for t in trees:
+        for leaf in jax.tree_util.tree_leaves(t):
+            ok = ok & jnp.all(jnp.isfinite(leaf))
+    return ok
+
+
+def kalman_filter(
+    data: CalData,
+    noise: KalmanNoise,
+    config: KalmanConfig = KalmanConfig(),
+    gyro_bias0_rad_per_s=None,
+    accel_bias0_m_per_s2=None,
+) -> KalmanResult:
+    """Run the closed-loop two-position calibration filter over ``data`` (pure; jit/grad/vmap-able).
+
+    **Arguments:**
+
+    - ``data``: :class:`CalData` (increments, site, initial attitude, segment flags).
+    - ``noise``: :class:`KalmanNoise` (densities and priors, SI).
+    - ``config``: :class:`KalmanConfig` (static).
+    - ``gyro_bias0_rad_per_s``, ``accel_bias0_m_per_s2``: the initial bias compensation x (3,) each
+      (the prior mean of the biases); default zero.
+
+    **Returns:** :class:`KalmanResult`.  Non-finite values do not raise here (this function is traced);
+    ``bad_step`` says where; :func:`check_finite` raises :class:`NumericalError`.
+    """
+    d = config.kf_decimation
+    n_kf = data.hold.shape[0]
+    dtheta = data.dtheta_rad.reshape(n_kf, d, 3)
+    dv = data.dv_m_per_s.reshape(n_kf, d, 3)
+    dt = data.dt_s
+    T = dt * d
+    sd = config.strapdown()
+    zeros = jnp.zeros(3, jnp.float64)
+    bg0 = zeros if gyro_bias0_rad_per_s is None else jnp.asarray(gyro_bias0_rad_per_s, jnp.float64)
+    ba0 = zeros if accel_bias0_m_per_s2 is None else jnp.asarray(accel_bias0_m_per_s2, jnp.float64)
+    bias0 = jnp.concatenate([bg0, ba0])
+
+    nav0 = static_state(data.C_bn0, data.lat_rad, data.lon_rad, data.height_m)
+    P0 = noise.initial_covariance()
+    qdiag = noise.process_density()
+    R = jnp.eye(3) * noise.vel_meas_density**2 / T
+    gain_mask = None
+    if not config.estimate_biases:
+        gain_mask = jnp.concatenate([jnp.ones(6), jnp.zeros(6)])
+    fb = float(config.feedback)
+    prev0 = (dtheta[0, 0] - bg0 * dt, dv[0, 0] - ba0 * dt)
+    phi_var_mask = jnp.concatenate([jnp.ones(3), jnp.zeros(9)])
+
+    def step(carry, inp):
+        nav, prev, x, P, bias, C_lin, k, bad = carry
+        bth, bdv, hold, jump, jvar = inp
+        bth = bth - bias[:3] * dt
+        bdv = bdv - bias[3:] * dt
+        C_start = nav.C_bn @ jump
+        nav = NavState(C_start, nav.vel_enu_m_per_s, nav.lat0_rad, nav.lon0_rad,
+                       nav.dlat_rad, nav.dlon_rad, nav.height_m)
+        phi_inc, dv_sf = accumulate_increments(bth, bdv, prev[0], prev[1], config.coning_sculling)
+        nav = strapdown_update(nav, phi_inc, dv_sf, T, sd)
+
+        lat = nav.lat_rad
+        w_ie = earth.earth_rate_n(lat)
+        f_meas = nav.C_bn @ dv_sf / T
+        if config.linearise == "nominal":
+            held = hold > 0.5
+            C_lin = jnp.where(held, C_lin, nav.C_bn)
+            f_nom = -earth.gravity_n(lat, nav.height_m)
+            f_n = jnp.where(held, f_nom, f_meas)
+        else:
+            C_lin = nav.C_bn
+            f_n = f_meas
+        F = error_dynamics(C_lin, f_n, w_ie)
+        Phi = transition_matrix(F, T, config.discretisation)
+        if config.discretisation == "second-order":
+            Qc = jnp.diag(qdiag)
+            Qk = 0.5 * T * (Phi @ Qc @ Phi.T + Qc)
+        else:
+            Qk = jnp.diag(qdiag * T)
+        P = P + jnp.diag(phi_var_mask * jvar)
+        x, P = kf_predict(x, P, Phi, Qk)
+        x, P, _, _ = kf_update_velocity(x, P, nav.vel_enu_m_per_s, R, gain_mask)
+
+        # feedback
+        if fb > 0.0:
+            u = fb * x
+            C_new = dcm_from_rotvec(u[PHI]) @ nav.C_bn
+            v_new = nav.vel_enu_m_per_s - u[DV]
+            nav = NavState(C_new, v_new, nav.lat0_rad, nav.lon0_rad, nav.dlat_rad,
+                           nav.dlon_rad, nav.height_m)
+            bias = bias + u[6:]
+            x = x - u
+        ok = _finite_all(x, P)
+        bad = jnp.where((bad < 0) & ~ok, k, bad)
+        new_prev = (bth[-1], bdv[-1])
+        carry = (nav, new_prev, x, P, bias, C_lin, k + 1, bad)
+        if config.store_history:
+            out = dict(
+                bias=bias + x[6:],
+                sigma=jnp.sqrt(jnp.abs(jnp.diagonal(P))),
+                vel_enu_m_per_s=nav.vel_enu_m_per_s,
+            )
+        else:
+            out = None
+        return carry, out
+
+    carry0 = (nav0, prev0, jnp.zeros(N_STATES), P0, bias0, nav0.C_bn,
+              jnp.asarray(0), jnp.asarray(-1))
+    xs = (dtheta, dv, data.hold, data.jump, data.jump_phi_var_rad2)
+    carry, hist = checkpointed_scan(step, carry0, xs, chunk=config.checkpoint,
+                                    unroll=config.unroll)
+    nav, _, x, P, bias, _, _, bad = carry
+    total = bias + x[6:]
+    sig = jnp.sqrt(jnp.abs(jnp.diagonal(P)))
+    C_final = dcm_from_rotvec(x[PHI]) @ nav.C_bn
+    if hist is not None:
+        hist = dict(hist)
+        hist["t_s"] = T * jnp.arange(1, n_kf + 1, dtype=jnp.float64)
+    return KalmanResult(
+        gyro_bias_rad_per_s=total[:3],
+        accel_bias_m_per_s2=total[3:],
+        gyro_bias_sigma_rad_per_s=sig[EPS],
+        accel_bias_sigma_m_per_s2=sig[NAB],
+        P=P,
+        x=x,
+        C_bn=C_final,
+        vel_enu_m_per_s=nav.vel_enu_m_per_s - x[DV],
+        bad_step=bad,
+        history=hist,
+    )
+
+
+kalman_filter_jit = eqx.filter_jit(kalman_filter)
+
+
+def check_finite(result: KalmanResult, data: CalData, config: KalmanConfig, where: str = "") -> None:
+    """Raise :class:`NumericalError` naming the KF step and time if the filter went non-finite."""
+    bad = np.asarray(result.bad_step)
+    if bad.ndim == 0:
+        bad = bad[None]
+    for i, b in enumerate(bad):
+        if b >= 0:
+            t = (int(b) + 1) * config.kf_decimation * float(np.ravel(np.asarray(data.dt_s))[0])
+            batch = f" (batch item {i})" if bad.size > 1 else ""
+            raise NumericalError(
+                f"{where or 'calibration Kalman filter'}{batch}: state or covariance became "
+                f"non-finite at KF step {int(b)} (t = {t:.3f} s after the start); check the input "
+                "for NaN/Inf or huge values and the noise parameters"
+            )
+
+
+def check_cal_data(data: CalData) -> None:
+    """Precision and shape checks of a :class:`CalData` (raises PrecisionError / ConfigError)."""
+    require_float64(data.dtheta_rad, data.dv_m_per_s, data.C_bn0, what="calibration data")
+    n = data.dtheta_rad.shape[-2]
+    if n % data.hold.shape[-1] != 0:
+        raise ConfigError(
+            f"calibration data: {n} samples are not a multiple of {data.hold.shape[-1]} KF steps"
+        )
+
+
+# --------------------------------------------------------------------------------------------
+# building CalData from logs
+
+#: Above this mean angular rate over a KF step (rad/s) a log without segment metadata counts as
+#: rotating (0.5 deg/s: far above Earth rate, a navigation-grade bias and MEMS noise at 10 Hz).
+ROTATION_DETECT_RAD_PER_S = 0.5 * DEG
+
+
+def _relative_rotation(axis, angle_deg) -> np.ndarray:
+    """``C_b1b2`` of a rotation of the body by ``angle_deg`` about its own ``axis`` ("x", "-y", or
+    a 3-vector)."""
+    if isinstance(axis, str):
+        s = axis.strip().lower()
+        sign = -1.0 if s.startswith("-") else 1.0
+        s = s.lstrip("+-")
+        if s not in ("x", "y", "z"):
+            raise ConfigError(f"rotation axis must be x, y, z (optionally signed) or a 3-vector, "
+                              f"got {axis!r}")
+        a = sign * np.eye(3)[("x", "y", "z").index(s)]
+    else:
+        a = np.asarray(axis, np.float64).reshape(3)
+        if not np.linalg.norm(a) > 0:
+            raise ConfigError(f"rotation axis must be non-zero, got {axis!r}")
+        a = a / np.linalg.norm(a)
+    th = float(angle_deg) * DEG
+    k = np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
+    return np.eye(3) + np.sin(th) * k + (1.0 - np.cos(th)) * (k @ k)
+
+
+def _segment_dcm(seg) -> np.ndarray | None:
+    if seg is None or seg.roll_deg is None or seg.pitch_deg is None or seg.heading_deg is None:
+        return None
+    return dcm_from_euler_np(seg.roll_deg * DEG, seg.pitch_deg * DEG, seg.heading_deg * DEG)
+
+
+def dcm_from_euler_np(roll_rad, pitch_rad, heading_rad) -> np.ndarray:
+    """NumPy float64 ``C_bn = Rz(-heading) Rx(pitch) Ry(roll)`` (the :mod:`kfjax._rotation`
+    convention), independent of ``jax_enable_x64``."""
+    from ._rotation import dcm_from_euler
+
+    with jax.enable_x64(True):
+        return np.asarray(dcm_from_euler(roll_rad, pitch_rad, heading_rad), np.float64)
+
+
+def hold_flags(log, kf_decimation: int, n_kf: int) -> np.ndarray:
+    """(n_kf,) 1.0 for KF steps inside a static segment after its first step (see
+    :class:`CalData`).  Without segment metadata, static steps are found from the gyro rate."""
+    d = kf_decimation
+    t = np.asarray(log.t_s, np.float64)[: n_kf * d].reshape(n_kf, d)
+    t_end = t[:, -1]
+    T = d * log.dt_s
+    hold = np.zeros(n_kf)
+    statics = [s for s in log.segments if s.kind == "static"]
+    if statics:
+        tol = 1e-6 * log.dt_s
+        for s in statics:
+            inside = (t_end - T >= s.start_s - tol) & (t_end <= s.end_s + tol)
+            idx = np.flatnonzero(inside)
+            if idx.size:
+                hold[idx[1:]] = 1.0
+        return hold
+    dth, _ = log.increments()
+    w = np.linalg.norm(np.asarray(dth[: n_kf * d]).reshape(n_kf, d, 3).sum(1), axis=-1) / T
+    moving = w > ROTATION_DETECT_RAD_PER_S
+    pad = max(1, int(round(1.0 / T)))  # dilate by ~1 s on each side
+    if moving.any():
+        moving = np.convolve(moving.astype(float), np.ones(2 * pad + 1), "same") > 0
+    static = ~moving
+    first = np.concatenate([[True], ~static[:-1]]) & static
+    hold[static & ~first] = 1.0
+    return hold
+
+
+def cal_data_from_logs(
+    logs,
+    kf_decimation: int,
+    C_bn0,
+    rotations=None,
+    jump_sigma_deg: float = 0.0,
+) -> CalData:
+    """Build :class:`CalData` from one continuous log or several separate static logs.
+
+    **Arguments:**
+
+    - ``logs``: an :class:`~kfjax.ImuLog` or a sequence of them (same rate and site).  Several logs
+      are concatenated; at the first KF step of log j the body is rotated by the nominal relative
+      rotation from log j-1.
+    - ``kf_decimation``: IMU samples per KF step (each log is trimmed to a multiple).
+    - ``C_bn0``: initial attitude estimate (3, 3) at the start of the first log.
+    - ``rotations``: for several logs, ``[(axis, angle_deg), ...]`` (one per gap: the body rotated
+      by ``angle_deg`` about its own axis); default: from the logs' static-segment nominal attitudes
+      (``C_b1b2 = C_bn1^T C_bn2``).
+    - ``jump_sigma_deg``: 1-sigma (deg, per axis) of the relative rotation, added to the attitude
+      covariance at each jump.
+    """
+    from ._data import ImuLog
+
+    if isinstance(logs, ImuLog):
+        logs = [logs]
+    logs = list(logs)
+    if not logs:
+        raise ConfigError("calibration needs at least one log")
+    d = int(kf_decimation)
+    base = logs[0]
+    for lg in logs[1:]:
+        if abs(lg.rate_hz - base.rate_hz) > 1e-9 * base.rate_hz:
+            raise ConfigError(f"{lg.source}: rate {lg.rate_hz} Hz differs from {base.source}'s "
+                              f"{base.rate_hz} Hz; separate calibration logs must share the rate")
+    if rotations is not None and len(rotations) != len(logs) - 1:
+        raise ConfigError(f"{len(logs)} logs need {len(logs) - 1} relative rotation(s), got "
+                          f"{len(rotations)}")
+    dth_all, dv_all, hold_all, jump_all, jvar_all = [], [], [], [], []
+    for j, lg in enumerate(logs):
+        n_kf = lg.n_samples // d
+        if n_kf < 2:
+            raise ConfigError(f"{lg.source}: {lg.n_samples} samples are too short for the "
+                              f"calibration filter at {d} samples per KF step")
+        dth, dv = lg.increments()
+        dth_all.append(np.asarray(dth[: n_kf * d], np.float64))
+        dv_all.append(np.asarray(dv[: n_kf * d], np.float64))
+        hold = hold_flags(lg, d, n_kf)
+        jump = np.broadcast_to(np.eye(3), (n_kf, 3, 3)).copy()
+        jvar = np.zeros(n_kf)
+        if j > 0:
+            if rotations is not None:
+                R = _relative_rotation(*rotations[j - 1])
+            else:
+                prev_s = [s for s in logs[j - 1].segments if s.kind == "static"]
+                next_s = [s for s in lg.segments if s.kind == "static"]
+                C1 = _segment_dcm(prev_s[-1] if prev_s else None)
+                C2 = _segment_dcm(next_s[0] if next_s else None)
+                if C1 is None or C2 is None:
+                    raise ConfigError(
+                        f"{lg.source}: no nominal relative rotation from {logs[j - 1].source} "
+                        "(the logs carry no static-segment attitudes); give it, e.g. "
+                        "--rotation y,180 for 'x axis up, then x axis down'"
+                    )
+                R = C1.T @ C2
+            jump[0] = R
+            jvar[0] = (jump_sigma_deg * DEG) ** 2
+            hold[0] = 0.0
+        hold_all.append(hold)
+        jump_all.append(jump)
+        jvar_all.append(jvar)
+    f = lambda a: jnp.asarray(np.concatenate(a), jnp.float64)  # noqa: E731
+    return CalData(
+        dtheta_rad=f(dth_all),
+        dv_m_per_s=f(dv_all),
+        dt_s=jnp.asarray(base.dt_s, jnp.float64),
+        lat_rad=jnp.asarray(base.latitude_rad, jnp.float64),
+        lon_rad=jnp.asarray(base.longitude_rad, jnp.float64),
+        height_m=jnp.asarray(base.height_m, jnp.float64),
+        C_bn0=jnp.asarray(C_bn0, jnp.float64),
+        hold=f(hold_all),
+        jump=f(jump_all),
+        jump_phi_var_rad2=f(jvar_all),
+    )
+
+
+def kf_decimation_for(rate_hz: float, kf_rate_hz: float | None) -> int:
+    """IMU samples per KF step for a wanted KF rate (None: the IMU rate)."""
+    if kf_rate_hz is None:
+        return 1
+    if not (kf_rate_hz > 0):
+        raise ConfigError(f"KF rate must be positive, got {kf_rate_hz}")
+    d = int(round(rate_hz / kf_rate_hz))
+    if d < 1 or abs(d * kf_rate_hz - rate_hz) > 1e-6 * rate_hz:
+        raise ConfigError(f"KF rate {kf_rate_hz} Hz must divide the IMU rate {rate_hz} Hz")
+    return d
