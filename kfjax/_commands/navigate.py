@@ -1,0 +1,63 @@
+"""``kfjax navigate NAV.mcap``: pure-inertial navigation of a static log and its position error."""
+
+from __future__ import annotations
+
+import argparse
+
+from .._navigation import INIT_CHOICES, BiasCompensation, navigate_log, plot_navigation, series_at
+from .._strapdown import StrapdownConfig
+from ._common import save_figure, write_json
+
+HELP = """Navigate a static IMU log pure-inertially from rest at its site and report the horizontal
+position error (the site is the truth: the IMU did not move). The vertical channel is held.
+JSON keys: horizontal_rmse_m, horizontal_max_m, final_position_error_m [east, north],
+max_velocity_error_m_per_s, duration_s, nav_rate_hz, init, biases; with --series also
+series {t_s, east_m, north_m} at >= 1 Hz."""
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("navigate", help="pure-inertial navigation of a static log", description=HELP)
+    p.add_argument("nav", metavar="NAV.mcap", help="IMU log (native .mcap or PSINS .imu)")
+    p.add_argument("--biases", metavar="RESULT.json",
+                   help="compensate with the biases of a 'kfjax calibrate --json' result "
+                        "(gyro_bias_deg_per_h, accel_bias_ug)")
+    p.add_argument("--init", choices=INIT_CHOICES, default=None,
+                   help="initial attitude: truth (simulated logs; the default when present) or "
+                        "coarse (analytic alignment over the first static segment)")
+    p.add_argument("--decimation", type=int, default=1,
+                   help="IMU samples summed per navigation update (default 1: full rate)")
+    p.add_argument("--attitude-update", choices=("exact", "first-order"), default="exact",
+                   help="attitude integration: exact rotation vector (default) or the paper's "
+                        "first-order I + T w x")
+    p.add_argument("--json", metavar="OUT.json", help="write the result as JSON")
+    p.add_argument("--series", action="store_true",
+                   help="include the east/north error series (>= 1 Hz) in the JSON")
+    p.add_argument("--plot", metavar="OUT.png", help="plot the error, ground track and speed")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from .._io import load_log
+
+    log = load_log(args.nav)
+    init = args.init or ("truth" if log.truth is not None else "coarse")
+    biases = BiasCompensation.from_json_file(args.biases) if args.biases else BiasCompensation()
+    config = StrapdownConfig(decimation=args.decimation, attitude_update=args.attitude_update)
+    hist, summary = navigate_log(log, init=init, biases=biases, config=config)
+    result = {**summary.to_dict(), "init": init, "nav": str(args.nav),
+              "biases": {"gyro_bias_deg_per_h": list(biases.gyro_bias_deg_per_h),
+                         "accel_bias_ug": list(biases.accel_bias_ug)}}
+    if args.series:
+        result["series"] = series_at(hist)
+    print(f"{args.nav}: {summary.duration_s / 60:.1f} min at {summary.nav_rate_hz:g} Hz, init {init}")
+    print(f"  horizontal RMSE   {summary.horizontal_rmse_m:12.3f} m")
+    print(f"  horizontal max    {summary.horizontal_max_m:12.3f} m")
+    e, n = summary.final_position_error_m
+    print(f"  final error E, N  {e:12.3f} {n:12.3f} m")
+    print(f"  max speed error   {summary.max_velocity_error_m_per_s:12.5f} m/s")
+    if args.json:
+        write_json(args.json, result)
+    if args.plot:
+        fig = plot_navigation({"navigation": hist}, f"{args.nav} (init {init})")
+        save_figure(fig, args.plot)
+    return 0

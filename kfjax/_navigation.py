@@ -1,0 +1,175 @@
+"""Navigating a whole :class:`~kfjax.ImuLog`: initial state, bias compensation, error summary.
+
+This is the layer between the strapdown kernel (:mod:`kfjax._strapdown`) and the commands: it
+chooses the initial attitude (``"truth"`` from a simulated log's metadata, ``"coarse"`` from an
+analytic alignment over the first static window, or a given ``C_bn``), applies a bias compensation
+and summarises the horizontal position error against the known static site.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from pathlib import Path
+
+import jax.numpy as jnp
+import numpy as np
+
+from ._data import ImuLog
+from ._errors import ConfigError, FormatError
+from ._rotation import dcm_from_euler
+from ._strapdown import NavHistory, StrapdownConfig, navigate_jit, static_state
+from ._units import DEG, DEG_PER_H, UG
+
+INIT_CHOICES = ("truth", "coarse")
+
+
+@dataclasses.dataclass(frozen=True)
+class BiasCompensation:
+    """Gyro bias (deg/h) and accelerometer bias (micro-g) in body axes, subtracted from the IMU."""
+
+    gyro_bias_deg_per_h: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    accel_bias_ug: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    def si(self):
+        """``(gyro rad/s, accel m/s^2)`` as float64 arrays."""
+        return (np.asarray(self.gyro_bias_deg_per_h, float) * DEG_PER_H,
+                np.asarray(self.accel_bias_ug, float) * UG)
+
+    @classmethod
+    def from_json_file(cls, path) -> BiasCompensation:
+        """Read the calibration result JSON (``kfjax calibrate --json``): keys
+        ``gyro_bias_deg_per_h`` and ``accel_bias_ug`` (3 numbers each)."""
+        path = Path(path)
+        try:
+            data = json.loads(path.read_text())
+        except FileNotFoundError:
+            raise ConfigError(f"{path}: biases file not found") from None
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+            raise FormatError(f"{path}: not a readable JSON calibration result ({exc})") from None
+        vals = {}
+        for key in ("gyro_bias_deg_per_h", "accel_bias_ug"):
+            v = data.get(key) if isinstance(data, dict) else None
+            ok = isinstance(v, list) and len(v) == 3
+            if not ok or not all(isinstance(a, (int, float)) and math.isfinite(a) for a in v):
+                raise FormatError(
+                    f"{path}: key {key!r} must be a list of 3 finite numbers (as written by "
+                    "'kfjax calibrate --json')"
+                )
+            vals[key] = tuple(float(a) for a in v)
+        return cls(**vals)
+
+
+def initial_C_bn(log: ImuLog, init: str, *, window_s: float | None = None):
+    """Initial attitude ``C_bn`` for navigating ``log``.
+
+    ``"truth"``: the simulator's true initial attitude (a :class:`ConfigError` if the log has no
+    truth).  ``"coarse"``: analytic alignment (:func:`kfjax._align.coarse_align`) over the first
+    ``window_s`` seconds (default: the first static segment, else the whole log).
+    """
+    if init == "truth":
+        if log.truth is None:
+            raise ConfigError(
+                f"{log.source}: --init truth needs a simulated log with its truth; this log has "
+                "none (use --init coarse)"
+            )
+        r, p, h = log.truth.initial_roll_pitch_heading_deg
+        return dcm_from_euler(r * DEG, p * DEG, h * DEG)
+    if init == "coarse":
+        from ._align import coarse_align
+
+        return coarse_align(log, window_s=window_s).C_bn
+    raise ConfigError(f"unknown initialisation {init!r}; choose one of {', '.join(INIT_CHOICES)}")
+
+
+@dataclasses.dataclass(frozen=True)
+class NavigationSummary:
+    """Horizontal error of a static navigation (m), against the known site."""
+
+    horizontal_rmse_m: float
+    horizontal_max_m: float
+    final_position_error_m: tuple[float, float]
+    max_velocity_error_m_per_s: float
+    duration_s: float
+    nav_rate_hz: float
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+
+def navigate_log(
+    log: ImuLog,
+    *,
+    init: str = "truth",
+    C_bn0=None,
+    biases: BiasCompensation | None = None,
+    config: StrapdownConfig = StrapdownConfig(),
+) -> tuple[NavHistory, NavigationSummary]:
+    """Pure-inertial navigation over a static ``log`` from rest at its site.
+
+    ``C_bn0`` overrides ``init``.  Returns the per-update history and its error summary
+    (horizontal position error against the start, velocity error against zero).
+    """
+    C0 = initial_C_bn(log, init) if C_bn0 is None else jnp.asarray(C_bn0, jnp.float64)
+    dth, dv = log.increments()
+    if dth.shape[0] < config.decimation:
+        raise ConfigError(f"{log.source}: {dth.shape[0]} samples are too few to navigate")
+    bg, ba = (biases or BiasCompensation()).si()
+    s0 = static_state(C0, log.latitude_rad, log.longitude_rad, log.height_m)
+    _, hist = navigate_jit(jnp.asarray(dth), jnp.asarray(dv), log.dt_s, s0,
+                           jnp.asarray(bg), jnp.asarray(ba), config)
+    return hist, summarise(hist, log.dt_s * config.decimation)
+
+
+def summarise(hist: NavHistory, nav_dt_s: float) -> NavigationSummary:
+    pos = np.asarray(hist.pos_en_m)
+    vel = np.asarray(hist.vel_enu_m_per_s)
+    horiz = np.linalg.norm(pos, axis=1)
+    return NavigationSummary(
+        horizontal_rmse_m=float(np.sqrt(np.mean(horiz**2))),
+        horizontal_max_m=float(np.max(horiz)),
+        final_position_error_m=(float(pos[-1, 0]), float(pos[-1, 1])),
+        max_velocity_error_m_per_s=float(np.max(np.linalg.norm(vel, axis=1))),
+        duration_s=float(np.asarray(hist.t_s)[-1]),
+        nav_rate_hz=1.0 / nav_dt_s,
+    )
+
+
+def series_at(hist: NavHistory, max_spacing_s: float = 1.0) -> dict:
+    """The position error series decimated to at most ``max_spacing_s`` between points."""
+    t = np.asarray(hist.t_s)
+    dt = t[1] - t[0] if t.size > 1 else 1.0
+    step = max(1, int(math.floor(max_spacing_s / dt + 1e-9)))
+    idx = np.arange(step - 1, t.size, step)
+    if idx.size == 0 or idx[-1] != t.size - 1:
+        idx = np.append(idx, t.size - 1)
+    pos = np.asarray(hist.pos_en_m)
+    return {"t_s": t[idx].tolist(), "east_m": pos[idx, 0].tolist(),
+            "north_m": pos[idx, 1].tolist()}
+
+
+def plot_navigation(hists: dict[str, NavHistory], title: str):
+    """Figure: east/north error vs time, the ground track, and speed, one line per history."""
+    from ._commands._common import pyplot
+
+    plt = pyplot()
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.2))
+    for label, h in hists.items():
+        t_min = np.asarray(h.t_s) / 60
+        pos = np.asarray(h.pos_en_m)
+        vel = np.asarray(h.vel_enu_m_per_s)
+        step = max(1, t_min.size // 4000)
+        axes[0].plot(t_min[::step], np.linalg.norm(pos, axis=1)[::step], label=label)
+        axes[1].plot(pos[::step, 0], pos[::step, 1], label=label)
+        axes[2].plot(t_min[::step], np.linalg.norm(vel[:, :2], axis=1)[::step], label=label)
+    axes[0].set(xlabel="time (min)", ylabel="horizontal position error (m)")
+    axes[1].set(xlabel="east error (m)", ylabel="north error (m)", title="ground track")
+    axes[1].set_aspect("equal", adjustable="datalim")
+    axes[2].set(xlabel="time (min)", ylabel="horizontal speed error (m/s)")
+    for ax in axes:
+        ax.grid(True, alpha=0.3)
+    axes[0].legend()
+    fig.suptitle(title)
+    fig.tight_layout()
+    return fig
