@@ -334,7 +334,7 @@ def _scan_records(path: Path, src: str):
         except (McapError, ValueError, struct.error, EOFError, UnicodeDecodeError, KeyError,
                 IndexError, OverflowError, MemoryError, RuntimeError, zstandard.ZstdError) as exc:
             kind = type(exc).__name__
-            what = ("CRC check failed" if "crc" in str(exc).lower() or "CRC" in kind
+            what = ("corrupted (CRC check failed)" if "crc" in str(exc).lower() or "CRC" in kind
                     else "truncated or corrupted")
             raise FormatError(f"{src}: MCAP file is {what} ({kind}: {' '.join(str(exc).split())}"
                               f"); the data cannot be trusted: {_FIX_REWRITE} from the original "

@@ -25,8 +25,8 @@ Checks, in order:
    * gyro: median sample |omega| > ``GYRO_MAX_MEDIAN_RAD_PER_S`` (0.1 rad/s) -> "in deg/s?";
      the median over ``UNIT_WINDOW_S`` (10 s, shorter for short logs) window means of |omega|
      (noise averaged out) within a factor 1.6 of 57.3 x Earth rate *and* its angle to the
-     specific force
-     matching that of Earth rate (cos = sin L within 0.15) -> deg/s data labelled rad/s (a
+     specific force matching that of Earth rate (cos = sin L within 0.15) -> deg/s data
+     labelled rad/s (a
      navigation-grade gyro sees Earth rate; the direction test keeps MEMS biases of a similar
      size from tripping it);
 
@@ -196,16 +196,17 @@ def _check_units(log: ImuLog) -> None:
     kind_fix = "re-import with the other --kind (rate/increment)"
 
     # --- accelerometer
-    hints = []
-    if 0.8 <= f_med <= 1.25:
-        hints.append("in g? the data look like g, not m/s^2: import with --accel-unit g")
-    if log.kind == "rate" and 0.5 * g * dt <= f_med <= 2.0 * g * dt:
-        hints.append(f"the data look like velocity increments (m/s per sample) labelled as "
-                     f"rates: {kind_fix}")
-    if log.kind == "increment" and 0.5 * g / dt <= f_med <= 2.0 * g / dt:
-        hints.append(f"the data look like specific force (m/s^2) labelled as increments: "
-                     f"{kind_fix}")
-    if hints or not (0.5 * g <= f_med <= 2.0 * g):
+    plausible = 0.5 * g <= f_med <= 2.0 * g
+    if not plausible:
+        hints = []
+        if 0.8 <= f_med <= 1.25:
+            hints.append("in g? the data look like g, not m/s^2: import with --accel-unit g")
+        if log.kind == "rate" and 0.5 * g * dt <= f_med <= 2.0 * g * dt:
+            hints.append("the data look like velocity increments (m/s per sample) labelled as "
+                         f"rates: {kind_fix}")
+        if log.kind == "increment" and 0.5 * g / dt <= f_med <= 2.0 * g / dt:
+            hints.append("the data look like specific force (m/s^2) labelled as increments: "
+                         f"{kind_fix}")
         if not hints:
             hints.append("wrong unit or scale factor (raw counts? mg?); check --accel-unit")
         raw = f" (median sample {f_med * dt:.6g} m/s)" if log.kind == "increment" else ""

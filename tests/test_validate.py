@@ -1,0 +1,212 @@
+"""validate_log: every bad-input case of PIPELINE.md section 5 gives a one-line, specific error."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+
+import numpy as np
+import pytest
+
+from kfjax._data import ImuLog, Segment
+from kfjax._errors import DataError, FormatError
+from kfjax._units import DEG, DEG_PER_S, G0_M_PER_S2
+from kfjax._validate import validate_log
+
+W_IE = 7.2921151467e-5  # WGS-84 Earth rate, rad/s
+LAT_DEG = 34.0
+G_LOCAL = 9.7966  # about normal gravity at 34 N (only the order of magnitude matters here)
+
+
+def _c_bn(roll_deg, pitch_deg, heading_deg):
+    """C_bn = Rz(-heading) Rx(pitch) Ry(roll) (ENU/RFU), plain NumPy."""
+    r, p, h = np.radians([roll_deg, pitch_deg, heading_deg])
+    rz = np.array([[np.cos(-h), -np.sin(-h), 0], [np.sin(-h), np.cos(-h), 0], [0, 0, 1]])
+    rx = np.array([[1, 0, 0], [0, np.cos(p), -np.sin(p)], [0, np.sin(p), np.cos(p)]])
+    ry = np.array([[np.cos(r), 0, np.sin(r)], [0, 1, 0], [-np.sin(r), 0, np.cos(r)]])
+    return rz @ rx @ ry
+
+
+def static_log(n=30_000, rate_hz=100.0, kind="rate", att=(1.0, -2.0, 30.0), gyro_noise=1e-6,
+               accel_noise=1e-3, seed=0, source="static.mcap"):
+    """A static IMU: C_bn^T [0, W cos L, W sin L] and C_bn^T [0, 0, g] plus white noise."""
+    rng = np.random.default_rng(seed)
+    lat = LAT_DEG * DEG
+    c = _c_bn(*att)
+    w_b = c.T @ np.array([0.0, W_IE * math.cos(lat), W_IE * math.sin(lat)])
+    f_b = c.T @ np.array([0.0, 0.0, G_LOCAL])
+    gyro = w_b + gyro_noise * rng.standard_normal((n, 3))
+    accel = f_b + accel_noise * rng.standard_normal((n, 3))
+    dt = 1.0 / rate_hz
+    if kind == "increment":
+        gyro, accel = gyro * dt, accel * dt
+    t = np.arange(1, n + 1) * dt
+    return ImuLog(t_s=t, gyro=gyro, accel=accel, kind=kind, rate_hz=rate_hz, latitude_rad=lat,
+                  longitude_rad=108.9 * DEG, height_m=380.0, source=source)
+
+
+def _raises(exc, log, *needles):
+    with pytest.raises(exc) as info:
+        validate_log(log)
+    msg = str(info.value)
+    assert "\n" not in msg
+    for needle in needles:
+        assert needle in msg, (needle, msg)
+    return msg
+
+
+def test_good_static_logs_pass():
+    for kind in ("rate", "increment"):
+        log = static_log(kind=kind)
+        assert validate_log(log) is log
+
+
+def test_noise_free_constant_log_passes():
+    # every sample identical (a noise-free simulation): not "saturated", not wrong units
+    log = static_log(gyro_noise=0.0, accel_noise=0.0)
+    assert validate_log(log) is log
+
+
+def test_integer_arrays_become_float64():
+    log = static_log(n=500)
+    log = dataclasses.replace(log, t_s=np.arange(1, 501, dtype=np.int64), rate_hz=1.0)
+    out = validate_log(log)
+    assert out.t_s.dtype == np.float64
+
+
+def test_nan_and_inf_name_channel_sample_and_time():
+    log = static_log()
+    g = log.gyro.copy()
+    g[1234, 1] = np.nan
+    _raises(DataError, dataclasses.replace(log, gyro=g), "static.mcap", "gyro sample 1234",
+            "t=12.35 s", "NaN")
+    a = log.accel.copy()
+    a[77, 2] = np.inf
+    _raises(DataError, dataclasses.replace(log, accel=a), "accel sample 77", "Inf")
+    t = log.t_s.copy()
+    t[5] = np.nan
+    _raises(DataError, dataclasses.replace(log, t_s=t), "time sample 5", "NaN")
+
+
+def test_time_backwards_duplicate_and_gap():
+    log = static_log()
+    t = log.t_s.copy()
+    t[500], t[501] = t[501], t[500]
+    _raises(DataError, dataclasses.replace(log, t_s=t), "time goes backwards at sample 501",
+            "t=5.01 s")
+    t = log.t_s.copy()
+    t[900] = t[899]
+    _raises(DataError, dataclasses.replace(log, t_s=t), "duplicate time stamp at sample 900")
+    keep = np.ones(log.n_samples, bool)
+    keep[2000:2003] = False  # three samples missing: a 4-period gap
+    gapped = dataclasses.replace(log, t_s=log.t_s[keep], gyro=log.gyro[keep],
+                                 accel=log.accel[keep])
+    _raises(DataError, gapped, "gap of 0.04 s", "before sample 2000")
+
+
+def test_rate_inconsistent_with_time_stamps():
+    log = static_log()
+    _raises(DataError, dataclasses.replace(log, rate_hz=98.0), "disagrees with the stated rate",
+            "98 Hz", "100 Hz")
+
+
+def test_accel_in_g():
+    log = static_log()
+    _raises(DataError, dataclasses.replace(log, accel=log.accel / G0_M_PER_S2), "accel",
+            "in g?", "--accel-unit g")
+
+
+def test_rate_increment_mixups():
+    log = static_log()
+    dt = log.dt_s
+    as_rates = dataclasses.replace(log, gyro=log.gyro * dt, accel=log.accel * dt)
+    _raises(DataError, as_rates, "increments", "labelled as rates", "--kind")
+    as_incr = dataclasses.replace(log, kind="increment")
+    _raises(DataError, as_incr, "labelled as increments", "--kind")
+
+
+def test_gyro_in_deg_per_s_navigation_grade():
+    # deg/s numbers labelled rad/s: 57.3 x Earth rate, pointing like Earth rate
+    log = static_log()
+    msg = _raises(DataError, dataclasses.replace(log, gyro=log.gyro / DEG_PER_S), "gyro",
+                  "in deg/s?", "--gyro-unit deg/s")
+    assert "57" in msg
+    # the same for increment data (per-second values are compared)
+    inc = static_log(kind="increment")
+    _raises(DataError, dataclasses.replace(inc, gyro=inc.gyro / DEG), "in deg/s?")
+
+
+def test_gyro_in_deg_per_s_mems():
+    # MEMS gyro with a 0.7 deg/s bias (imucal example) in deg/s labelled rad/s: > 0.1 rad/s
+    log = static_log(gyro_noise=0.05)
+    bias_deg_s = np.array([-0.60, -0.37, 0.06])
+    _raises(DataError, dataclasses.replace(log, gyro=log.gyro / DEG + bias_deg_s), "in deg/s?",
+            "implausible")
+
+
+def test_short_turntable_rotation_and_mems_bias_pass():
+    # 180 deg about z at 9 deg/s for 20 s inside a 300 s log (rad/s): must not look like deg/s
+    log = static_log()
+    g = log.gyro.copy()
+    g[14_000:16_000, 2] += 9.0 * DEG_PER_S
+    assert validate_log(dataclasses.replace(log, gyro=g)).n_samples == log.n_samples
+    # a MEMS bias of 57 x Earth rate in a direction unlike Earth rate's (horizontal): rad/s data
+    bias = 57.3 * W_IE * np.array([1.0, 0.0, 0.0])
+    validate_log(dataclasses.replace(log, gyro=log.gyro + bias))
+
+
+def test_saturated_run():
+    log = static_log()
+    rng = np.random.default_rng(3)
+    a = log.accel.copy()
+    a[10_000:12_000] += rng.normal(0.0, 8.0, size=(2000, 3))  # strong vibration
+    clip = 2.0 * G0_M_PER_S2
+    a = np.clip(a, -clip, clip)
+    a[11_000:11_030, 2] = clip  # a clipped stretch
+    _raises(DataError, dataclasses.replace(log, accel=a), "accel axis z is saturated",
+            "consecutive samples", "clipped")
+    # the same vibration without a clipped run passes
+    b = log.accel.copy()
+    b[10_000:12_000] += rng.normal(0.0, 8.0, size=(2000, 3))
+    validate_log(dataclasses.replace(log, accel=b))
+
+
+def test_metadata_errors():
+    log = static_log()
+    _raises(FormatError, dataclasses.replace(log, latitude_rad=math.nan), "latitude is missing",
+            "--latitude-deg")
+    _raises(FormatError, dataclasses.replace(log, latitude_rad=95 * DEG), "outside +-90 deg")
+    _raises(FormatError, dataclasses.replace(log, rate_hz=math.nan), "sample rate")
+    _raises(FormatError, dataclasses.replace(log, rate_hz=0.0), "sample rate", "--rate-hz")
+    _raises(FormatError, dataclasses.replace(log, kind="counts"), "sample kind")
+    _raises(FormatError, dataclasses.replace(log, body_frame="FRD"), "body frame", "RFU")
+
+
+def test_empty_and_shapes():
+    log = static_log()
+    empty = dataclasses.replace(log, t_s=np.empty(0), gyro=np.empty((0, 3)),
+                                accel=np.empty((0, 3)))
+    _raises(DataError, empty, "no samples")
+    _raises(FormatError, dataclasses.replace(log, gyro=log.gyro[:-1]), "shapes disagree")
+    _raises(FormatError, dataclasses.replace(log, accel=log.accel[:, :2]), "shapes disagree")
+
+
+def test_segments_checked():
+    log = static_log()
+    ok = dataclasses.replace(log, segments=(Segment("p1", "static", 0.0, 100.0, 0, 0, 0),))
+    validate_log(ok)
+    bad = dataclasses.replace(log, segments=(Segment("p1", "static", 500.0, 600.0),))
+    _raises(FormatError, bad, "segment 'p1'", "outside the data")
+    back = dataclasses.replace(log, segments=(Segment("p1", "static", 50.0, 10.0),))
+    _raises(FormatError, back, "start < end")
+
+
+def test_fast_on_a_million_samples():
+    log = static_log(n=1_000_000)
+    best = math.inf
+    for _ in range(2):
+        t0 = time.perf_counter()
+        validate_log(log)
+        best = min(best, time.perf_counter() - t0)
+    assert best < 1.0, best
