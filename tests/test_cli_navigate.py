@@ -1,0 +1,80 @@
+"""End-to-end CLI: simulate -> navigate (JSON, series, plot, biases), the demo, bad input."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from kfjax import _earth as earth
+from kfjax.cli import main
+from kfjax._units import DEG, UG
+
+
+@pytest.fixture(scope="module")
+def bias_only_log(tmp_path_factory):
+    d = tmp_path_factory.mktemp("nav")
+    path = d / "static.mcap"
+    rc = main(["simulate", "static", "--out", str(path), "--set", "duration_s=600",
+               "--set", "rate_hz=20", "--set", "latitude_deg=34", "--set", "heading_deg=0",
+               "--set", "errors=none", "--set", "accel_bias_ug=0,100,0"])
+    assert rc == 0
+    return path
+
+
+def test_navigate_json_series_and_plot(bias_only_log, tmp_path, capsys):
+    out, png = tmp_path / "nav.json", tmp_path / "nav.png"
+    rc = main(["navigate", str(bias_only_log), "--json", str(out), "--series", "--plot", str(png)])
+    assert rc == 0
+    res = json.loads(out.read_text())
+    for key in ("horizontal_rmse_m", "horizontal_max_m", "final_position_error_m",
+                "max_velocity_error_m_per_s", "duration_s", "series"):
+        assert key in res
+    assert res["duration_s"] == pytest.approx(600.0)
+    # A 100 micro-g bias on body y (north at heading 0): after 10 min the north error is
+    # R nab / g (1 - cos w_s t) (Schuler), to 1% (Foucault coupling is 0.04% here).
+    lat = 34 * DEG
+    r_m = float(earth.radii(lat)[0])
+    g = float(earth.normal_gravity(lat, 480.0))
+    w_s = np.sqrt(g / r_m)
+    expected_north = r_m * 100 * UG / g * (1 - np.cos(w_s * 600))
+    assert res["final_position_error_m"][1] == pytest.approx(expected_north, rel=1e-2)
+    s = res["series"]
+    assert len(s["t_s"]) == len(s["east_m"]) == len(s["north_m"])
+    assert np.max(np.diff(s["t_s"])) <= 1.0 + 1e-9 and s["t_s"][-1] == pytest.approx(600.0)
+    assert png.stat().st_size > 10_000
+    assert "horizontal RMSE" in capsys.readouterr().out
+
+
+def test_navigate_with_biases_file(bias_only_log, tmp_path):
+    cal = tmp_path / "cal.json"
+    cal.write_text(json.dumps({"method": "manual", "gyro_bias_deg_per_h": [0, 0, 0],
+                               "accel_bias_ug": [0, 100, 0]}))
+    out = tmp_path / "nav.json"
+    assert main(["navigate", str(bias_only_log), "--biases", str(cal), "--json", str(out)]) == 0
+    res = json.loads(out.read_text())
+    assert res["horizontal_max_m"] < 1e-3  # compensated exactly: an error-free IMU again
+
+
+def test_navigate_bad_biases_file(bias_only_log, tmp_path, capsys):
+    cal = tmp_path / "cal.json"
+    cal.write_text(json.dumps({"gyro_bias_deg_per_h": [0, 0], "accel_bias_ug": [0, 0, 0]}))
+    assert main(["navigate", str(bias_only_log), "--biases", str(cal)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "gyro_bias_deg_per_h" in err
+
+
+def test_navigate_missing_file(tmp_path, capsys):
+    assert main(["navigate", str(tmp_path / "nope.mcap")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("kfjax:") and "nope.mcap" in err and "\n" not in err
+
+
+def test_demo_quick(tmp_path, capsys):
+    assert main(["demo", "--quick", "--out", str(tmp_path / "demo")]) == 0
+    res = json.loads((tmp_path / "demo" / "demo.json").read_text())
+    nav = res["navigation"]
+    assert set(nav) >= {"uncompensated (x = 0)", "true biases (direct floor)"}
+    assert (tmp_path / "demo" / "demo.png").exists()
+    assert (tmp_path / "demo" / "calibration.mcap").exists()
