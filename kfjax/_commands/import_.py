@@ -17,6 +17,7 @@ import argparse
 from pathlib import Path
 
 from .._importers import ACCEL_UNITS, BODY_FRAME_TO_RFU, GYRO_UNITS, TIME_UNITS
+from .._units import G0_M_PER_S2
 
 _EPILOG = "Bad input exits with status 2 and a one-line 'kfjax: ...' message naming the fix."
 
@@ -140,7 +141,7 @@ def register(subparsers) -> None:
     cs.add_argument("--gyro-unit", required=True, choices=list(GYRO_UNITS),
                     help="rad/s, deg/s, deg/h (rates) or rad, deg (increments)")
     cs.add_argument("--accel-unit", required=True, choices=list(ACCEL_UNITS),
-                    help="m/s^2, g (rates; g = 9.7803267715 m/s^2) or m/s (increments)")
+                    help=f"m/s^2, g (rates; g = {G0_M_PER_S2} m/s^2) or m/s (increments)")
     cs.add_argument("--kind", choices=["rate", "increment"], default=None,
                     help="sample kind (default: from the units; must agree with them)")
     cs.add_argument("--time-column", metavar="NAME", help="time stamp column (end of interval)")
