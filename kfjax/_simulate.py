@@ -323,18 +323,26 @@ class ImuErrorModel:
 # ------------------------------------------------------------------------------------------------
 
 
+#: Series of the GM Allan variance for small x: sum_{n>=3} (-1)^(n+1) (2^n - 4) / n! x^(n-2).
+_GM_SERIES = tuple((-1) ** (n + 1) * (2**n - 4) / math.factorial(n) for n in range(3, 13))
+
+
 def gauss_markov_allan_variance(tau_s, correlation_time_s, variance=1.0):
     """Allan variance of a first-order Gauss-Markov rate with stationary ``variance``.
 
-    ``AVAR(tau) = (2 s^2 / x) [1 - (3 - 4 e^-x + e^-2x) / (2 x)]``, ``x = tau / T``; for small x a
-    series is used (``(2/3) s^2 x (1 - x/4 + ...)``) to avoid cancellation.  Units: ``variance``'s.
+    ``AVAR(tau) = (2 s^2 / x) [1 - (3 - 4 e^-x + e^-2x) / (2 x)]``, ``x = tau / T``
+    (-> ``(2/3) s^2 x`` for small x, ``2 s^2 / x`` for large x).  For x < 0.1 the Taylor series
+    ``s^2 (2x/3 - x^2/2 + 7x^3/30 - ...)`` (10 terms) replaces the cancelling closed form; both
+    are accurate to ~1e-13.  Units: ``variance``'s.
     """
     x = np.asarray(tau_s, dtype=np.float64) / correlation_time_s
-    small = x < 1e-3
+    small = x < 0.1
     xs = np.where(small, 1.0, x)
     big = 2.0 / xs * (1.0 - (3.0 - 4.0 * np.exp(-xs) + np.exp(-2.0 * xs)) / (2.0 * xs))
-    series = (2.0 / 3.0) * x * (1.0 - x / 4.0 + 7.0 * x**2 / 120.0)
-    return variance * np.where(small, series, big)
+    series = np.zeros_like(x)
+    for c in reversed(_GM_SERIES):
+        series = series * x + c
+    return variance * np.where(small, series * x, big)
 
 
 @functools.lru_cache(maxsize=64)
