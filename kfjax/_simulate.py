@@ -5,22 +5,23 @@ Everything here is plain NumPy float64; nothing depends on ``jax_enable_x64`` (t
 
 **The true (error-free) IMU** sits on a static base or a single-axis turntable fixed to the Earth.
 The navigation frame n is local-level ENU at the site, the body frame b is RFU.  On a static base
-``w_ib^b = C_bn^T w_ie^n`` with ``w_ie^n = [0, W cos L, W sin L]`` and ``f^b = C_bn^T [0, 0, g(L, h)]``
-(WGS-84 normal gravity), so the increments are exactly ``w dt`` and ``f dt``.  During a turntable
-rotation about the body axis ``a`` (unit vector), ``C_bn(t) = C_bn0 exp(theta(t) [a x])``; this is
-exact relative to the Earth-fixed n frame, and Earth rotation enters only through ``w_ie^b``:
+``w_ib^b = C_bn^T w_ie^n`` with ``w_ie^n = [0, W cos L, W sin L]`` and
+``f^b = C_bn^T [0, 0, g(L, h)]`` (WGS-84 normal gravity), so the increments are exactly ``w dt``
+and ``f dt``.  During a turntable rotation about the body axis ``a`` (unit vector),
+``C_bn(t) = C_bn0 exp(theta(t) [a x])``; this is exact relative to the Earth-fixed n frame, and
+Earth rotation enters only through ``w_ie^b``:
 
     w_ib^b(t) = C_bn(t)^T w_ie^n + theta'(t) a,     f^b(t) = C_bn(t)^T [0, 0, g].
 
 The angle profile is ``theta(t) = A (u - sin(2 pi u) / (2 pi))``, ``u = t / T`` (T the rotation
 duration, A the angle): rate and angular acceleration are zero at both ends, the mean rate is
 ``A / T`` and the peak rate ``2 A / T`` (at ``u = 1/2``).  The increments over each sample interval
-are the exact integrals of ``w_ib^b`` and ``f^b``: the table part ``a (theta(t_k) - theta(t_{k-1}))``
-in closed form, the Earth-rate and gravity parts via ``exp(-theta [a x]) u = u cos(theta) -
-sin(theta) (a x u) + (1 - cos(theta)) (a . u) a`` with the integrals of ``cos theta``,
-``sin theta`` and ``2 sin^2(theta/2)`` by 6-node Gauss-Legendre quadrature (segment boundaries fall
-on sample boundaries, so every interval is inside one smooth piece; the quadrature error is far below
-float64 rounding).
+are the exact integrals of ``w_ib^b`` and ``f^b``: the table part
+``a (theta(t_k) - theta(t_{k-1}))`` in closed form, the Earth-rate and gravity parts via
+``exp(-theta [a x]) u = u cos(theta) - sin(theta) (a x u) + (1 - cos(theta)) (a . u) a`` with the
+integrals of ``cos theta``, ``sin theta`` and ``2 sin^2(theta/2)`` by 6-node Gauss-Legendre
+quadrature (segment boundaries fall on sample boundaries, so every interval is inside one smooth
+piece; the quadrature error is far below float64 rounding).
 
 **Sample layout** (:mod:`kfjax._data`): ``t_s[k] = (k + 1) / rate_hz`` is the end of interval k,
 the log starts at t = 0 with the initial attitude.  ``sample_kind="increment"`` stores
@@ -41,13 +42,13 @@ with ``b_k = b_const + b_BI,k + b_RRW,k`` (total bias, held constant over the in
   degrees of freedom scaled to unit variance (kurtosis ``3 + 6 / (nu - 4)`` for nu > 4): the paper's
   "irregular noise", with the same variance and Allan deviation as the Gaussian;
 * bias instability B (``gyro_bias_instability_deg_per_h``, ``accel_bias_instability_ug``) in the
-  flicker convention of IEEE 952: the Allan deviation has a flat floor of ``0.664 B``.  Flicker noise
-  is approximated by a sum of first-order Gauss-Markov processes with correlation times one per
-  half decade from ``lo / sqrt(10)`` to ``hi`` (``bias_instability_tau_range_s = (lo, hi)``), with
-  non-negative weights fitted (NNLS) so that the analytic Allan deviation equals ``0.664 B`` within
-  0.5 % for ``lo <= tau <= hi``.  A GM process with stationary variance s^2 and correlation time T
-  has ``AVAR(tau) = (2 s^2 / x) [1 - (3 - 4 e^-x + e^-2x) / (2 x)]``, ``x = tau / T``; it is
-  discretised exactly, ``b_{k+1} = e^{-dt/T} b_k + s sqrt(1 - e^{-2 dt/T}) w_k``, and started from
+  flicker convention of IEEE 952: the Allan deviation has a flat floor of ``0.664 B``.  Flicker
+  noise is approximated by a sum of first-order Gauss-Markov processes with correlation times one
+  per half decade from ``lo / sqrt(10)`` to ``hi`` (``bias_instability_tau_range_s = (lo, hi)``),
+  with non-negative weights fitted (NNLS) so that the analytic Allan deviation equals ``0.664 B``
+  within 0.5 % for ``lo <= tau <= hi``.  A GM process with stationary variance s^2 and
+  correlation time T has ``AVAR(tau) = (2 s^2 / x) [1 - (3 - 4 e^-x + e^-2x) / (2 x)]``,
+  ``x = tau / T``; it is discretised exactly, ``b_{k+1} = e^{-dt/T} b_k + s sqrt(1 - e^{-2 dt/T}) w_k``, and started from
   its stationary distribution (so the log has no transient);
 * rate random walk K (``gyro_rrw_deg_per_h_per_sqrt_h``, ``accel_rrw_ug_per_sqrt_s``):
   ``b_RRW,k = sum_{j<=k} K sqrt(dt) w_j`` (zero before the first sample; ``AVAR = K^2 tau / 3``);
@@ -58,9 +59,16 @@ with ``b_k = b_const + b_BI,k + b_RRW,k`` (total bias, held constant over the in
   rounded to whole quanta and differenced, so the residual is carried from sample to sample (true
   quantisation noise, error variance ``q^2 / 12 = Q^2``); the counter starts at a random phase in
   ``[-q/2, q/2)``, so the quantised running sum stays within one quantum of the unquantised one.
+  The ``3 Q^2 / tau^2`` law assumes a busy (dithered) input, e.g. white noise of at least q/2 per
+  sample; a quiet static input gives a correlated sawtooth error instead, as a real sensor does.
 
 **Random streams.**  ``seed`` (an int >= 0) feeds a :class:`numpy.random.SeedSequence`; every noise
 term has its own child stream, so switching one term on or off leaves the others' draws unchanged.
+A scenario's seed spawns three streams: the bias draw (of :func:`paper_error_model` /
+:func:`psins_error_model`), the first (calibration) log's noise, the navigation log's noise.
+
+**Speed**: 720,000 samples x 6 channels take ~0.3 s with white noise and biases, ~2 s with
+every term on (8 GM processes per channel for bias instability).
 """
 
 from __future__ import annotations
@@ -136,7 +144,7 @@ _SI_FACTOR = {
     "gyro_quantization_arcsec": ARCSEC,
     "accel_quantization_m_per_s": 1.0,
 }
-#: Keys of the ``fit`` object of ``kfjax allan --json`` that :meth:`ImuErrorModel.from_allan_fit` reads.
+#: Keys of the ``fit`` object of ``kfjax allan --json`` read by ``ImuErrorModel.from_allan_fit``.
 ALLAN_FIT_KEYS = (
     "arw_deg_per_sqrt_h",
     "gyro_bias_instability_deg_per_h",
@@ -175,8 +183,8 @@ class ImuErrorModel:
     - ``accel_bias_ug``: constant accelerometer bias, micro-g (g = ``G0_M_PER_S2``).
     - ``arw_deg_per_sqrt_h``: angle random walk (gyro white rate noise density), deg/sqrt(h).
     - ``vrw_ug_per_sqrt_hz``: velocity random walk (accel white noise density), micro-g/sqrt(Hz).
-    - ``gyro_bias_instability_deg_per_h``, ``accel_bias_instability_ug``: bias instability B (flicker
-      convention: Allan floor 0.664 B), deg/h and micro-g.
+    - ``gyro_bias_instability_deg_per_h``, ``accel_bias_instability_ug``: bias instability B
+      (flicker convention: Allan floor 0.664 B), deg/h and micro-g.
     - ``bias_instability_tau_range_s``: ``(lo, hi)`` seconds, the averaging-time band where the
       Allan deviation is flat at 0.664 B (default (10, 10000)); the GM correlation times span
       ``lo / sqrt(10)`` .. ``hi``.
@@ -185,7 +193,8 @@ class ImuErrorModel:
     - ``gyro_quantization_arcsec``: quantisation-noise coefficient Q (IEEE 952, AVAR = 3 Q^2 /
       tau^2), arcsec; the angle-increment quantum is sqrt(12) Q.
     - ``accel_quantization_m_per_s``: the same for velocity increments, m/s.
-    - ``heavy_tail_dof``: None (Gaussian white noise) or nu > 2: unit-variance Student-t white noise.
+    - ``heavy_tail_dof``: None (Gaussian white noise) or nu > 2: unit-variance Student-t white
+      noise.
     """
 
     gyro_bias_deg_per_h: Axis = 0.0
@@ -250,7 +259,7 @@ class ImuErrorModel:
 
     @classmethod
     def from_dict(cls, d: dict) -> ImuErrorModel:
-        """Inverse of :meth:`to_dict`; missing keys take their defaults, unknown keys are an error."""
+        """Inverse of :meth:`to_dict`; missing keys take defaults, unknown keys are an error."""
         if not isinstance(d, dict):
             raise ConfigError(f"IMU error model: expected a dict, got {type(d).__name__}")
         names = cls.field_names()
@@ -296,9 +305,8 @@ class ImuErrorModel:
     # -- SI views ---------------------------------------------------------------------------
     def vector_si(self, name: str) -> np.ndarray:
         """The per-axis term ``name`` as a float64 (3,) array in SI units."""
-        return np.broadcast_to(np.asarray(getattr(self, name), dtype=np.float64), (3,)) * _SI_FACTOR[
-            name
-        ]
+        value = np.broadcast_to(np.asarray(getattr(self, name), dtype=np.float64), (3,))
+        return value * _SI_FACTOR[name]
 
     @property
     def gyro_bias_rad_per_s(self) -> np.ndarray:
@@ -422,7 +430,8 @@ def _white(rng: np.random.Generator, n: int, nu: float | None) -> np.ndarray:
     return rng.standard_t(nu, (n, 3)) * math.sqrt((nu - 2.0) / nu)
 
 
-def _gm_sum(rng: np.random.Generator, n: int, dt: float, sigma_b: np.ndarray, tau_range) -> np.ndarray:
+def _gm_sum(rng: np.random.Generator, n: int, dt: float, sigma_b: np.ndarray,
+            tau_range) -> np.ndarray:
     """Sum of stationary GM processes (rate units of ``sigma_b``), shape (n, 3)."""
     from scipy.signal import lfilter
 
@@ -554,7 +563,7 @@ def _parse_axis(axis) -> tuple[np.ndarray, Any]:
             vec = []
         if len(vec) != 3:
             raise ConfigError(
-                f"rotation_axis: expected x, y, z (optionally with a sign) or 3 numbers, got {axis!r}"
+                f"rotation_axis: expected x, y, z (optionally signed) or 3 numbers, got {axis!r}"
             )
         axis = vec
     vec = np.asarray(axis, dtype=np.float64)
@@ -565,8 +574,9 @@ def _parse_axis(axis) -> tuple[np.ndarray, Any]:
 
 
 def smooth_rotation_angle(t_s, duration_s: float, angle_rad: float):
-    """Turntable angle profile ``theta(t) = A (u - sin(2 pi u) / (2 pi))``, ``u = t / T``, clipped to
-    [0, T]: zero rate and acceleration at both ends, mean rate ``A / T``, peak rate ``2 A / T``."""
+    """Turntable angle profile ``theta(t) = A (u - sin(2 pi u) / (2 pi))``, ``u = t / T``, t
+    clipped to [0, T]: zero rate and acceleration at both ends, mean rate ``A / T``, peak rate
+    ``2 A / T``."""
     u = np.clip(np.asarray(t_s, dtype=np.float64) / duration_s, 0.0, 1.0)
     return angle_rad * (u - np.sin(2.0 * np.pi * u) / (2.0 * np.pi))
 
@@ -696,7 +706,8 @@ def _generate(
         sl = slice(n_static1, n_static1 + n_rot)
         rate_g[sl] = (u_g * mean_cos - np.cross(axis, u_g) * mean_sin
                       + np.dot(axis, u_g) * axis * mean_1mc + axis * (dth / dt))
-        rate_a[sl] = u_a * mean_cos - np.cross(axis, u_a) * mean_sin + np.dot(axis, u_a) * axis * mean_1mc
+        rate_a[sl] = (u_a * mean_cos - np.cross(axis, u_a) * mean_sin
+                      + np.dot(axis, u_a) * axis * mean_1mc)
 
     # Errors.
     terms, q_streams = _error_terms(errors, n, dt, ss)
@@ -949,7 +960,9 @@ def simulate_two_position(
     except (TypeError, ValueError):
         angle = float("nan")
     if not math.isfinite(angle):
-        raise ConfigError(f"rotation_angle_deg: expected a finite angle, got {rotation_angle_deg!r}")
+        raise ConfigError(
+            f"rotation_angle_deg: expected a finite angle, got {rotation_angle_deg!r}"
+        )
     ss = _scenario_streams(seed)[_stream]
     extra = {"scenario": "two-position", "seed": int(seed)} if _extra is None else _extra
     return _generate(
@@ -1071,7 +1084,8 @@ def simulate_psins_two_position(
     truth_rate_hz: float = 10.0,
 ) -> ImuLog:
     """PSINS ``test_align_two_position.m`` (PIPELINE.md section 3): 100 Hz at 34 N, 116 E, 480 m;
-    140 s static, a 180 deg yaw turn in 20 s (about body z, level attitude, heading 0), 140 s static.
+    140 s static, a 180 deg yaw turn in 20 s (about body z, level attitude, heading 0), 140 s
+    static.
 
     ``errors`` default :func:`psins_error_model` (biases drawn from ``seed`` with sigma 0.01 deg/h
     and 100 micro-g, ARW 1e-4 deg/sqrt(h), VRW 1 micro-g/sqrt(Hz)).  The filter's initial attitude

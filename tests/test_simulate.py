@@ -199,7 +199,7 @@ def test_white_noise_allan_arw_vrw(seed):
 
 def test_gauss_markov_allan_formula():
     # limits: (2/3) s^2 x for small x, 2 s^2 / x for large x; continuity at the series switch
-    assert gauss_markov_allan_variance(1e-6, 1.0, 2.0) == pytest.approx(2.0 * 2 / 3 * 1e-6, rel=1e-5)
+    assert gauss_markov_allan_variance(1e-6, 1.0, 2.0) == pytest.approx(4 / 3 * 1e-6, rel=1e-5)
     assert gauss_markov_allan_variance(1e4, 1.0, 2.0) == pytest.approx(2 * 2.0 / 1e4, rel=1e-3)
     # the closed form in 50-digit decimal arithmetic, across the small-x series switch
     import decimal
@@ -311,8 +311,8 @@ def test_quantisation_integer_quanta_and_carried_residual():
     # with sigma = q / 2 per sample (Widrow); here it raises sigma(0.1 s) by 41 % over white alone.
     arw = 0.002
     sigma = arw * DEG_PER_SQRT_H * math.sqrt(0.1)
-    only_q = ImuErrorModel(arw_deg_per_sqrt_h=arw, gyro_quantization_arcsec=2 * sigma / math.sqrt(12)
-                           / ARCSEC)
+    q_coef = 2 * sigma / math.sqrt(12) / ARCSEC  # IEEE Q (arcsec) of a quantum 2 sigma
+    only_q = ImuErrorModel(arw_deg_per_sqrt_h=arw, gyro_quantization_arcsec=q_coef)
     taus = [0.1, 0.2, 0.5]
     ref = analytic_allan_deviation(only_q, taus)["gyro_deg_per_h"] * DEG_PER_H
     white = analytic_allan_deviation(ImuErrorModel(arw_deg_per_sqrt_h=arw), taus)["gyro_deg_per_h"]
@@ -414,7 +414,8 @@ def test_cli_writes_files_that_read_back(tmp_path, capsys):
     from kfjax._mcap import read_log
 
     out = tmp_path / "s.mcap"
-    rc = cli.main(["simulate", "static", "--out", str(out), "--seed", "2", "--set", "duration_s=30",
+    rc = cli.main(["simulate", "static", "--out", str(out), "--seed", "2",
+                   "--set", "duration_s=30",
                    "--set", "rate_hz=10", "--set", "errors=none", "--set",
                    "accel_bias_ug=0,100,0", "--set", "heading_deg=30"])
     assert rc == 0

@@ -31,11 +31,13 @@ _COMMON_KEYS = {
     "latitude_deg": ("deg", "site latitude (north positive)"),
     "longitude_deg": ("deg", "site longitude (east positive)"),
     "height_m": ("m", "site height above the WGS-84 ellipsoid"),
-    "roll_deg": ("deg", "initial roll (kfjax Euler convention, C_bn = Rz(-heading) Rx(pitch) Ry(roll))"),
+    "roll_deg": ("deg", "initial roll (C_bn = Rz(-heading) Rx(pitch) Ry(roll), kfjax convention)"),
     "pitch_deg": ("deg", "initial pitch"),
     "heading_deg": ("deg", "initial heading (clockwise from north)"),
-    "sample_kind": ("", "increment (dtheta rad, dv m/s per sample; default) or rate (rad/s, m/s^2)"),
-    "truth_rate_hz": ("Hz", "rate of the stored truth series (attitude, total biases); default 10"),
+    "sample_kind": ("", "increment (dtheta rad, dv m/s per sample; default) or rate "
+                    "(rad/s, m/s^2)"),
+    "truth_rate_hz": ("Hz", "rate of the stored truth series (attitude, total biases), "
+                      "default 10"),
 }
 _TWO_POSITION_KEYS = {
     "static1_s": ("s", "first static position"),
@@ -149,7 +151,8 @@ def register(subparsers) -> None:
     p.add_argument("--seed", type=int, default=0, metavar="N",
                    help="random seed (int >= 0; drives the bias draw and the noise; default 0)")
     p.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
-                   help="scenario or error-model setting (repeatable, applied in order; keys below)")
+                   help="scenario or error-model setting (repeatable, applied in order; "
+                   "keys below)")
     p.add_argument("--noise", metavar="FIT.json",
                    help="take the noise terms from a 'kfjax allan --json' fit")
     p.set_defaults(func=run)
