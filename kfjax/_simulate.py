@@ -48,8 +48,9 @@ with ``b_k = b_const + b_BI,k + b_RRW,k`` (total bias, held constant over the in
   with non-negative weights fitted (NNLS) so that the analytic Allan deviation equals ``0.664 B``
   within 0.5 % for ``lo <= tau <= hi``.  A GM process with stationary variance s^2 and
   correlation time T has ``AVAR(tau) = (2 s^2 / x) [1 - (3 - 4 e^-x + e^-2x) / (2 x)]``,
-  ``x = tau / T``; it is discretised exactly, ``b_{k+1} = e^{-dt/T} b_k + s sqrt(1 - e^{-2 dt/T}) w_k``, and started from
-  its stationary distribution (so the log has no transient);
+  ``x = tau / T``; it is discretised exactly,
+  ``b_{k+1} = e^{-dt/T} b_k + s sqrt(1 - e^{-2 dt/T}) w_k``, and started from its stationary
+  distribution (so the log has no transient);
 * rate random walk K (``gyro_rrw_deg_per_h_per_sqrt_h``, ``accel_rrw_ug_per_sqrt_s``):
   ``b_RRW,k = sum_{j<=k} K sqrt(dt) w_j`` (zero before the first sample; ``AVAR = K^2 tau / 3``);
 * quantisation (``gyro_quantization_arcsec``, ``accel_quantization_m_per_s``): the IEEE 952
