@@ -934,9 +934,6 @@ def simulate_two_position(
     seed: int = 0,
     sample_kind: str = "increment",
     truth_rate_hz: float = 10.0,
-    _stream: int = _CAL_STREAM,
-    _extra: dict | None = None,
-    _names: tuple[str, str, str] = ("position1", "rotation", "position2"),
 ) -> ImuLog:
     """One continuous two-position log: static, a turntable rotation about a BODY axis, static.
 
@@ -950,6 +947,19 @@ def simulate_two_position(
     that); ``C_bn(t) = C_bn0 exp(theta(t) [a x])``.  Segments: "position1" (static, initial
     attitude), "rotation" (axis, angle), "position2" (static, attitude after the turn).
     """
+    return _two_position(
+        static1_s=static1_s, rotation_s=rotation_s, static2_s=static2_s,
+        rotation_axis=rotation_axis, rotation_angle_deg=rotation_angle_deg, rate_hz=rate_hz,
+        latitude_deg=latitude_deg, longitude_deg=longitude_deg, height_m=height_m,
+        roll_deg=roll_deg, pitch_deg=pitch_deg, heading_deg=heading_deg, errors=errors, seed=seed,
+        sample_kind=sample_kind, truth_rate_hz=truth_rate_hz,
+        extra={"scenario": "two-position", "seed": int(seed)},
+    )
+
+
+def _two_position(*, static1_s, rotation_s, static2_s, rotation_axis, rotation_angle_deg, rate_hz,
+                  latitude_deg, longitude_deg, height_m, roll_deg, pitch_deg, heading_deg, errors,
+                  seed, sample_kind, truth_rate_hz, extra: dict) -> ImuLog:
     rate = _check_rate(rate_hz)
     lat, lon, h = _check_site(latitude_deg, longitude_deg, height_m)
     n1 = _n_samples("static1_s", static1_s, rate, allow_zero=True)
@@ -964,13 +974,13 @@ def simulate_two_position(
         raise ConfigError(
             f"rotation_angle_deg: expected a finite angle, got {rotation_angle_deg!r}"
         )
-    ss = _scenario_streams(seed)[_stream]
-    extra = {"scenario": "two-position", "seed": int(seed)} if _extra is None else _extra
+    ss = _scenario_streams(seed)[_CAL_STREAM]
     return _generate(
         rate_hz=rate, latitude_deg=lat, longitude_deg=lon, height_m=h, roll_deg=roll_deg,
         pitch_deg=pitch_deg, heading_deg=heading_deg, n_static1=n1, n_rot=nr, n_static2=n2,
         axis=axis, axis_label=label, angle_rad=angle * DEG, errors=errors, ss=ss,
-        sample_kind=sample_kind, truth_rate_hz=truth_rate_hz, segment_names=_names, extra=extra,
+        sample_kind=sample_kind, truth_rate_hz=truth_rate_hz,
+        segment_names=("position1", "rotation", "position2"), extra=extra,
     )
 
 
@@ -1040,11 +1050,11 @@ def simulate_paper(
     common = dict(rate_hz=rate_hz, latitude_deg=latitude_deg, longitude_deg=longitude_deg,
                   height_m=height_m, errors=errors, seed=seed, sample_kind=sample_kind,
                   truth_rate_hz=truth_rate_hz)
-    cal = simulate_two_position(
+    cal = _two_position(
         static1_s=static1_s, rotation_s=rotation_s, static2_s=static2_s,
         rotation_axis=rotation_axis, rotation_angle_deg=rotation_angle_deg, roll_deg=roll_deg,
-        pitch_deg=pitch_deg, heading_deg=heading_deg, _stream=_CAL_STREAM,
-        _extra={"scenario": "paper", "role": "calibration", "seed": int(seed)}, **common,
+        pitch_deg=pitch_deg, heading_deg=heading_deg,
+        extra={"scenario": "paper", "role": "calibration", "seed": int(seed)}, **common,
     )
     rate = _check_rate(rate_hz)
     lat, lon, h = _check_site(latitude_deg, longitude_deg, height_m)
@@ -1102,10 +1112,10 @@ def simulate_psins_two_position(
         "psins_initial_attitude_error_deg": list(PSINS_INITIAL_ATTITUDE_ERROR_DEG),
         "psins_velocity_noise_m_per_s": PSINS_VELOCITY_NOISE_M_PER_S,
     }
-    return simulate_two_position(
+    return _two_position(
         static1_s=static1_s, rotation_s=rotation_s, static2_s=static2_s,
         rotation_axis=rotation_axis, rotation_angle_deg=rotation_angle_deg, rate_hz=rate_hz,
         latitude_deg=latitude_deg, longitude_deg=longitude_deg, height_m=height_m,
         roll_deg=roll_deg, pitch_deg=pitch_deg, heading_deg=heading_deg, errors=errors, seed=seed,
-        sample_kind=sample_kind, truth_rate_hz=truth_rate_hz, _extra=extra,
+        sample_kind=sample_kind, truth_rate_hz=truth_rate_hz, extra=extra,
     )
