@@ -1,0 +1,295 @@
+"""The KF-based numerical function F of the paper (Section 3.4, Algorithm 2; PIPELINE.md 2.4).
+
+``F(theta; D_cal, D_nav, config)`` -> horizontal position RMSE (m):
+
+1. **Calibration pass** over ``D_cal``: the bias compensation starts at ``x`` (theta's six biases in
+   scaled units, ``[eps (deg/h), nab (micro-g)]``, body axes) and the closed-loop two-position KF
+   (:func:`kfjax._kalman.kalman_filter`) runs over the data; ``b(theta) = x + KF corrections``.
+   Skipped in the ``direct`` ablation (``b = x``).
+2. **Navigation pass** over ``D_nav``: the initial attitude by ``init`` -- ``"truth"`` (given),
+   ``"coarse"`` (TRIAD over the first ``align_samples`` samples, compensated by ``b``) or ``"fine"``
+   (the KF with biases held over that window, compensated by ``b``) -- then pure strapdown
+   navigation (:func:`kfjax._strapdown.navigate`) compensated by ``b`` from the known static position;
+   the residuals ``r_k = [dp_E, dp_N]`` (m) at every ``residual_stride``-th navigation step.
+3. ``F = sqrt(mean_k |r_k|^2)`` (our reading of the garbled eq. 17; what the paper's tables report).
+
+theta is a pytree: a (6,) array, or :class:`LossParams` with the biases and optional KF noise
+parameters in log form (``log_noise = {"arw": log(rad/sqrt(s)), "vrw": ..., "vel_meas_density": ...,
+"gyro_bias_rw": ..., "accel_bias_rw": ...}``, replacing those fields of the data's
+:class:`~kfjax._kalman.KalmanNoise`), so noise stays positive by construction.
+
+Data are arrays (:class:`LossData`, a pytree: ``jax.vmap`` over data sets of equal length with
+``in_axes``), the configuration is static (:class:`LossConfig`).  ``loss`` is jit-able end to end,
+differentiable with ``jax.grad`` (both scans are checkpointed, nested sqrt(T)) and ``jax.jacfwd``.
+"""
+
+from __future__ import annotations
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ._align import coarse_align
+from ._errors import ConfigError, NumericalError
+from ._kalman import (
+    CalData,
+    KalmanConfig,
+    KalmanNoise,
+    cal_data_from_logs,
+    kalman_filter,
+    kf_decimation_for,
+)
+from ._strapdown import StrapdownConfig, navigate, require_float64, static_state
+from ._units import DEG, DEG_PER_H, UG
+
+#: Noise fields theta may carry in log form.
+LOG_NOISE_FIELDS = ("arw", "vrw", "vel_meas_density", "gyro_bias_rw", "accel_bias_rw")
+#: Scale of x: deg/h (gyro) and micro-g (accelerometer) to SI.
+X_SCALE_SI = np.array([DEG_PER_H] * 3 + [UG] * 3)
+
+
+class LossParams(eqx.Module):
+    """theta: ``x`` (6,) biases in scaled units (deg/h, micro-g) and optional ``log_noise``."""
+
+    x: jax.Array
+    log_noise: dict | None = None
+
+
+class NavData(eqx.Module):
+    """Navigation data as arrays: increments (N, 3), ``dt_s``, the site, ``C_bn0`` (the truth
+    attitude for ``init="truth"``; ignored otherwise)."""
+
+    dtheta_rad: jax.Array
+    dv_m_per_s: jax.Array
+    dt_s: jax.Array
+    lat_rad: jax.Array
+    lon_rad: jax.Array
+    height_m: jax.Array
+    C_bn0: jax.Array
+
+
+class LossData(eqx.Module):
+    """Everything F reads: ``cal`` (:class:`CalData`), ``nav`` (:class:`NavData`), ``noise``
+    (:class:`KalmanNoise`), ``nav_align`` (:class:`CalData` of the navigation alignment window, for
+    ``init="fine"``; else None)."""
+
+    cal: CalData
+    nav: NavData
+    noise: KalmanNoise
+    nav_align: CalData | None = None
+
+
+class LossConfig(eqx.Module):
+    """Static configuration of F: ``kalman`` (:class:`KalmanConfig`), ``nav``
+    (:class:`StrapdownConfig`, its ``decimation`` the navigation rate), ``init`` ("truth", "coarse",
+    "fine"), ``direct`` (skip the calibration pass), ``align_samples`` (IMU samples of the
+    navigation alignment window), ``residual_stride`` (keep every n-th navigation step),
+    ``fine_kalman`` (:class:`KalmanConfig` of the fine alignment)."""
+
+    kalman: KalmanConfig = KalmanConfig(kf_decimation=20)
+    nav: StrapdownConfig = StrapdownConfig(decimation=20)
+    init: str = eqx.field(static=True, default="truth")
+    direct: bool = eqx.field(static=True, default=False)
+    align_samples: int = eqx.field(static=True, default=0)
+    residual_stride: int = eqx.field(static=True, default=1)
+    fine_kalman: KalmanConfig = KalmanConfig(kf_decimation=20, estimate_biases=False)
+
+    def __check_init__(self):
+        if self.init not in ("truth", "coarse", "fine"):
+            raise ConfigError(f"init must be truth, coarse or fine, got {self.init!r}")
+        if self.init != "truth" and self.align_samples < 2:
+            raise ConfigError("init coarse/fine needs align_samples >= 2 (the alignment window)")
+
+
+def _split_theta(theta):
+    if isinstance(theta, LossParams):
+        return jnp.asarray(theta.x), theta.log_noise
+    return jnp.asarray(theta), None
+
+
+def _apply_log_noise(noise: KalmanNoise, log_noise) -> KalmanNoise:
+    if not log_noise:
+        return noise
+    for k, v in log_noise.items():
+        if k not in LOG_NOISE_FIELDS:
+            raise ConfigError(f"log_noise: unknown field {k!r}; expected one of {LOG_NOISE_FIELDS}")
+        noise = eqx.tree_at(lambda m, k=k: getattr(m, k), noise, jnp.exp(v))
+    return noise
+
+
+def calibrated_biases(theta, data: LossData, config: LossConfig):
+    """``b(theta)``: the biases (SI, (3,), (3,)) after the calibration pass (or ``x`` if direct)."""
+    x, log_noise = _split_theta(theta)
+    b0 = x * X_SCALE_SI
+    if config.direct:
+        return b0[:3], b0[3:]
+    noise = _apply_log_noise(data.noise, log_noise)
+    res = kalman_filter(data.cal, noise, config.kalman, b0[:3], b0[3:])
+    return res.gyro_bias_rad_per_s, res.accel_bias_m_per_s2
+
+
+def _nav_attitude(bg, ba, data: LossData, config: LossConfig):
+    nav = data.nav
+    if config.init == "truth":
+        return nav.C_bn0
+    n = config.align_samples
+    dt = nav.dt_s
+    w = jnp.sum(nav.dtheta_rad[:n], 0) / (n * dt) - bg
+    f = jnp.sum(nav.dv_m_per_s[:n], 0) / (n * dt) - ba
+    C = coarse_align(f, w, nav.lat_rad, nav.height_m)
+    if config.init == "coarse":
+        return C
+    cal = eqx.tree_at(lambda c: c.C_bn0, data.nav_align, C)
+    noise = eqx.tree_at(lambda m: m.phi0_sigma_rad, data.noise, jnp.array([0.5, 0.5, 1.0]) * DEG)
+    res = kalman_filter(cal, noise, config.fine_kalman, bg, ba)
+    return res.C_bn
+
+
+def residuals(theta, data: LossData, config: LossConfig) -> jax.Array:
+    """Horizontal position errors ``r_k = [east, north]`` (m), shape (n_kept, 2)."""
+    bg, ba = calibrated_biases(theta, data, config)
+    C0 = _nav_attitude(bg, ba, data, config)
+    nav = data.nav
+    initial = static_state(C0, nav.lat_rad, nav.lon_rad, nav.height_m)
+    _, hist = navigate(nav.dtheta_rad, nav.dv_m_per_s, nav.dt_s, initial, bg, ba, config.nav)
+    return hist.pos_en_m[config.residual_stride - 1 :: config.residual_stride]
+
+
+def residual_vector(theta, data: LossData, config: LossConfig) -> jax.Array:
+    """The residuals flattened and scaled by ``1/sqrt(n_kept)``, so ``sum(r^2) = F^2`` (m)."""
+    r = residuals(theta, data, config)
+    return r.reshape(-1) / jnp.sqrt(r.shape[0])
+
+
+def loss(theta, data: LossData, config: LossConfig) -> jax.Array:
+    """F(theta) = horizontal position RMSE (m) of the navigation pass; see the module docstring."""
+    r = residuals(theta, data, config)
+    return jnp.sqrt(jnp.mean(jnp.sum(r**2, axis=-1)))
+
+
+loss_jit = eqx.filter_jit(loss)
+loss_and_grad_jit = eqx.filter_jit(jax.value_and_grad(loss))
+jacfwd_jit = eqx.filter_jit(jax.jacfwd(loss))
+residual_vector_jit = eqx.filter_jit(residual_vector)
+
+
+def build_loss_data(
+    cal_logs,
+    nav_log,
+    init: str = "truth",
+    kf_rate_hz: float | None = 10.0,
+    nav_rate_hz: float | None = 10.0,
+    noise: KalmanNoise | None = None,
+    rotations=None,
+    jump_sigma_deg: float = 0.0,
+    align_window_s: float = 300.0,
+    direct: bool = False,
+    residual_stride: int = 1,
+    feedback: float = 1.0,
+    cal_init: str | None = None,
+    checkpoint="auto",
+) -> tuple[LossData, LossConfig]:
+    """Arrays and static configuration of F from logs.
+
+    **Arguments:** ``cal_logs`` (one continuous two-position log or several static logs),
+    ``nav_log`` (a static navigation log), ``init`` (navigation initial attitude: "truth",
+    "coarse", "fine"), ``kf_rate_hz`` / ``nav_rate_hz`` (None: the IMU rate), ``noise`` (KF noise,
+    default :meth:`KalmanNoise.from_human`), ``rotations``/``jump_sigma_deg`` (separate logs),
+    ``align_window_s`` (navigation alignment window, s), ``direct``, ``residual_stride``,
+    ``feedback``, ``cal_init`` (initial attitude of the calibration pass, default ``init``),
+    ``checkpoint`` (both scans).
+    """
+    from ._align import initial_attitude
+    from ._data import ImuLog
+    from ._kalman import dcm_from_euler_np
+
+    logs = [cal_logs] if isinstance(cal_logs, ImuLog) else list(cal_logs)
+    noise = KalmanNoise.from_human() if noise is None else noise
+    cal_init = init if cal_init is None else cal_init
+    with jax.enable_x64(True):
+        C_cal = initial_attitude(logs[0], cal_init, noise=noise)
+        d_kf = kf_decimation_for(logs[0].rate_hz, kf_rate_hz)
+        cal = cal_data_from_logs(logs, d_kf, C_cal, rotations, jump_sigma_deg)
+        d_nav = kf_decimation_for(nav_log.rate_hz, nav_rate_hz)
+        dth, dv = nav_log.increments()
+        n = (nav_log.n_samples // d_nav) * d_nav
+        if nav_log.truth is not None:
+            r, p, h = nav_log.truth.initial_roll_pitch_heading_deg
+            C_nav = dcm_from_euler_np(r * DEG, p * DEG, h * DEG)
+        elif init == "truth":
+            raise ConfigError(f"{nav_log.source}: --init truth needs simulated data with a truth "
+                              "record; use --init coarse or fine")
+        else:
+            C_nav = np.eye(3)
+        nav = NavData(
+            dtheta_rad=jnp.asarray(dth[:n], jnp.float64),
+            dv_m_per_s=jnp.asarray(dv[:n], jnp.float64),
+            dt_s=jnp.asarray(nav_log.dt_s, jnp.float64),
+            lat_rad=jnp.asarray(nav_log.latitude_rad, jnp.float64),
+            lon_rad=jnp.asarray(nav_log.longitude_rad, jnp.float64),
+            height_m=jnp.asarray(nav_log.height_m, jnp.float64),
+            C_bn0=jnp.asarray(C_nav, jnp.float64),
+        )
+        align_samples = 0
+        nav_align = None
+        d_fine = kf_decimation_for(nav_log.rate_hz, kf_rate_hz)
+        if init != "truth":
+            align_samples = int(round(align_window_s * nav_log.rate_hz)) // d_fine * d_fine
+            if align_samples < 10 * d_fine or align_samples > n:
+                from ._errors import DataError
+
+                raise DataError(
+                    f"{nav_log.source}: too short to align: the {align_window_s:g} s alignment "
+                    f"window holds {align_samples} samples of {n} (need >= {10 * d_fine})"
+                )
+            if init == "fine":
+                m = align_samples // d_fine
+                hold = np.ones(m)
+                hold[0] = 0.0
+                nav_align = CalData(
+                    dtheta_rad=nav.dtheta_rad[:align_samples], dv_m_per_s=nav.dv_m_per_s[:align_samples],
+                    dt_s=nav.dt_s, lat_rad=nav.lat_rad, lon_rad=nav.lon_rad, height_m=nav.height_m,
+                    C_bn0=jnp.eye(3), hold=jnp.asarray(hold),
+                    jump=jnp.broadcast_to(jnp.eye(3), (m, 3, 3)), jump_phi_var_rad2=jnp.zeros(m),
+                )
+    config = LossConfig(
+        kalman=KalmanConfig(kf_decimation=d_kf, feedback=feedback, checkpoint=checkpoint),
+        nav=StrapdownConfig(decimation=d_nav, checkpoint=checkpoint),
+        init=init,
+        direct=direct,
+        align_samples=align_samples,
+        residual_stride=residual_stride,
+        fine_kalman=KalmanConfig(kf_decimation=d_fine, estimate_biases=False,
+                                 checkpoint=checkpoint),
+    )
+    return LossData(cal=cal, nav=nav, noise=noise, nav_align=nav_align), config
+
+
+def check_loss_inputs(theta, data: LossData) -> None:
+    """Precision checks of F's inputs (PrecisionError on float32 or x64 off)."""
+    x, _ = _split_theta(theta)
+    require_float64(x, data.cal.dtheta_rad, data.nav.dtheta_rad, what="loss F input")
+
+
+def evaluate(theta, data: LossData, config: LossConfig, gradient: bool = True):
+    """F and (optionally) its gradient with respect to ``x``, checked for finiteness.
+
+    Returns ``(loss_m, gradient (6,) or None)``; raises :class:`NumericalError` if either is
+    non-finite, naming the parameter.
+    """
+    check_loss_inputs(theta, data)
+    if gradient:
+        val, g = loss_and_grad_jit(theta, data, config)
+        g = np.asarray(g.x if isinstance(g, LossParams) else g)
+    else:
+        val, g = loss_jit(theta, data, config), None
+    val = float(val)
+    x, _ = _split_theta(theta)
+    if not np.isfinite(val) or (g is not None and not np.all(np.isfinite(g))):
+        raise NumericalError(
+            f"loss F at x = {np.asarray(x).tolist()} (deg/h, micro-g) is non-finite "
+            f"(F = {val}, gradient = {None if g is None else g.tolist()}): the calibration "
+            "filter or navigation diverged; check the data and x"
+        )
+    return val, g
