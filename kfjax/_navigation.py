@@ -18,11 +18,10 @@ import numpy as np
 
 from ._data import ImuLog
 from ._errors import ConfigError, FormatError
-from ._rotation import dcm_from_euler
 from ._strapdown import NavHistory, StrapdownConfig, navigate_jit, static_state
-from ._units import DEG, DEG_PER_H, UG
+from ._units import DEG_PER_H, UG
 
-INIT_CHOICES = ("truth", "coarse")
+INIT_CHOICES = ("truth", "coarse", "fine")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -62,25 +61,15 @@ class BiasCompensation:
 
 
 def initial_C_bn(log: ImuLog, init: str, *, window_s: float | None = None):
-    """Initial attitude ``C_bn`` for navigating ``log``.
+    """Initial attitude ``C_bn`` for navigating ``log``: ``"truth"`` (the simulator's true initial
+    attitude; a :class:`ConfigError` if the log has none), ``"coarse"`` (analytic alignment) or
+    ``"fine"`` (the KF with the biases held) over the first static segment or ``window_s``.
+    See :func:`kfjax._align.initial_attitude`."""
+    from ._align import initial_attitude
 
-    ``"truth"``: the simulator's true initial attitude (a :class:`ConfigError` if the log has no
-    truth).  ``"coarse"``: analytic alignment (:func:`kfjax._align.coarse_align`) over the first
-    ``window_s`` seconds (default: the first static segment, else the whole log).
-    """
-    if init == "truth":
-        if log.truth is None:
-            raise ConfigError(
-                f"{log.source}: --init truth needs a simulated log with its truth; this log has "
-                "none (use --init coarse)"
-            )
-        r, p, h = log.truth.initial_roll_pitch_heading_deg
-        return dcm_from_euler(r * DEG, p * DEG, h * DEG)
-    if init == "coarse":
-        from ._align import coarse_align
-
-        return coarse_align(log, window_s=window_s).C_bn
-    raise ConfigError(f"unknown initialisation {init!r}; choose one of {', '.join(INIT_CHOICES)}")
+    if init not in INIT_CHOICES:
+        raise ConfigError(f"unknown initialisation {init!r}; choose one of {', '.join(INIT_CHOICES)}")
+    return jnp.asarray(initial_attitude(log, init, window_s=window_s), jnp.float64)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -93,9 +82,15 @@ class NavigationSummary:
     max_velocity_error_m_per_s: float
     duration_s: float
     nav_rate_hz: float
+    nav_start_s: float = 0.0
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
+
+
+#: Default alignment window (s) for ``init="coarse"|"fine"``: long enough for a gyrocompass
+#: heading on a navigation-grade IMU, short enough that a quasi-static vehicle has not re-settled.
+DEFAULT_ALIGN_WINDOW_S = 300.0
 
 
 def navigate_log(
@@ -105,24 +100,47 @@ def navigate_log(
     C_bn0=None,
     biases: BiasCompensation | None = None,
     config: StrapdownConfig = StrapdownConfig(),
+    align_window_s: float = DEFAULT_ALIGN_WINDOW_S,
 ) -> tuple[NavHistory, NavigationSummary]:
     """Pure-inertial navigation over a static ``log`` from rest at its site.
 
-    ``C_bn0`` overrides ``init``.  Returns the per-update history and its error summary
-    (horizontal position error against the start, velocity error against zero).
+    ``init="truth"`` (or a given ``C_bn0``) navigates from the first sample.  ``"coarse"`` and
+    ``"fine"`` first align over ``align_window_s`` seconds at the start of the log (at most the
+    first static segment) and navigate from the *end* of that window: on a real, quasi-static
+    vehicle the attitude settles by milliradians over half an hour, so an attitude averaged over a
+    long window is not the attitude at the start (measured on the PSINS laser-gyro log: fine
+    alignment over the first 300 s gives 2.4 km after 25 min, the whole-log window tens of km).
+
+    Returns the per-update history (times from the navigation start) and its error summary
+    (horizontal position error against the start, velocity error against zero), whose
+    ``nav_start_s`` says where navigation began.
     """
-    C0 = initial_C_bn(log, init) if C_bn0 is None else jnp.asarray(C_bn0, jnp.float64)
+    start_s = 0.0
+    if C_bn0 is not None:
+        C0 = jnp.asarray(C_bn0, jnp.float64)
+    elif init == "truth":
+        C0 = initial_C_bn(log, init)
+    else:
+        window = float(align_window_s)
+        statics = log.static_segments()
+        if statics:
+            window = min(window, statics[0].end_s - (float(log.t_s[0]) - log.dt_s))
+        C0 = initial_C_bn(log, init, window_s=window)
+        t_first = float(log.t_s[0]) - log.dt_s
+        start_s = window
+        log = log.slice_time(t_first + window, float("inf"))
     dth, dv = log.increments()
-    if dth.shape[0] < config.decimation:
-        raise ConfigError(f"{log.source}: {dth.shape[0]} samples are too few to navigate")
+    if dth.shape[0] < max(2, config.decimation):
+        raise ConfigError(f"{log.source}: {dth.shape[0]} samples are too few to navigate"
+                          + (f" after the {start_s:g} s alignment window" if start_s else ""))
     bg, ba = (biases or BiasCompensation()).si()
     s0 = static_state(C0, log.latitude_rad, log.longitude_rad, log.height_m)
     _, hist = navigate_jit(jnp.asarray(dth), jnp.asarray(dv), log.dt_s, s0,
                            jnp.asarray(bg), jnp.asarray(ba), config)
-    return hist, summarise(hist, log.dt_s * config.decimation)
+    return hist, summarise(hist, log.dt_s * config.decimation, start_s)
 
 
-def summarise(hist: NavHistory, nav_dt_s: float) -> NavigationSummary:
+def summarise(hist: NavHistory, nav_dt_s: float, nav_start_s: float = 0.0) -> NavigationSummary:
     pos = np.asarray(hist.pos_en_m)
     vel = np.asarray(hist.vel_enu_m_per_s)
     horiz = np.linalg.norm(pos, axis=1)
@@ -133,6 +151,7 @@ def summarise(hist: NavHistory, nav_dt_s: float) -> NavigationSummary:
         max_velocity_error_m_per_s=float(np.max(np.linalg.norm(vel, axis=1))),
         duration_s=float(np.asarray(hist.t_s)[-1]),
         nav_rate_hz=1.0 / nav_dt_s,
+        nav_start_s=nav_start_s,
     )
 
 

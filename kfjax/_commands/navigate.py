@@ -4,14 +4,21 @@ from __future__ import annotations
 
 import argparse
 
-from .._navigation import INIT_CHOICES, BiasCompensation, navigate_log, plot_navigation, series_at
+from .._navigation import (
+    DEFAULT_ALIGN_WINDOW_S,
+    INIT_CHOICES,
+    BiasCompensation,
+    navigate_log,
+    plot_navigation,
+    series_at,
+)
 from .._strapdown import StrapdownConfig
 from ._common import save_figure, write_json
 
 HELP = """Navigate a static IMU log pure-inertially from rest at its site and report the horizontal
 position error (the site is the truth: the IMU did not move). The vertical channel is held.
 JSON keys: horizontal_rmse_m, horizontal_max_m, final_position_error_m [east, north],
-max_velocity_error_m_per_s, duration_s, nav_rate_hz, init, biases; with --series also
+max_velocity_error_m_per_s, duration_s, nav_rate_hz, nav_start_s, init, biases; with --series also
 series {t_s, east_m, north_m} at >= 1 Hz."""
 
 
@@ -22,8 +29,13 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="compensate with the biases of a 'kfjax calibrate --json' result "
                         "(gyro_bias_deg_per_h, accel_bias_ug)")
     p.add_argument("--init", choices=INIT_CHOICES, default=None,
-                   help="initial attitude: truth (simulated logs; the default when present) or "
-                        "coarse (analytic alignment over the first static segment)")
+                   help="initial attitude: truth (simulated logs; the default when present), "
+                        "coarse (analytic alignment over the first static segment; the default "
+                        "otherwise) or fine (the KF with the biases held); coarse and fine align "
+                        "over --align-s at the start and navigate from the end of that window")
+    p.add_argument("--align-s", type=float, default=DEFAULT_ALIGN_WINDOW_S, metavar="S",
+                   help=f"alignment window for --init coarse|fine (default {DEFAULT_ALIGN_WINDOW_S:g}"
+                        " s, at most the first static segment)")
     p.add_argument("--decimation", type=int, default=1,
                    help="IMU samples summed per navigation update (default 1: full rate)")
     p.add_argument("--attitude-update", choices=("exact", "first-order"), default="exact",
@@ -43,13 +55,16 @@ def run(args) -> int:
     init = args.init or ("truth" if log.truth is not None else "coarse")
     biases = BiasCompensation.from_json_file(args.biases) if args.biases else BiasCompensation()
     config = StrapdownConfig(decimation=args.decimation, attitude_update=args.attitude_update)
-    hist, summary = navigate_log(log, init=init, biases=biases, config=config)
+    hist, summary = navigate_log(log, init=init, biases=biases, config=config,
+                                 align_window_s=args.align_s)
     result = {**summary.to_dict(), "init": init, "nav": str(args.nav),
               "biases": {"gyro_bias_deg_per_h": list(biases.gyro_bias_deg_per_h),
                          "accel_bias_ug": list(biases.accel_bias_ug)}}
     if args.series:
         result["series"] = series_at(hist)
-    print(f"{args.nav}: {summary.duration_s / 60:.1f} min at {summary.nav_rate_hz:g} Hz, init {init}")
+    start = f" from t = {summary.nav_start_s:g} s" if summary.nav_start_s else ""
+    print(f"{args.nav}: {summary.duration_s / 60:.1f} min at {summary.nav_rate_hz:g} Hz{start}, "
+          f"init {init}")
     print(f"  horizontal RMSE   {summary.horizontal_rmse_m:12.3f} m")
     print(f"  horizontal max    {summary.horizontal_max_m:12.3f} m")
     e, n = summary.final_position_error_m
