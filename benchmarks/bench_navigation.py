@@ -38,6 +38,8 @@ CONFIGS = {
     "grad_checkpoint": dict(mode="grad", checkpoint="auto", decimation=1),
     "grad_no_checkpoint": dict(mode="grad", checkpoint=None, decimation=1),
     "jacfwd": dict(mode="jacfwd", checkpoint="auto", decimation=1),
+    # reverse mode through 10^6 steps (5000 s at 200 Hz): memory stays bounded by checkpointing
+    "grad_checkpoint_1M": dict(mode="grad", checkpoint="auto", decimation=1, seconds=5000.0),
 }
 
 
@@ -74,6 +76,7 @@ def run_one(name: str, seconds: float, rate_hz: float, repeat: int) -> dict:
     from kfjax._units import DEG_PER_H, UG
 
     spec = CONFIGS[name]
+    seconds = spec.get("seconds", seconds)
     dth, dv, dt, s0, n = _build(seconds, rate_hz)
     cfg = StrapdownConfig(decimation=spec["decimation"], checkpoint=spec["checkpoint"],
                           unroll=spec.get("unroll", 1))
@@ -116,6 +119,8 @@ def main(argv=None) -> int:
     ap.add_argument("--seconds", type=float, default=None, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     seconds = args.seconds or (120.0 if args.quick else 3600.0)
+    if args.quick:
+        CONFIGS["grad_checkpoint_1M"]["seconds"] = 2 * seconds
     if args.only:
         print(json.dumps(run_one(args.only, seconds, 200.0, args.repeat)))
         return 0
@@ -126,9 +131,10 @@ def main(argv=None) -> int:
     for name in CONFIGS:
         print(f"running {name} ...", file=sys.stderr, flush=True)
         env = dict(os.environ, PYTHONPATH=str(HERE.parent) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+        cmd = [sys.executable, __file__, "--only", name, "--seconds", str(seconds),
+               "--repeat", str(args.repeat)] + (["--quick"] if args.quick else [])
         out = subprocess.run(
-            [sys.executable, __file__, "--only", name, "--seconds", str(seconds),
-             "--repeat", str(args.repeat)],
+            cmd,
             capture_output=True, text=True, env=env, check=False,
         )
         if out.returncode != 0:
@@ -143,8 +149,12 @@ def main(argv=None) -> int:
         / by["grad_checkpoint"]["xla_temp_mb"],
         "jacfwd_over_forward_time": by["jacfwd"]["time_s"] / by["forward"]["time_s"],
         "decim20_speedup": by["forward"]["time_s"] / by["forward_decim20"]["time_s"],
+        "xla_temp_1M_over_720k_checkpointed": by["grad_checkpoint_1M"]["xla_temp_mb"]
+        / by["grad_checkpoint"]["xla_temp_mb"],
     }
-    result = {"benchmark": "navigation", "data": f"{seconds:g} s static at 200 Hz",
+    result = {"benchmark": "navigation",
+              "data": f"{seconds:g} s static at 200 Hz (grad_checkpoint_1M: "
+                      f"{by['grad_checkpoint_1M']['samples']} samples)",
               "machine": machine_info(), "results": rows, "ratios": ratios}
     Path(args.json).parent.mkdir(parents=True, exist_ok=True)
     Path(args.json).write_text(json.dumps(result, indent=2) + "\n")

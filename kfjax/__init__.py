@@ -1,7 +1,17 @@
 """kfjax: differentiable inertial-navigation calibration in JAX.
 
 The pipeline runs in float64.  kfjax does not flip ``jax_enable_x64`` at import; public navigation
-entry points raise :class:`PrecisionError` when handed float32.  The CLI enables x64 itself.
+entry points raise :class:`PrecisionError` when handed float32 (or when x64 is off).  The CLI
+enables x64 itself.
+
+Subjects (one private module each, public names re-exported here):
+
+- ``earth``, ``rotation``, ``units``: WGS-84, rotations and Euler conventions, unit converters;
+- strapdown navigation: :func:`navigate`, :class:`NavState`, :class:`StrapdownConfig`;
+- data: :class:`ImuLog`, :func:`load_log` (the one validated loading path), :func:`save_log`,
+  importers, :func:`validate_log`;
+- the simulator: :class:`ImuErrorModel`, ``simulate_*``;
+- Allan variance: :func:`allan_deviation`, :func:`analyse_log`, :func:`fit_noise_terms`.
 """
 
 from importlib.metadata import PackageNotFoundError, version
@@ -9,6 +19,10 @@ from importlib.metadata import PackageNotFoundError, version
 from . import _earth as earth
 from . import _rotation as rotation
 from . import _units as units
+from ._allan import allan_deviation as allan_deviation
+from ._allan import analyse_log as analyse_log
+from ._allan import fit_noise_terms as fit_noise_terms
+from ._allan import noise_for_kf as noise_for_kf
 from ._data import ImuLog as ImuLog
 from ._data import Segment as Segment
 from ._data import Truth as Truth
@@ -18,23 +32,27 @@ from ._errors import FormatError as FormatError
 from ._errors import KfjaxError as KfjaxError
 from ._errors import NumericalError as NumericalError
 from ._errors import PrecisionError as PrecisionError
+from ._importers import import_csv as import_csv
+from ._importers import import_psins as import_psins
+from ._io import load_log as load_log
+from ._io import save_log as save_log
+from ._navigation import BiasCompensation as BiasCompensation
+from ._navigation import navigate_log as navigate_log
+from ._scan import checkpointed_scan as checkpointed_scan
+from ._simulate import ImuErrorModel as ImuErrorModel
+from ._simulate import simulate_paper as simulate_paper
+from ._simulate import simulate_psins_two_position as simulate_psins_two_position
+from ._simulate import simulate_static as simulate_static
+from ._simulate import simulate_two_position as simulate_two_position
+from ._strapdown import NavHistory as NavHistory
+from ._strapdown import NavState as NavState
+from ._strapdown import StrapdownConfig as StrapdownConfig
+from ._strapdown import horizontal_rmse_m as horizontal_rmse_m
+from ._strapdown import navigate as navigate
+from ._strapdown import static_state as static_state
+from ._validate import validate_log as validate_log
 
 try:
     __version__ = version("kfjax")
 except PackageNotFoundError:  # pragma: no cover - running from a source tree
     __version__ = "0.0.0"
-
-__all__ = [
-    "earth",
-    "rotation",
-    "units",
-    "ImuLog",
-    "Segment",
-    "Truth",
-    "KfjaxError",
-    "DataError",
-    "FormatError",
-    "ConfigError",
-    "NumericalError",
-    "PrecisionError",
-]

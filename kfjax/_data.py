@@ -2,7 +2,7 @@
 
 :class:`ImuLog` is what every loader returns (native MCAP, PSINS ``.imu``, CSV) and what the
 simulator produces; every command works on it.  It is plain NumPy (float64), validated on
-construction by :func:`kfjax.validate.validate_log` in the loaders.
+construction by :func:`kfjax._validate.validate_log` in the loaders.
 
 Sample layout: ``t_s[k]`` is the time (s) at the *end* of sample interval k; for increment data
 ``gyro[k]`` is the angle increment (rad) and ``accel[k]`` the velocity increment (m/s) over
