@@ -1,0 +1,146 @@
+"""The KF-based loss F: noise-free recovery, gradient vs finite differences, jacfwd, finiteness over a
+bias grid, vmap over theta and data sets, the paper-noise scale of F(0), bad input."""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from kfjax._errors import DataError, PrecisionError
+from kfjax._kalman import KalmanNoise
+from kfjax._loss import (
+    LossParams,
+    build_loss_data,
+    evaluate,
+    jacfwd_jit,
+    loss,
+    loss_and_grad_jit,
+    loss_jit,
+    residual_vector_jit,
+)
+from kfjax._simulate import ImuErrorModel, simulate_paper
+
+TRUE_X = np.array([0.01, -0.02, 0.03, 50.0, -40.0, 30.0])  # deg/h, micro-g
+SPEC_X = np.array([0.01, 0.01, 0.01, 50.0, 50.0, 50.0])
+
+
+@pytest.fixture(scope="module")
+def noise_free():
+    """Paper geometry (20 min calibration with a 180 deg turn, 1 h static navigation) at 10 Hz,
+    biases only (no noise); KF and navigation at 10 Hz."""
+    err = ImuErrorModel(gyro_bias_deg_per_h=tuple(TRUE_X[:3]), accel_bias_ug=tuple(TRUE_X[3:]))
+    cal, nav = simulate_paper(0, errors=err, rate_hz=10.0)
+    data, cfg = build_loss_data(cal, nav, init="truth", kf_rate_hz=10.0, nav_rate_hz=10.0)
+    data_d, cfg_d = build_loss_data(cal, nav, init="truth", kf_rate_hz=10.0, nav_rate_hz=10.0,
+                                    direct=True)
+    return cal, nav, data, cfg, data_d, cfg_d
+
+
+def test_noise_free_true_biases_below_1m(noise_free):
+    """PIPELINE 2.4: noise off and biases only: F(true) < 1 m, F(0) tens of metres (the KF calibrates
+    the observable biases; eps_z stays unobservable), direct F(true) ~ 0, direct F(0) hundreds."""
+    _, _, data, cfg, data_d, cfg_d = noise_free
+    F0 = float(loss_jit(jnp.zeros(6), data, cfg))
+    Ft = float(loss_jit(jnp.asarray(TRUE_X), data, cfg))
+    Fd0 = float(loss_jit(jnp.zeros(6), data_d, cfg_d))
+    Fdt = float(loss_jit(jnp.asarray(TRUE_X), data_d, cfg_d))
+    print(f"noise-free: F(0) = {F0:.3f} m, F(true) = {Ft:.4f} m, direct F(0) = {Fd0:.1f} m, "
+          f"direct F(true) = {Fdt:.2e} m")
+    assert Ft < 1.0
+    assert 10.0 < F0 < 1000.0
+    assert Fdt < 1e-2
+    assert Fd0 > 100.0
+    r = np.asarray(residual_vector_jit(jnp.asarray(TRUE_X), data, cfg))
+    np.testing.assert_allclose(np.sqrt(np.sum(r**2)), Ft, rtol=1e-12)
+
+
+def _central_fd(data, cfg, x0, h):
+    fd = np.zeros(6)
+    for i in range(6):
+        e = np.zeros(6)
+        e[i] = h[i]
+        fd[i] = (float(loss_jit(x0 + e, data, cfg)) - float(loss_jit(x0 - e, data, cfg))) / (2 * h[i])
+    return fd
+
+
+def test_grad_matches_central_difference_and_jacfwd(noise_free):
+    """grad F == central finite difference: to 1e-5 relative in direct mode (F smooth to round-off,
+    the FD error falls as h^2: 3e-5, 3e-7, 3e-9 at h = 1e-2, 1e-3, 1e-4 of the spec); through the
+    calibration filter F carries ~1e-8 m of float64 round-off from 12,000 KF steps, which bounds the
+    FD agreement to ~4e-5 (at h = 1e-2 spec) -- tested at 1e-4.  jacfwd == grad."""
+    _, _, data, cfg, data_d, cfg_d = noise_free
+    x0 = jnp.asarray(0.5 * TRUE_X)
+    for d, c, h, rtol in ((data_d, cfg_d, 1e-4 * SPEC_X, 1e-5), (data, cfg, 1e-2 * SPEC_X, 1e-4)):
+        val, g = loss_and_grad_jit(x0, d, c)
+        g = np.asarray(g)
+        fd = _central_fd(d, c, x0, h)
+        big = np.abs(g) * h > 1e-6 * float(val)  # change over the step well above round-off
+        assert big.sum() >= 3
+        np.testing.assert_allclose(fd[big], g[big], rtol=rtol)
+    jf = np.asarray(jacfwd_jit(x0, data, cfg))
+    # forward and reverse mode round differently over ~5e4 scan steps: agree to ~1e-8
+    np.testing.assert_allclose(jf, g, rtol=1e-7, atol=1e-12 * np.abs(g).max())
+
+
+def test_finite_over_10x_spec_grid_and_vmap_theta(noise_free):
+    _, _, data, cfg, _, _ = noise_free
+    rng = np.random.default_rng(3)
+    signs = rng.choice([-10.0, 0.0, 10.0], size=(6, 6))
+    thetas = np.vstack([signs * SPEC_X, 10 * SPEC_X, -10 * SPEC_X])
+    for th in thetas:
+        v, g = loss_and_grad_jit(jnp.asarray(th), data, cfg)
+        assert np.isfinite(float(v)) and np.all(np.isfinite(np.asarray(g))), th
+    vm = jax.jit(jax.vmap(lambda t: loss(t, data, cfg)))(jnp.asarray(thetas[:3]))
+    one = [float(loss_jit(jnp.asarray(t), data, cfg)) for t in thetas[:3]]
+    # batched and single evaluations round differently; F is reproducible to ~1e-8 relative
+    np.testing.assert_allclose(np.asarray(vm), one, rtol=1e-7)
+
+
+def test_vmap_over_data_sets_and_noise_params():
+    """vmap over two data sets of equal length; theta with KF noise parameters in log form."""
+    err = ImuErrorModel(gyro_bias_deg_per_h=(0.01, 0.0, 0.0), accel_bias_ug=(20.0, 0.0, 0.0),
+                        arw_deg_per_sqrt_h=1e-3, vrw_ug_per_sqrt_hz=5.0)
+    ds = []
+    for seed in (1, 2):
+        cal, nav = simulate_paper(seed, errors=err, rate_hz=10.0, calibration_duration_s=218.0,
+                                  navigation_duration_s=600.0)
+        ds.append(build_loss_data(cal, nav, init="coarse", align_window_s=60.0))
+    cfg = ds[0][1]
+    stacked = jax.tree_util.tree_map(lambda a, b: jnp.stack([a, b]), ds[0][0], ds[1][0])
+    x = jnp.zeros(6)
+    vm = jax.jit(jax.vmap(lambda d: loss(x, d, cfg)))(stacked)
+    one = [float(loss_jit(x, d, cfg)) for d, _ in ds]
+    # batched and single evaluations round differently; F is reproducible to ~1e-8 relative
+    np.testing.assert_allclose(np.asarray(vm), one, rtol=1e-7)
+    theta = LossParams(x=x, log_noise={"vel_meas_density": jnp.log(jnp.asarray(1e-3))})
+    v, g = loss_and_grad_jit(theta, ds[0][0], cfg)
+    assert np.isfinite(float(v)) and np.isfinite(float(g.log_noise["vel_meas_density"]))
+    assert np.all(np.isfinite(np.asarray(g.x)))
+
+
+def test_paper_noise_scale():
+    """With the paper's noise (ARW 0.002 deg/sqrt(h)) an hour of navigation drifts hundreds of metres
+    from noise alone: F(0) is of the paper's order (it reports 214 m) and F(true) is not below it by
+    much.  (20 Hz IMU, KF and navigation at 10 Hz, to keep the test short.)"""
+    cal, nav = simulate_paper(0, rate_hz=20.0)
+    noise = KalmanNoise.from_human(arw_deg_per_sqrt_h=0.002, vrw_ug_per_sqrt_hz=5.0)
+    data, cfg = build_loss_data(cal, nav, init="truth", noise=noise)
+    data_d, cfg_d = build_loss_data(cal, nav, init="truth", direct=True)
+    tx = np.concatenate([cal.truth.gyro_bias_rad_per_s / (np.pi / 180 / 3600),
+                         cal.truth.accel_bias_m_per_s2 / (9.7803267715e-6)])
+    F0 = evaluate(jnp.zeros(6), data, cfg, gradient=False)[0]
+    Ft = evaluate(jnp.asarray(tx), data, cfg, gradient=False)[0]
+    floor = evaluate(jnp.asarray(tx), data_d, cfg_d, gradient=False)[0]
+    print(f"paper noise: F(0) = {F0:.1f} m, F(true) = {Ft:.1f} m, direct floor = {floor:.1f} m")
+    assert 50.0 < F0 < 3000.0
+    assert 20.0 < floor < 3000.0  # noise alone drives tens to hundreds of metres
+
+
+def test_bad_input(noise_free):
+    cal, nav, data, cfg, _, _ = noise_free
+    with pytest.raises(DataError, match="too short to align"):
+        build_loss_data(cal, nav, init="coarse", align_window_s=0.5)
+    with pytest.raises(PrecisionError):
+        evaluate(jnp.zeros(6, jnp.float32), data, cfg)
