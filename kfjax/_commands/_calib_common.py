@@ -1,0 +1,72 @@
+"""Shared pieces of ``kfjax calibrate`` / ``kfjax loss`` / ``kfjax align`` (noise options, truth)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+
+from .._errors import ConfigError
+from .._units import DEG_PER_H, UG
+
+
+def add_noise_options(p) -> None:
+    p.add_argument("--kf-rate-hz", type=float, default=10.0,
+                   help="KF rate (Hz; increments summed; must divide the IMU rate; default 10)")
+    p.add_argument("--noise", metavar="FIT.json",
+                   help="KF process noise from a 'kfjax allan --json' fit (ARW, VRW)")
+    p.add_argument("--arw", type=float, default=None, metavar="DEG_PER_SQRT_H",
+                   help="gyro angle random walk for Q (deg/sqrt(h); default 1e-4, or --noise)")
+    p.add_argument("--vrw", type=float, default=None, metavar="UG_PER_SQRT_HZ",
+                   help="accelerometer velocity random walk for Q (micro-g/sqrt(Hz); default 1)")
+    p.add_argument("--vel-noise", type=float, default=0.01, metavar="M_PER_S",
+                   help="zero-velocity measurement noise (m/s) at 100 Hz; R = r^2 / T_kf with "
+                        "r = vel_noise / sqrt(100 Hz) (density form; default 0.01)")
+
+
+def noise_from_args(args, log=None):
+    from .._kalman import KalmanNoise
+
+    kw = {}
+    if getattr(args, "noise", None):
+        from .._allan import noise_for_kf
+
+        try:
+            with open(args.noise) as f:
+                fit = json.load(f)
+        except (OSError, ValueError) as exc:
+            raise ConfigError(f"--noise {args.noise}: cannot read JSON ({exc})") from None
+        nk = noise_for_kf(fit)
+        kw["arw_deg_per_sqrt_h"] = nk["arw_deg_per_sqrt_h"]
+        kw["vrw_ug_per_sqrt_hz"] = nk["vrw_ug_per_sqrt_hz"]
+    elif log is not None and log.truth is not None and log.truth.noise:
+        n = log.truth.noise
+        for k in ("arw_deg_per_sqrt_h", "vrw_ug_per_sqrt_hz"):
+            if k in n:
+                v = float(np.sqrt(np.mean(np.square(np.asarray(n[k], float)))))
+                if v > 0:
+                    kw[k] = v
+    if args.arw is not None:
+        kw["arw_deg_per_sqrt_h"] = args.arw
+    if args.vrw is not None:
+        kw["vrw_ug_per_sqrt_hz"] = args.vrw
+    return KalmanNoise.from_human(vel_noise_m_per_s=args.vel_noise, vel_noise_rate_hz=100.0, **kw)
+
+
+def truth_dict(log):
+    if log is None or log.truth is None:
+        return None
+    return {
+        "gyro_bias_deg_per_h": (np.asarray(log.truth.gyro_bias_rad_per_s) / DEG_PER_H).tolist(),
+        "accel_bias_ug": (np.asarray(log.truth.accel_bias_m_per_s2) / UG).tolist(),
+    }
+
+
+def parse_rotation(text: str):
+    parts = [p.strip() for p in text.split(",")]
+    if len(parts) != 2:
+        raise ConfigError(f"--rotation {text!r}: expected AXIS,ANGLE_DEG (e.g. y,180)")
+    try:
+        return parts[0], float(parts[1])
+    except ValueError:
+        raise ConfigError(f"--rotation {text!r}: the angle must be a number (deg)") from None

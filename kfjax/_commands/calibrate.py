@@ -1,0 +1,115 @@
+"""``kfjax calibrate``: two-position bias calibration (the analytic baseline or the 12-state KF)."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+HELP = """Estimate the six IMU biases from two-position calibration data: one continuous log with a
+rotation between two static positions, or several static logs (the relative rotation from their
+metadata or --rotation). --method kf runs the paper's 12-state Kalman filter (closed loop, zero
+velocity updates) and reports 1-sigma; two-position-analytic is the classical baseline. With --nav,
+also reports the KF-based loss F (horizontal position RMSE, m) of a navigation log compensated by
+the estimate. The JSON (gyro_bias_deg_per_h, accel_bias_ug) is what 'kfjax navigate --biases' reads."""
+
+
+def register(sub) -> None:
+    from ._calib_common import add_noise_options
+
+    p = sub.add_parser("calibrate", help="two-position bias calibration (KF or analytic)",
+                       description=HELP)
+    p.add_argument("cal", nargs="+", metavar="CAL.mcap", help="calibration log(s)")
+    p.add_argument("--nav", metavar="NAV.mcap", help="static navigation log: report loss_m")
+    p.add_argument("--init", choices=("truth", "coarse", "fine"), default=None,
+                   help="initial attitude of the calibration and navigation passes (default truth "
+                        "for simulated data, else coarse)")
+    p.add_argument("--method", choices=("two-position-analytic", "kf"), required=True)
+    p.add_argument("--rotation", action="append", default=None, metavar="AXIS,ANGLE_DEG",
+                   help="relative rotation between consecutive separate logs (body axis, deg), "
+                        "e.g. y,180 for 'x up, then x down'; once per gap")
+    p.add_argument("--feedback", type=float, default=1.0,
+                   help="KF feedback fraction per step (1 closed loop, 0 open loop)")
+    p.add_argument("--align-s", type=float, default=300.0,
+                   help="navigation alignment window for --init coarse|fine (s, default 300)")
+    add_noise_options(p)
+    p.add_argument("--json", metavar="OUT.json", help="write the result as JSON")
+    p.add_argument("--plot", metavar="OUT.png", help="plot the KF bias estimates and 1-sigma")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from .._io import load_log
+    from .._two_position import calibrate_analytic, calibrate_kf
+    from ._calib_common import noise_from_args, parse_rotation, truth_dict
+    from ._common import write_json
+
+    t0 = time.perf_counter()
+    logs = [load_log(p) for p in args.cal]
+    rotations = None if args.rotation is None else [parse_rotation(r) for r in args.rotation]
+    init = args.init or ("truth" if logs[0].truth is not None else "coarse")
+    noise = noise_from_args(args, logs[0])
+    if args.method == "kf":
+        est = calibrate_kf(logs, init=init, noise=noise, kf_rate_hz=args.kf_rate_hz,
+                           rotations=rotations, feedback=args.feedback, history=bool(args.plot))
+    else:
+        est = calibrate_analytic(logs, rotations)
+    out = est.to_dict()
+    out["init"] = init
+    if args.nav:
+        import jax.numpy as jnp
+
+        from .._loss import build_loss_data, evaluate
+
+        nav = load_log(args.nav)
+        data, cfg = build_loss_data(logs, nav, init=init, noise=noise, rotations=rotations,
+                                    kf_rate_hz=args.kf_rate_hz, nav_rate_hz=args.kf_rate_hz,
+                                    align_window_s=args.align_s, direct=True)
+        out["loss_m"], _ = evaluate(jnp.asarray(est.x_scaled), data, cfg, gradient=False)
+    out["wall_time_s"] = time.perf_counter() - t0
+    tr = truth_dict(logs[0])
+    if tr is not None:
+        out["truth"] = tr
+    g, a = np.asarray(out["gyro_bias_deg_per_h"]), np.asarray(out["accel_bias_ug"])
+    line = (f"{args.method}: gyro bias [{', '.join(f'{v:.5f}' for v in g)}] deg/h, accel bias "
+            f"[{', '.join(f'{v:.2f}' for v in a)}] micro-g")
+    if "gyro_bias_sigma_deg_per_h" in out:
+        line += (f" (1-sigma [{', '.join(f'{v:.5f}' for v in out['gyro_bias_sigma_deg_per_h'])}]"
+                 f" deg/h, [{', '.join(f'{v:.2f}' for v in out['accel_bias_sigma_ug'])}] micro-g)")
+    if "loss_m" in out:
+        line += f"; F = {out['loss_m']:.3f} m"
+    print(line)
+    if args.json:
+        write_json(args.json, out)
+    if args.plot:
+        _plot(args.plot, est, tr)
+    return 0
+
+
+def _plot(path, est, truth) -> None:
+    from .._units import DEG_PER_H, UG
+    from ._common import pyplot, save_figure
+
+    plt = pyplot()
+    fig, axes = plt.subplots(2, 3, figsize=(12, 6), sharex=True)
+    h = est.extra.get("history")
+    names = ["eps_x", "eps_y", "eps_z", "nab_x", "nab_y", "nab_z"]
+    for i, ax in enumerate(axes.ravel()):
+        scale = DEG_PER_H if i < 3 else UG
+        unit = "deg/h" if i < 3 else "micro-g"
+        if h is not None:
+            t = h["t_s"]
+            b = h["bias"][:, i] / scale
+            s = h["sigma"][:, 6 + i] / scale
+            ax.plot(t, b, label="estimate")
+            ax.fill_between(t, b - s, b + s, alpha=0.3, label="1-sigma")
+        else:
+            ax.axhline(est.x_scaled[i], label="estimate")
+        if truth is not None:
+            tv = (truth["gyro_bias_deg_per_h"] + truth["accel_bias_ug"])[i]
+            ax.axhline(tv, color="k", ls="--", label="truth")
+        ax.set_title(f"{names[i]} ({unit})")
+        ax.set_xlabel("t (s)")
+    axes[0, 0].legend(fontsize=8)
+    fig.suptitle(f"kfjax calibrate --method {est.method}")
+    save_figure(fig, path)

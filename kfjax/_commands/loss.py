@@ -1,0 +1,56 @@
+"""``kfjax loss``: the KF-based function F at a bias vector x and its autodiff gradient."""
+
+from __future__ import annotations
+
+import time
+
+HELP = """Evaluate the paper's KF-based function F (horizontal position RMSE of the navigation log,
+m) at the bias vector x = eps_x,eps_y,eps_z (deg/h), nab_x,nab_y,nab_z (micro-g): a calibration
+pass over CAL started from x (the 12-state KF), then navigation over NAV compensated by the
+calibrated biases. --direct skips the calibration pass (compensate with x itself). Prints F and its
+gradient (jax.grad, per scaled unit)."""
+
+
+def register(sub) -> None:
+    from ._calib_common import add_noise_options
+
+    p = sub.add_parser("loss", help="the KF-based loss F(x) and its gradient", description=HELP)
+    p.add_argument("cal", metavar="CAL.mcap")
+    p.add_argument("nav", metavar="NAV.mcap")
+    p.add_argument("--x", required=True, metavar="g1,g2,g3,a1,a2,a3",
+                   help="bias vector: gyro deg/h, accelerometer micro-g (body axes)")
+    p.add_argument("--init", choices=("truth", "coarse", "fine"), default=None,
+                   help="initial attitude (default truth for simulated data, else coarse)")
+    p.add_argument("--direct", action="store_true", help="skip the calibration pass (ablation)")
+    p.add_argument("--nav-rate-hz", type=float, default=10.0,
+                   help="navigation rate (Hz; increments summed; default 10)")
+    p.add_argument("--align-s", type=float, default=300.0,
+                   help="navigation alignment window for --init coarse|fine (s, default 300)")
+    add_noise_options(p)
+    p.add_argument("--json", metavar="OUT.json")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    import jax.numpy as jnp
+
+    from .._io import load_log
+    from .._loss import build_loss_data, evaluate
+    from ._calib_common import noise_from_args
+    from ._common import parse_floats, write_json
+
+    t0 = time.perf_counter()
+    x = parse_floats(args.x, 6, "--x")
+    cal, nav = load_log(args.cal), load_log(args.nav)
+    init = args.init or ("truth" if nav.truth is not None else "coarse")
+    data, cfg = build_loss_data(cal, nav, init=init, noise=noise_from_args(args, cal),
+                                kf_rate_hz=args.kf_rate_hz, nav_rate_hz=args.nav_rate_hz,
+                                align_window_s=args.align_s, direct=args.direct)
+    val, g = evaluate(jnp.asarray(x, jnp.float64), data, cfg)
+    out = {"loss_m": val, "gradient": g.tolist(), "x": x, "init": init,
+           "direct": bool(args.direct), "wall_time_s": time.perf_counter() - t0}
+    print(f"F = {val:.6f} m; gradient [{', '.join(f'{v:.6g}' for v in g)}] "
+          "(m per deg/h, m per micro-g)")
+    if args.json:
+        write_json(args.json, out)
+    return 0
