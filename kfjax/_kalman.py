@@ -375,6 +375,7 @@ def kalman_filter(
     **Returns:** :class:`KalmanResult`.  Non-finite values do not raise here (this function is traced);
     ``bad_step`` says where; :func:`check_finite` raises :class:`NumericalError`.
     """
+    require_float64(data.dtheta_rad, data.dv_m_per_s, data.C_bn0, what="calibration data")
     d = config.kf_decimation
     n_kf = data.hold.shape[0]
     dtheta = data.dtheta_rad.reshape(n_kf, d, 3)
