@@ -169,19 +169,19 @@ def accumulate_increments(dtheta, dv, prev_dtheta, prev_dv, coning_sculling: boo
     """
     if not coning_sculling:
         return jnp.sum(dtheta, axis=0), jnp.sum(dv, axis=0)
-    alpha = jnp.zeros(3, dtheta.dtype)
-    vsum = jnp.zeros(3, dtheta.dtype)
-    beta = jnp.zeros(3, dtheta.dtype)
-    gamma = jnp.zeros(3, dtheta.dtype)
-    pa, pv = prev_dtheta, prev_dv
-    for m in range(dtheta.shape[0]):  # N is static and small (the decimation factor)
-        da, dvm = dtheta[m], dv[m]
-        a_ext = alpha + pa / 6.0
-        beta = beta + 0.5 * jnp.cross(a_ext, da)
-        gamma = gamma + 0.5 * (jnp.cross(a_ext, dvm) + jnp.cross(vsum + pv / 6.0, da))
-        alpha = alpha + da
-        vsum = vsum + dvm
-        pa, pv = da, dvm
+    # The recursion, vectorised over the N samples (no unrolled loop: compile time stays flat in N):
+    # a_ext[m] = alpha[m-1] + dalpha[m-1] / 6 with alpha[m-1] the exclusive running sum.
+    prev_a = jnp.concatenate([prev_dtheta[None], dtheta[:-1]], axis=0)
+    prev_v = jnp.concatenate([prev_dv[None], dv[:-1]], axis=0)
+    zero = jnp.zeros((1, 3), dtheta.dtype)
+    alpha_before = jnp.concatenate([zero, jnp.cumsum(dtheta[:-1], axis=0)], axis=0)
+    v_before = jnp.concatenate([zero, jnp.cumsum(dv[:-1], axis=0)], axis=0)
+    a_ext = alpha_before + prev_a / 6.0
+    v_ext = v_before + prev_v / 6.0
+    beta = 0.5 * jnp.sum(jnp.cross(a_ext, dtheta), axis=0)
+    gamma = 0.5 * jnp.sum(jnp.cross(a_ext, dv) + jnp.cross(v_ext, dtheta), axis=0)
+    alpha = jnp.sum(dtheta, axis=0)
+    vsum = jnp.sum(dv, axis=0)
     phi = alpha + beta
     dv_sf = vsum + 0.5 * jnp.cross(alpha, vsum) + gamma
     return phi, dv_sf

@@ -253,6 +253,33 @@ def test_decimation_stays_within_one_percent():
     np.testing.assert_allclose(dec.pos_en_m[-1], full.pos_en_m[-1], rtol=1e-2)
 
 
+def test_vectorised_accumulation_matches_the_recursion():
+    # Savage's recursion written out sample by sample (PIPELINE.md 2.1) is the reference.
+    from kfjax._strapdown import accumulate_increments
+
+    rng = np.random.default_rng(3)
+    for n in (1, 2, 7, 20):
+        da = rng.normal(size=(n, 3)) * 1e-3
+        dvv = rng.normal(size=(n, 3)) * 1e-2
+        prev_a, prev_v = rng.normal(size=3) * 1e-3, rng.normal(size=3) * 1e-2
+        alpha, vsum, beta, gamma = (np.zeros(3) for _ in range(4))
+        pa, pv = prev_a, prev_v
+        for m in range(n):
+            a_ext = alpha + pa / 6
+            beta = beta + 0.5 * np.cross(a_ext, da[m])
+            gamma = gamma + 0.5 * (np.cross(a_ext, dvv[m]) + np.cross(vsum + pv / 6, da[m]))
+            alpha, vsum, pa, pv = alpha + da[m], vsum + dvv[m], da[m], dvv[m]
+        phi, dv_sf = accumulate_increments(jnp.asarray(da), jnp.asarray(dvv),
+                                           jnp.asarray(prev_a), jnp.asarray(prev_v))
+        np.testing.assert_allclose(phi, alpha + beta, rtol=0, atol=1e-17)
+        np.testing.assert_allclose(dv_sf, vsum + 0.5 * np.cross(alpha, vsum) + gamma, rtol=0,
+                                   atol=1e-16)
+    # one sample: the classic single-sample-plus-previous coning term dtheta_prev x dtheta / 12
+    phi, _ = accumulate_increments(jnp.asarray(da[:1]), jnp.asarray(dvv[:1]),
+                                   jnp.asarray(prev_a), jnp.asarray(prev_v))
+    np.testing.assert_allclose(phi, da[0] + np.cross(prev_a, da[0]) / 12, atol=1e-18)
+
+
 def test_float32_is_refused():
     z = np.zeros((10, 3), np.float32)
     s0 = static_state(jnp.eye(3), 0.3, 0.0, 0.0)
