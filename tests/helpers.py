@@ -31,3 +31,11 @@ def central_difference_gradient(f, x, h):
         e.flat[i] = h.flat[i]
         g.flat[i] = (float(f(x + e)) - float(f(x - e))) / (2 * h.flat[i])
     return g
+
+
+def richardson_central_difference(f, x, h):
+    """Fourth-order central difference ``(4 D(h/2) - D(h)) / 3`` (Richardson extrapolation of
+    :func:`central_difference_gradient`): its truncation error is O(h^4), so a step large enough to
+    rise above the round-off noise of ``f`` can be used."""
+    h = np.asarray(h, dtype=float)
+    return (4 * central_difference_gradient(f, x, h / 2) - central_difference_gradient(f, x, h)) / 3

@@ -22,6 +22,8 @@ from kfjax._loss import (
 )
 from kfjax._simulate import ImuErrorModel, simulate_paper
 
+from helpers import central_difference_gradient, richardson_central_difference
+
 TRUE_X = np.array([0.01, -0.02, 0.03, 50.0, -40.0, 30.0])  # deg/h, micro-g
 SPEC_X = np.array([0.01, 0.01, 0.01, 50.0, 50.0, 50.0])
 
@@ -56,29 +58,26 @@ def test_noise_free_true_biases_below_1m(noise_free):
     np.testing.assert_allclose(np.sqrt(np.sum(r**2)), Ft, rtol=1e-12)
 
 
-def _central_fd(data, cfg, x0, h):
-    fd = np.zeros(6)
-    for i in range(6):
-        e = np.zeros(6)
-        e[i] = h[i]
-        fd[i] = (float(loss_jit(x0 + e, data, cfg)) - float(loss_jit(x0 - e, data, cfg))) / (2 * h[i])
-    return fd
-
-
 def test_grad_matches_central_difference_and_jacfwd(noise_free):
-    """grad F == central finite difference: to 1e-5 relative in direct mode (F smooth to round-off,
-    the FD error falls as h^2: 3e-5, 3e-7, 3e-9 at h = 1e-2, 1e-3, 1e-4 of the spec); through the
-    calibration filter F carries ~1e-8 m of float64 round-off from 12,000 KF steps, which bounds the
-    FD agreement to ~4e-5 (at h = 1e-2 spec) -- tested at 1e-4.  jacfwd == grad."""
+    """grad F == central finite difference to 1e-5 relative, in both modes, each with its own step.
+
+    Direct mode: F is smooth down to round-off and strongly curved near the minimum, so the FD
+    truncation error falls as h^2 (3e-5, 3e-7, 3e-9 at h = 1e-2, 1e-3, 1e-4 of the spec): h = 1e-4
+    spec.  Through the calibration filter F carries float64 round-off of ~4e-8 m (measured: the std
+    of F over 1e-9-spec perturbations, ~6e-9 relative, from 12,000 closed-loop KF steps), so a small
+    step is noise-limited (5e-5 at 1e-2 spec); a plain central difference large enough to beat the
+    noise is truncation-limited (1.4e-5 at 0.2 spec), so that mode uses the fourth-order
+    (Richardson) central difference at h = 0.4 spec: 4e-8 to 3e-6 measured.  jacfwd == grad."""
     _, _, data, cfg, data_d, cfg_d = noise_free
     x0 = jnp.asarray(0.5 * TRUE_X)
-    for d, c, h, rtol in ((data_d, cfg_d, 1e-4 * SPEC_X, 1e-5), (data, cfg, 1e-2 * SPEC_X, 1e-4)):
+    for d, c, h, fd_rule in ((data_d, cfg_d, 1e-4 * SPEC_X, central_difference_gradient),
+                             (data, cfg, 0.4 * SPEC_X, richardson_central_difference)):
         val, g = loss_and_grad_jit(x0, d, c)
         g = np.asarray(g)
-        fd = _central_fd(d, c, x0, h)
+        fd = fd_rule(lambda z: loss_jit(jnp.asarray(z), d, c), np.asarray(x0), h)
         big = np.abs(g) * h > 1e-6 * float(val)  # change over the step well above round-off
         assert big.sum() >= 3
-        np.testing.assert_allclose(fd[big], g[big], rtol=rtol)
+        np.testing.assert_allclose(fd[big], g[big], rtol=1e-5)
     jf = np.asarray(jacfwd_jit(x0, data, cfg))
     # forward and reverse mode round differently over ~5e4 scan steps: agree to ~1e-8
     np.testing.assert_allclose(jf, g, rtol=1e-7, atol=1e-12 * np.abs(g).max())
