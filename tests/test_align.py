@@ -112,6 +112,16 @@ def test_cli_calibrate_loss_align(files, capsys):
     sig = np.array(r["accel_bias_sigma_ug"])
     assert np.all(np.abs(est - tru) < 3 * sig)
     assert (d / "kf.png").stat().st_size > 1000
+    # loss_m is F at the estimate: the same number `kfjax loss --x <estimate>` gives
+    x = ",".join(repr(v) for v in r["gyro_bias_deg_per_h"] + r["accel_bias_ug"])
+    assert main(["loss", str(d / "cal.mcap"), str(d / "nav.mcap"), "--x", x,
+                 "--json", str(d / "lx.json")]) == 0
+    assert json.loads((d / "lx.json").read_text())["loss_m"] == pytest.approx(r["loss_m"], rel=1e-9)
+    assert r["nav_rmse_m"] > 0
+    # the calibration JSON is what navigate --biases reads
+    assert main(["navigate", str(d / "nav.mcap"), "--biases", str(out), "--json",
+                 str(d / "nav.json")]) == 0
+    assert json.loads((d / "nav.json").read_text())["horizontal_rmse_m"] > 0
     assert main(["calibrate", str(d / "cal.mcap"), "--method", "two-position-analytic",
                  "--json", str(d / "an.json")]) == 0
     a = json.loads((d / "an.json").read_text())

@@ -10,8 +10,10 @@ HELP = """Estimate the six IMU biases from two-position calibration data: one co
 rotation between two static positions, or several static logs (the relative rotation from their
 metadata or --rotation). --method kf runs the paper's 12-state Kalman filter (closed loop, zero
 velocity updates) and reports 1-sigma; two-position-analytic is the classical baseline. With --nav,
-also reports the KF-based loss F (horizontal position RMSE, m) of a navigation log compensated by
-the estimate. The JSON (gyro_bias_deg_per_h, accel_bias_ug) is what 'kfjax navigate --biases' reads."""
+also reports loss_m, the KF-based loss F at the estimate (the calibration pass started from the
+estimate, then the navigation log compensated by the calibrated biases: horizontal position RMSE,
+m), and nav_rmse_m, the RMSE of the navigation log compensated by the estimate itself (F's "direct"
+ablation). The JSON (gyro_bias_deg_per_h, accel_bias_ug) is what 'kfjax navigate --biases' reads."""
 
 
 def register(sub) -> None:
@@ -62,10 +64,12 @@ def run(args) -> int:
         from .._loss import build_loss_data, evaluate
 
         nav = load_log(args.nav)
-        data, cfg = build_loss_data(logs, nav, init=init, noise=noise, rotations=rotations,
-                                    kf_rate_hz=args.kf_rate_hz, nav_rate_hz=args.kf_rate_hz,
-                                    align_window_s=args.align_s, direct=True)
-        out["loss_m"], _ = evaluate(jnp.asarray(est.x_scaled), data, cfg, gradient=False)
+        x = jnp.asarray(est.x_scaled)
+        for key, direct in (("loss_m", False), ("nav_rmse_m", True)):
+            data, cfg = build_loss_data(logs, nav, init=init, noise=noise, rotations=rotations,
+                                        kf_rate_hz=args.kf_rate_hz, nav_rate_hz=args.kf_rate_hz,
+                                        align_window_s=args.align_s, direct=direct)
+            out[key], _ = evaluate(x, data, cfg, gradient=False)
     out["wall_time_s"] = time.perf_counter() - t0
     tr = truth_dict(logs[0])
     if tr is not None:
@@ -77,7 +81,7 @@ def run(args) -> int:
         line += (f" (1-sigma [{', '.join(f'{v:.5f}' for v in out['gyro_bias_sigma_deg_per_h'])}]"
                  f" deg/h, [{', '.join(f'{v:.2f}' for v in out['accel_bias_sigma_ug'])}] micro-g)")
     if "loss_m" in out:
-        line += f"; F = {out['loss_m']:.3f} m"
+        line += f"; F = {out['loss_m']:.3f} m (navigation compensated by it: {out['nav_rmse_m']:.3f} m)"
     print(line)
     if args.json:
         write_json(args.json, out)
