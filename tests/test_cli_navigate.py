@@ -75,6 +75,15 @@ def test_demo_quick(tmp_path, capsys):
     assert main(["demo", "--quick", "--out", str(tmp_path / "demo")]) == 0
     res = json.loads((tmp_path / "demo" / "demo.json").read_text())
     nav = res["navigation"]
-    assert set(nav) >= {"uncompensated (x = 0)", "true biases (direct floor)"}
+    assert set(nav) >= {"uncompensated (x = 0)", "two-position analytic", "KF estimate",
+                        "true biases"}
+    # the KF estimate of the observable accelerometer biases is within 3 sigma of the truth
+    kf = res["calibration"]["kf"]
+    err = np.abs(np.asarray(kf["accel_bias_ug"]) - res["truth"]["accel_bias_ug"])
+    assert np.all(err < 3 * np.asarray(kf["accel_bias_sigma_ug"]))
+    assert len(res["loss"]["gradient_at_zero"]) == 6 and res["loss"]["F_at_zero_m"] > 0
+    # F(0) navigates with the KF estimate started from x = 0: the same as compensating by it
+    assert res["loss"]["F_at_zero_m"] == pytest.approx(nav["KF estimate"]["horizontal_rmse_m"],
+                                                       rel=0.05)
     assert (tmp_path / "demo" / "demo.png").exists()
     assert (tmp_path / "demo" / "calibration.mcap").exists()

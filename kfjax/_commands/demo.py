@@ -8,9 +8,11 @@ from pathlib import Path
 
 HELP = """Simulate the paper's setting (navigation-grade IMU: 0.01 deg/h gyros, 50 micro-g
 accelerometers, 200 Hz; a 20 min two-position calibration log and a separate 1 h static navigation
-log), write both as native MCAP files, navigate the static log without and with bias compensation,
-and report the horizontal position error of each. Writes OUT/calibration.mcap, OUT/navigation.mcap,
-OUT/demo.json and OUT/demo.png."""
+log) as native MCAP files; calibrate the biases with the classical analytic two-position method and
+with the paper's 12-state Kalman filter; evaluate the KF-based loss F (horizontal position RMSE of
+the navigation log after the calibration pass, m) and its autodiff gradient; navigate the static log
+compensated by each estimate. Writes OUT/calibration.mcap, OUT/navigation.mcap, OUT/demo.json and
+OUT/demo.png."""
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -20,22 +22,36 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, default=0, help="simulation seed (default 0)")
     p.add_argument("--quick", action="store_true",
                    help="short data (5 min calibration, 10 min navigation at 100 Hz) for a smoke run")
+    p.add_argument("--kf-rate-hz", type=float, default=10.0,
+                   help="KF and F navigation rate (Hz, default 10; increments summed)")
     p.add_argument("--no-plot", action="store_true", help="skip the PNG")
     p.set_defaults(func=run)
 
 
+def _fmt(v, nd):
+    return "[" + ", ".join(f"{a:+.{nd}f}" for a in v) + "]"
+
+
 def run(args) -> int:
+    import jax.numpy as jnp
     import numpy as np
 
     from .._io import load_log, save_log
+    from .._loss import build_loss_data, evaluate
     from .._navigation import BiasCompensation, navigate_log, plot_navigation
     from .._simulate import simulate_paper
-    from .._units import DEG_PER_H, UG
+    from .._two_position import calibrate_analytic, calibrate_kf
+    from ._calib_common import kalman_noise_for, truth_dict
     from ._common import save_figure, write_json
 
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    t0 = time.perf_counter()
+    t_start = time.perf_counter()
+
+    def stamp():
+        return f"[{time.perf_counter() - t_start:5.1f} s]"
+
+    # 1. data
     kw = {}
     if args.quick:
         kw = dict(rate_hz=100.0, static1_s=141.0, rotation_s=18.0, static2_s=141.0,
@@ -43,42 +59,83 @@ def run(args) -> int:
     cal, nav = simulate_paper(args.seed, **kw)
     save_log(out / "calibration.mcap", cal)
     save_log(out / "navigation.mcap", nav)
-    nav = load_log(out / "navigation.mcap")  # through the validated loading path, as a user would
-    truth = nav.truth
-    true_bias = BiasCompensation(
-        tuple(np.asarray(truth.gyro_bias_rad_per_s) / DEG_PER_H),
-        tuple(np.asarray(truth.accel_bias_m_per_s2) / UG),
-    )
-    print(f"simulated paper data (seed {args.seed}) in {time.perf_counter() - t0:.1f} s: "
-          f"{out / 'calibration.mcap'} ({cal.duration_s / 60:.1f} min), "
-          f"{out / 'navigation.mcap'} ({nav.duration_s / 60:.1f} min) at {nav.rate_hz:g} Hz")
-    print("true biases: gyro " + ", ".join(f"{v:+.4f}" for v in true_bias.gyro_bias_deg_per_h)
-          + " deg/h; accel " + ", ".join(f"{v:+.1f}" for v in true_bias.accel_bias_ug) + " micro-g")
+    cal = load_log(out / "calibration.mcap")  # through the validated loading path, as a user would
+    nav = load_log(out / "navigation.mcap")
+    truth = truth_dict(nav)
+    x_true = np.asarray(truth["gyro_bias_deg_per_h"] + truth["accel_bias_ug"])
+    print(f"{stamp()} simulated the paper's data (seed {args.seed}): {out / 'calibration.mcap'} "
+          f"({cal.duration_s / 60:.1f} min two-position), {out / 'navigation.mcap'} "
+          f"({nav.duration_s / 60:.1f} min static), {nav.rate_hz:g} Hz")
 
-    runs = {"uncompensated (x = 0)": BiasCompensation(), "true biases (direct floor)": true_bias}
+    # 2. calibration: analytic baseline and the paper's KF
+    noise = kalman_noise_for(cal)
+    analytic = calibrate_analytic([cal])
+    kf = calibrate_kf([cal], init="truth", noise=noise, kf_rate_hz=args.kf_rate_hz)
+    print(f"{stamp()} calibrated (KF at {args.kf_rate_hz:g} Hz, {kf.wall_time_s:.1f} s)\n")
+    print(f"  {'':<22} {'gyro bias (deg/h)':<34} {'accel bias (micro-g)':<28}")
+    print(f"  {'truth':<22} {_fmt(x_true[:3], 4):<34} {_fmt(x_true[3:], 1):<28}")
+    print(f"  {'two-position analytic':<22} {_fmt(analytic.gyro_bias_deg_per_h, 4):<34} "
+          f"{_fmt(analytic.accel_bias_ug, 1):<28}")
+    print(f"  {'KF estimate':<22} {_fmt(kf.gyro_bias_deg_per_h, 4):<34} "
+          f"{_fmt(kf.accel_bias_ug, 1):<28}")
+    print(f"  {'KF 1-sigma':<22} {_fmt(kf.gyro_bias_sigma_deg_per_h, 4):<34} "
+          f"{_fmt(kf.accel_bias_sigma_ug, 1):<28}")
+    print("  (eps_z, the up gyro, is unobservable in a turn about the vertical: it keeps its prior)")
+
+    # 3. the KF-based loss F and its gradient
+    data, cfg = build_loss_data(cal, nav, init="truth", kf_rate_hz=args.kf_rate_hz,
+                                nav_rate_hz=args.kf_rate_hz, noise=noise)
+    t1 = time.perf_counter()
+    F0, grad0 = evaluate(jnp.zeros(6), data, cfg, gradient=True)
+    t_grad_first = time.perf_counter() - t1
+    t1 = time.perf_counter()
+    F0, grad0 = evaluate(jnp.zeros(6), data, cfg, gradient=True)
+    t_grad = time.perf_counter() - t1
+    F_kf, _ = evaluate(jnp.asarray(kf.x_scaled), data, cfg, gradient=False)
+    F_true, _ = evaluate(jnp.asarray(x_true), data, cfg, gradient=False)
+    print(f"\n{stamp()} KF-based loss F (KF and navigation at {args.kf_rate_hz:g} Hz):")
+    print(f"  F(0)            = {F0:9.2f} m   (the paper reports 214 m for its F(0))")
+    print(f"  F(KF estimate)  = {F_kf:9.2f} m")
+    print(f"  F(true biases)  = {F_true:9.2f} m")
+    print(f"  grad F(0)       = {_fmt(grad0[:3], 1)} m per deg/h, {_fmt(grad0[3:], 4)} m per "
+          f"micro-g  ({t_grad:.2f} s; first call with compilation {t_grad_first:.1f} s)")
+
+    # 4. navigation of the static log, compensated by each estimate (full rate)
+    runs = {
+        "uncompensated (x = 0)": BiasCompensation(),
+        "two-position analytic": BiasCompensation(tuple(analytic.gyro_bias_deg_per_h),
+                                                  tuple(analytic.accel_bias_ug)),
+        "KF estimate": BiasCompensation(tuple(kf.gyro_bias_deg_per_h), tuple(kf.accel_bias_ug)),
+        "true biases": BiasCompensation(tuple(x_true[:3]), tuple(x_true[3:])),
+    }
     results, hists = {}, {}
     for label, biases in runs.items():
-        t1 = time.perf_counter()
         hist, summary = navigate_log(nav, init="truth", biases=biases)
         hists[label] = hist
-        results[label] = {**summary.to_dict(), "wall_time_s": time.perf_counter() - t1,
-                          "gyro_bias_deg_per_h": list(biases.gyro_bias_deg_per_h),
+        results[label] = {**summary.to_dict(), "gyro_bias_deg_per_h": list(biases.gyro_bias_deg_per_h),
                           "accel_bias_ug": list(biases.accel_bias_ug)}
-
-    print(f"\n{'navigation of ' + str(out / 'navigation.mcap'):<44} {'RMSE m':>10} {'max m':>10} "
-          f"{'time s':>8}")
+    print(f"\n{stamp()} navigation of {out / 'navigation.mcap'} at {nav.rate_hz:g} Hz, "
+          "compensated directly:")
+    print(f"  {'':<24} {'RMSE m':>10} {'max m':>10}")
     for label, r in results.items():
-        print(f"  {label:<42} {r['horizontal_rmse_m']:10.1f} {r['horizontal_max_m']:10.1f} "
-              f"{r['wall_time_s']:8.2f}")
-    print("\n(With the paper's angle random walk the noise alone drifts hundreds of metres in an "
-          "hour, so the true biases need not beat x = 0: see PIPELINE.md 2.4.)")
-    write_json(out / "demo.json", {"seed": args.seed, "quick": bool(args.quick),
-                                   "truth": {"gyro_bias_deg_per_h": true_bias.gyro_bias_deg_per_h,
-                                             "accel_bias_ug": true_bias.accel_bias_ug},
-                                   "navigation": results})
+        print(f"  {label:<24} {r['horizontal_rmse_m']:10.1f} {r['horizontal_max_m']:10.1f}")
+    print("\n  With the paper's angle random walk (0.002 deg/sqrt(h)) the noise alone drifts hundreds "
+          "of metres in an hour,\n  so the true biases need not beat x = 0 on one log (PIPELINE.md "
+          "2.4): judge a calibration on the truth.")
+
+    summary = {
+        "seed": args.seed, "quick": bool(args.quick), "kf_rate_hz": args.kf_rate_hz,
+        "truth": truth,
+        "calibration": {"two-position-analytic": analytic.to_dict(), "kf": kf.to_dict()},
+        "loss": {"F_at_zero_m": F0, "F_at_kf_estimate_m": F_kf, "F_at_truth_m": F_true,
+                 "gradient_at_zero": list(map(float, grad0)), "gradient_time_s": t_grad},
+        "navigation": results,
+        "wall_time_s": time.perf_counter() - t_start,
+    }
+    write_json(out / "demo.json", summary)
     if not args.no_plot:
-        save_figure(plot_navigation(hists, "kfjax demo: static navigation, paper IMU"),
-                    out / "demo.png")
-    print(f"wrote {out / 'demo.json'}" + ("" if args.no_plot else f" and {out / 'demo.png'}")
-          + f" ({time.perf_counter() - t0:.1f} s in all)")
+        save_figure(plot_navigation(hists, "kfjax demo: static navigation of the paper's IMU, "
+                                           "compensated by each calibration"), out / "demo.png")
+    print(f"\n{stamp()} wrote {out / 'demo.json'}"
+          + ("" if args.no_plot else f" and {out / 'demo.png'}"))
     return 0
