@@ -11,7 +11,10 @@ Subjects (one private module each, public names re-exported here):
 - data: :class:`ImuLog`, :func:`load_log` (the one validated loading path), :func:`save_log`,
   importers, :func:`validate_log`;
 - the simulator: :class:`ImuErrorModel`, ``simulate_*``;
-- Allan variance: :func:`allan_deviation`, :func:`analyse_log`, :func:`fit_noise_terms`.
+- Allan variance: :func:`allan_deviation`, :func:`analyse_log`, :func:`fit_noise_terms`;
+- alignment and two-position calibration: :func:`coarse_align`, :func:`fine_align_log`,
+  :func:`calibrate_analytic`, :func:`calibrate_kf`, the filter :func:`kalman_filter`;
+- the KF-based loss: :func:`loss` (F, m), :func:`residual_vector`, :func:`build_loss_data`.
 """
 
 from importlib.metadata import PackageNotFoundError, version
@@ -19,6 +22,9 @@ from importlib.metadata import PackageNotFoundError, version
 from . import _earth as earth
 from . import _rotation as rotation
 from . import _units as units
+from ._align import coarse_align as coarse_align
+from ._align import coarse_align_log as coarse_align_log
+from ._align import fine_align_log as fine_align_log
 from ._allan import allan_deviation as allan_deviation
 from ._allan import analyse_log as analyse_log
 from ._allan import fit_noise_terms as fit_noise_terms
@@ -36,6 +42,17 @@ from ._importers import import_csv as import_csv
 from ._importers import import_psins as import_psins
 from ._io import load_log as load_log
 from ._io import save_log as save_log
+from ._kalman import CalData as CalData
+from ._kalman import KalmanConfig as KalmanConfig
+from ._kalman import KalmanNoise as KalmanNoise
+from ._kalman import kalman_filter as kalman_filter
+from ._loss import LossConfig as LossConfig
+from ._loss import LossData as LossData
+from ._loss import LossParams as LossParams
+from ._loss import build_loss_data as build_loss_data
+from ._loss import loss as loss
+from ._loss import residual_vector as residual_vector
+from ._loss import residuals as residuals
 from ._navigation import BiasCompensation as BiasCompensation
 from ._navigation import navigate_log as navigate_log
 from ._scan import checkpointed_scan as checkpointed_scan
@@ -50,6 +67,8 @@ from ._strapdown import StrapdownConfig as StrapdownConfig
 from ._strapdown import horizontal_rmse_m as horizontal_rmse_m
 from ._strapdown import navigate as navigate
 from ._strapdown import static_state as static_state
+from ._two_position import calibrate_analytic as calibrate_analytic
+from ._two_position import calibrate_kf as calibrate_kf
 from ._validate import validate_log as validate_log
 
 try:
