@@ -21,6 +21,7 @@ The rotation-vector functions use a double-``where`` small-angle branch, so valu
 from __future__ import annotations
 
 import jax.numpy as jnp
+import numpy as np
 
 # Below this squared angle (rad^2) the Taylor series are used; their truncation error is < 1e-20.
 _SMALL_ANGLE2 = 1e-6
@@ -76,10 +77,14 @@ def quat_from_rotvec(rotvec):
 
 
 def quat_mul(p, q):
-    """Hamilton product ``p (x) q`` of scalar-first quaternions."""
+    """Hamilton product ``p (x) q`` of scalar-first quaternions (..., 4).
+
+    NumPy in, NumPy out (float64, for the simulator's long series); anything else goes through JAX.
+    """
+    xp = np if isinstance(p, np.ndarray) and isinstance(q, np.ndarray) else jnp
     pw, px, py, pz = p[..., 0], p[..., 1], p[..., 2], p[..., 3]
     qw, qx, qy, qz = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
-    return jnp.stack(
+    return xp.stack(
         [
             pw * qw - px * qx - py * qy - pz * qz,
             pw * qx + px * qw + py * qz - pz * qy,

@@ -84,6 +84,7 @@ import numpy as np
 
 from ._data import ImuLog, Segment, Truth
 from ._errors import ConfigError
+from ._rotation import quat_mul
 from ._units import (
     ARCSEC,
     DEG,
@@ -532,20 +533,6 @@ def _rodrigues(axis: np.ndarray, angle: float) -> np.ndarray:
     return np.eye(3) + math.sin(angle) * k + (1.0 - math.cos(angle)) * (k @ k)
 
 
-def _quat_mul_np(p, q):
-    pw, px, py, pz = np.moveaxis(np.asarray(p), -1, 0)
-    qw, qx, qy, qz = np.moveaxis(np.asarray(q), -1, 0)
-    return np.stack(
-        [
-            pw * qw - px * qx - py * qy - pz * qz,
-            pw * qx + px * qw + py * qz - pz * qy,
-            pw * qy - px * qz + py * qw + pz * qx,
-            pw * qz + px * qy - py * qx + pz * qw,
-        ],
-        axis=-1,
-    )
-
-
 _AXES = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0)}
 
 
@@ -742,7 +729,7 @@ def _generate(
         theta = smooth_rotation_angle(t_series - n_static1 * dt, rot_time, angle_rad)
         q_rot = np.concatenate([np.cos(0.5 * theta)[:, None],
                                 np.sin(0.5 * theta)[:, None] * axis[None, :]], axis=1)
-        q_series = _quat_mul_np(np.broadcast_to(q0, q_rot.shape), q_rot)
+        q_series = quat_mul(np.ascontiguousarray(np.broadcast_to(q0, q_rot.shape)), q_rot)
     else:
         q_series = np.broadcast_to(q0, (idx.size, 4)).copy()
     truth = Truth(
