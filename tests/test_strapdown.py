@@ -300,3 +300,25 @@ def test_first_order_option_runs_and_differs():
     ortho = lambda C: float(jnp.max(jnp.abs(C.T @ C - jnp.eye(3))))
     assert ortho(f_exact.C_bn) < 1e-13
     assert ortho(f_first.C_bn) > 1e-4  # (I + w x) is not a rotation: it grows by (w dt)^2/2 a step
+
+
+def test_gradient_with_respect_to_the_initial_state(biased_static):
+    # d(position RMSE)/d(initial tilt, velocity) by autodiff equals central differences.
+    from kfjax._rotation import dcm_from_rotvec
+
+    s0, dth, dv = biased_static
+
+    def rmse_of_init(p):  # p = [tilt_E, tilt_N, heading error (rad), v_E, v_N (m/s)]
+        C0 = dcm_from_rotvec(p[:3]) @ s0.C_bn
+        init = static_state(C0, s0.lat0_rad, s0.lon0_rad, s0.height_m,
+                            jnp.stack([p[3], p[4], 0.0]))
+        _, hist = navigate(dth, dv, _DT, init)
+        return horizontal_rmse_m(hist.pos_en_m)
+
+    p0 = np.array([1e-5, -2e-5, 3e-4, 0.01, -0.02])
+    g = np.asarray(jax.jit(jax.grad(rmse_of_init))(jnp.asarray(p0)))
+    f = jax.jit(rmse_of_init)
+    fd = central_difference_gradient(lambda z: f(jnp.asarray(z)), p0, h=[1e-7] * 3 + [1e-4] * 2)
+    np.testing.assert_allclose(g, fd, rtol=1e-5)
+    jf = np.asarray(jax.jacfwd(rmse_of_init)(jnp.asarray(p0)))
+    np.testing.assert_allclose(jf, g, rtol=1e-9)
