@@ -40,7 +40,13 @@ from ._kalman import (
     kalman_filter,
     kf_decimation_for,
 )
-from ._strapdown import StrapdownConfig, navigate, require_float64, static_state
+from ._strapdown import (
+    StrapdownConfig,
+    horizontal_rmse_m,
+    navigate,
+    require_float64,
+    static_state,
+)
 from ._units import DEG, DEG_PER_H, UG
 
 #: Noise fields theta may carry in log form.
@@ -164,8 +170,7 @@ def residual_vector(theta, data: LossData, config: LossConfig) -> jax.Array:
 
 def loss(theta, data: LossData, config: LossConfig) -> jax.Array:
     """F(theta) = horizontal position RMSE (m) of the navigation pass; see the module docstring."""
-    r = residuals(theta, data, config)
-    return jnp.sqrt(jnp.mean(jnp.sum(r**2, axis=-1)))
+    return horizontal_rmse_m(residuals(theta, data, config))
 
 
 loss_jit = eqx.filter_jit(loss)
