@@ -11,8 +11,9 @@ carry instead of stacking every intermediate of every step.  On the CPU that hal
 time of the strapdown scan (measured 28.5 -> 13.7 us/step, 2-core machine): stacking ~100 small
 residual arrays per step costs more than recomputing the step.
 
-Steps past ``n`` in the last chunk are padding: their inputs are zeros and the carry is passed
-through unchanged (a ``where`` mask), and their outputs are dropped.
+The ``n mod chunk`` steps left after the whole chunks run as one more plain scan: padding the last
+chunk with masked steps instead (a ``where`` over the whole carry at every step) doubled the time
+of the calibration filter's step (measured 8 -> 16 us).
 """
 
 from __future__ import annotations
@@ -76,30 +77,20 @@ def checkpointed_scan(
     chunk = int(chunk)
     if chunk < 1:
         raise ValueError(f"chunk must be >= 1, got {chunk}")
-    n_outer = -(-n // chunk)
-    n_pad = n_outer * chunk - n
+    n_outer, n_rem = divmod(n, chunk)
+    n_main = n_outer * chunk
 
-    def pad(x):
-        if n_pad == 0:
-            return x
-        return jnp.concatenate([x, jnp.zeros((n_pad,) + x.shape[1:], x.dtype)], axis=0)
+    def inner(carry, xs_chunk):
+        return lax.scan(f, carry, xs_chunk, unroll=unroll)
 
-    valid = jnp.arange(n_outer * chunk) < n
-    xs_padded = (jax.tree_util.tree_map(pad, xs), valid)
-    xs_chunked = jax.tree_util.tree_map(
-        lambda x: x.reshape((n_outer, chunk) + x.shape[1:]), xs_padded
+    xs_main = jax.tree_util.tree_map(
+        lambda x: x[:n_main].reshape((n_outer, chunk) + x.shape[1:]), xs
     )
-
-    def masked_step(carry, inp):
-        x, ok = inp
-        new_carry, y = f(carry, x)
-        new_carry = jax.tree_util.tree_map(lambda a, b: jnp.where(ok, a, b), new_carry, carry)
-        return new_carry, y
-
-    @jax.checkpoint
-    def outer_step(carry, inp_chunk):
-        return lax.scan(masked_step, carry, inp_chunk, unroll=unroll)
-
-    carry, ys = lax.scan(outer_step, init, xs_chunked)
-    ys = jax.tree_util.tree_map(lambda y: y.reshape((n_outer * chunk,) + y.shape[2:])[:n], ys)
+    carry, ys = lax.scan(jax.checkpoint(inner, prevent_cse=False), init, xs_main)
+    ys = jax.tree_util.tree_map(lambda y: y.reshape((n_main,) + y.shape[2:]), ys)
+    if n_rem:
+        # the last n_rem < chunk steps: one more plain scan (no padded, masked steps)
+        carry, ys_rem = lax.scan(f, carry, jax.tree_util.tree_map(lambda x: x[n_main:], xs),
+                                 unroll=unroll)
+        ys = jax.tree_util.tree_map(lambda a, b: jnp.concatenate([a, b], axis=0), ys, ys_rem)
     return carry, ys
