@@ -9,7 +9,8 @@
 2. **Navigation pass** over ``D_nav``: the initial attitude by ``init`` -- ``"truth"`` (given),
    ``"coarse"`` (TRIAD over the first ``align_samples`` samples, compensated by ``b``) or ``"fine"``
    (the KF with biases held over that window, compensated by ``b``) -- then pure strapdown
-   navigation (:func:`kfjax._strapdown.navigate`) compensated by ``b`` from the known static position;
+   navigation (:func:`kfjax._strapdown.navigate`) compensated by ``b`` from the known static position
+   (from the first sample with ``"truth"``, from the end of the alignment window otherwise);
    the residuals ``r_k = [dp_E, dp_N]`` (m) at every ``residual_stride``-th navigation step.
 3. ``F = sqrt(mean_k |r_k|^2)`` (our reading of the garbled eq. 17; what the paper's tables report).
 
@@ -158,7 +159,12 @@ def residuals(theta, data: LossData, config: LossConfig) -> jax.Array:
     C0 = _nav_attitude(bg, ba, data, config)
     nav = data.nav
     initial = static_state(C0, nav.lat_rad, nav.lon_rad, nav.height_m)
-    _, hist = navigate(nav.dtheta_rad, nav.dv_m_per_s, nav.dt_s, initial, bg, ba, config.nav)
+    # coarse/fine: navigate from the end of the alignment window, as `kfjax navigate` does (a real
+    # quasi-static IMU's attitude averaged over the window is not its attitude at the start)
+    k = 0 if config.init == "truth" else config.align_samples
+    prev = None if k == 0 else (nav.dtheta_rad[k - 1], nav.dv_m_per_s[k - 1])
+    _, hist = navigate(nav.dtheta_rad[k:], nav.dv_m_per_s[k:], nav.dt_s, initial, bg, ba,
+                       config.nav, prev_increments=prev)
     return hist.pos_en_m[config.residual_stride - 1 :: config.residual_stride]
 
 
@@ -241,12 +247,13 @@ def build_loss_data(
         d_fine = kf_decimation_for(nav_log.rate_hz, kf_rate_hz)
         if init != "truth":
             align_samples = int(round(align_window_s * nav_log.rate_hz)) // d_fine * d_fine
-            if align_samples < 10 * d_fine or align_samples > n:
+            if align_samples < 10 * d_fine or align_samples > n - 10 * d_nav:
                 from ._errors import DataError
 
                 raise DataError(
-                    f"{nav_log.source}: too short to align: the {align_window_s:g} s alignment "
-                    f"window holds {align_samples} samples of {n} (need >= {10 * d_fine})"
+                    f"{nav_log.source}: too short to align and navigate: the {align_window_s:g} s "
+                    f"alignment window holds {align_samples} of {n} samples (need >= "
+                    f"{10 * d_fine}, and >= {10 * d_nav} samples left to navigate after it)"
                 )
             if init == "fine":
                 m = align_samples // d_fine

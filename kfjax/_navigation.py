@@ -116,6 +116,7 @@ def navigate_log(
     ``nav_start_s`` says where navigation began.
     """
     start_s = 0.0
+    k = 0  # first sample navigated
     if C_bn0 is not None:
         C0 = jnp.asarray(C_bn0, jnp.float64)
     elif init == "truth":
@@ -126,17 +127,18 @@ def navigate_log(
         if statics:
             window = min(window, statics[0].end_s - (float(log.t_s[0]) - log.dt_s))
         C0 = initial_C_bn(log, init, window_s=window)
-        t_first = float(log.t_s[0]) - log.dt_s
         start_s = window
-        log = log.slice_time(t_first + window, float("inf"))
+        k = int(np.count_nonzero(log.t_s <= float(log.t_s[0]) - log.dt_s + window))
     dth, dv = log.increments()
+    prev = None if k == 0 else (jnp.asarray(dth[k - 1]), jnp.asarray(dv[k - 1]))
+    dth, dv = dth[k:], dv[k:]
     if dth.shape[0] < max(2, config.decimation):
         raise ConfigError(f"{log.source}: {dth.shape[0]} samples are too few to navigate"
                           + (f" after the {start_s:g} s alignment window" if start_s else ""))
     bg, ba = (biases or BiasCompensation()).si()
     s0 = static_state(C0, log.latitude_rad, log.longitude_rad, log.height_m)
     _, hist = navigate_jit(jnp.asarray(dth), jnp.asarray(dv), log.dt_s, s0,
-                           jnp.asarray(bg), jnp.asarray(ba), config)
+                           jnp.asarray(bg), jnp.asarray(ba), config, prev)
     return hist, summarise(hist, log.dt_s * config.decimation, start_s)
 
 

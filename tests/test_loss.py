@@ -143,3 +143,20 @@ def test_bad_input(noise_free):
         build_loss_data(cal, nav, init="coarse", align_window_s=0.5)
     with pytest.raises(PrecisionError):
         evaluate(jnp.zeros(6, jnp.float32), data, cfg)
+
+
+def test_direct_coarse_loss_equals_navigate_command_path():
+    """F's navigation pass (direct, x = 0, coarse alignment over the first 60 s, then navigation from
+    the end of that window) is the same computation as `kfjax navigate --init coarse --align-s 60`."""
+    from kfjax._navigation import navigate_log
+
+    err = ImuErrorModel(gyro_bias_deg_per_h=(0.01, -0.01, 0.0), accel_bias_ug=(30.0, 20.0, 0.0),
+                        arw_deg_per_sqrt_h=1e-3, vrw_ug_per_sqrt_hz=5.0)
+    cal, nav = simulate_paper(3, errors=err, rate_hz=10.0, calibration_duration_s=218.0,
+                              navigation_duration_s=600.0)
+    data, cfg = build_loss_data(cal, nav, init="coarse", align_window_s=60.0, direct=True,
+                                nav_rate_hz=None)
+    F = float(loss_jit(jnp.zeros(6), data, cfg))
+    _, summary = navigate_log(nav, init="coarse", align_window_s=60.0)
+    assert summary.nav_start_s == 60.0
+    assert F == pytest.approx(summary.horizontal_rmse_m, rel=1e-9)
