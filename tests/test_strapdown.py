@@ -47,28 +47,30 @@ def _level_static(lat_deg, dt, n, gyro_bias_b=(0, 0, 0), accel_bias_b=(0, 0, 0))
     return static_state(C, np.deg2rad(lat_deg), 0.0, 0.0), dth, dv
 
 
+def _level_static_run(lat_deg, dt, minutes, **biases):
+    """Navigate a level, north-facing (heading 0: x east, y north) static IMU carrying ``biases``;
+    return the time, the [east, north] error, and R_M, g and the Schuler frequency at the site."""
+    s0, dth, dv = _level_static(lat_deg, dt, int(minutes * 60 / dt), **biases)
+    _, hist = navigate_jit(dth, dv, dt, s0)
+    lat = np.deg2rad(lat_deg)
+    r_m = float(earth.radii(lat)[0])
+    g = float(earth.normal_gravity(lat))
+    return np.asarray(hist.t_s), np.asarray(hist.pos_en_m), r_m, g, np.sqrt(g / r_m)
+
+
 def test_schuler_oscillation_north_accel_bias():
     # A north accelerometer bias nab alone: north error R nab / g (1 - cos(w_s t)), peak 2 R nab / g
     # at half the Schuler period (84.4 min).  Earth-rate (Foucault) coupling turns the error vector
     # by W sin(L) t: at 34 N that is 0.05 rad after 20 min (cos: -0.12%) and lowers the peak by
     # ~0.13%, so: north component within 1% over 2-20 min, peak within 0.5% in size and time.
-    lat_deg, dt = 34.0, 0.1
     nab = 100 * UG
-    n = int(60 * 60 / dt)
-    s0, dth, dv = _level_static(lat_deg, dt, n, accel_bias_b=(0, nab, 0))  # heading 0: y = north
-    _, hist = navigate_jit(dth, dv, dt, s0)
-    t = np.asarray(hist.t_s)
-    north = np.asarray(hist.pos_en_m[:, 1])
-    lat = np.deg2rad(lat_deg)
-    r_m, _ = earth.radii(lat)
-    g = float(earth.normal_gravity(lat))
-    w_s = np.sqrt(g / float(r_m))
-    expected = float(r_m) * nab / g * (1 - np.cos(w_s * t))
+    t, pos, r_m, g, w_s = _level_static_run(34.0, 0.1, 60, accel_bias_b=(0, nab, 0))
+    expected = r_m * nab / g * (1 - np.cos(w_s * t))
     sel = (t >= 120) & (t <= 1200)
-    np.testing.assert_allclose(north[sel], expected[sel], rtol=1e-2)
-    mag = np.linalg.norm(np.asarray(hist.pos_en_m), axis=1)
+    np.testing.assert_allclose(pos[sel, 1], expected[sel], rtol=1e-2)
+    mag = np.linalg.norm(pos, axis=1)
     k = np.argmax(mag)
-    assert mag[k] == pytest.approx(2 * float(r_m) * nab / g, rel=5e-3)
+    assert mag[k] == pytest.approx(2 * r_m * nab / g, rel=5e-3)
     assert t[k] == pytest.approx(np.pi / w_s, rel=5e-3)
     assert 1265 < mag[k] < 1275  # PIPELINE.md 3: 1270.7 m measured at 34 N
 
@@ -77,23 +79,15 @@ def test_east_gyro_bias_short_term_growth():
     # Paper Table 2: an east gyro bias eps_E gives dL = -eps_E g t^3 / (6 R): in metres north
     # -eps_E g t^3 / 6.  This is the first term of -R eps (t - sin(w_s t) / w_s), whose relative
     # truncation error is (w_s t)^2 / 20 (0.7% at 5 min).
-    lat_deg, dt = 34.0, 0.1
     eps = 0.01 * DEG_PER_H
-    n = int(15 * 60 / dt)
-    s0, dth, dv = _level_static(lat_deg, dt, n, gyro_bias_b=(eps, 0, 0))  # x = east
-    _, hist = navigate_jit(dth, dv, dt, s0)
-    t = np.asarray(hist.t_s)
-    north = np.asarray(hist.pos_en_m[:, 1])
-    lat = np.deg2rad(lat_deg)
-    r_m, _ = earth.radii(lat)
-    g = float(earth.normal_gravity(lat))
-    w_s = np.sqrt(g / float(r_m))
+    t, pos, r_m, g, w_s = _level_static_run(34.0, 0.1, 15, gyro_bias_b=(eps, 0, 0))
+    north = pos[:, 1]
     short = -eps * g * t**3 / 6
     sel = (t >= 60) & (t <= 300)
     rel = np.abs(north[sel] / short[sel] - 1)
     assert np.all(rel <= (w_s * t[sel]) ** 2 / 20 * 1.2 + 1e-3)
     assert north[t == 300][0] < 0  # south, for a positive east gyro bias
-    closed = -float(r_m) * eps * (t - np.sin(w_s * t) / w_s)
+    closed = -r_m * eps * (t - np.sin(w_s * t) / w_s)
     sel = t >= 60
     np.testing.assert_allclose(north[sel], closed[sel], rtol=2e-3)
 
