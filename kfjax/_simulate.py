@@ -131,6 +131,8 @@ _AXIS_TERMS = (
     "accel_rrw_ug_per_sqrt_s",
     "gyro_quantization_arcsec",
     "accel_quantization_m_per_s",
+    "gyro_gm_sigma_deg_per_h",
+    "accel_gm_sigma_ug",
 )
 _SIGNED_TERMS = ("gyro_bias_deg_per_h", "accel_bias_ug")
 #: SI factor of each per-axis term (multiply the human value by it).
@@ -145,6 +147,8 @@ _SI_FACTOR = {
     "accel_rrw_ug_per_sqrt_s": UG_PER_SQRT_S,
     "gyro_quantization_arcsec": ARCSEC,
     "accel_quantization_m_per_s": 1.0,
+    "gyro_gm_sigma_deg_per_h": DEG_PER_H,
+    "accel_gm_sigma_ug": UG,
 }
 #: Keys of the ``fit`` object of ``kfjax allan --json`` read by ``ImuErrorModel.from_allan_fit``.
 ALLAN_FIT_KEYS = (
@@ -197,6 +201,10 @@ class ImuErrorModel:
     - ``accel_quantization_m_per_s``: the same for velocity increments, m/s.
     - ``heavy_tail_dof``: None (Gaussian white noise) or nu > 2: unit-variance Student-t white
       noise.
+    - ``gyro_gm_sigma_deg_per_h``, ``accel_gm_sigma_ug``: a single first-order Gauss-Markov bias
+      (stationary 1-sigma, deg/h and micro-g) with correlation time ``gm_correlation_time_s``
+      (default 100 s): ``b' = -b / T + w``, the classical Kalman-filter model of bias instability
+      (its Allan deviation peaks at ~0.62 sigma near tau = 1.9 T), beside the flat-floor ``B``.
     """
 
     gyro_bias_deg_per_h: Axis = 0.0
@@ -211,6 +219,9 @@ class ImuErrorModel:
     gyro_quantization_arcsec: Axis = 0.0
     accel_quantization_m_per_s: Axis = 0.0
     heavy_tail_dof: float | None = None
+    gyro_gm_sigma_deg_per_h: Axis = 0.0
+    accel_gm_sigma_ug: Axis = 0.0
+    gm_correlation_time_s: float = 100.0
 
     def __post_init__(self):
         for name in _AXIS_TERMS:
@@ -228,6 +239,14 @@ class ImuErrorModel:
                 f"bias_instability_tau_range_s: need 0 < lo and hi >= 2 lo (seconds), got {rng!r}"
             )
         object.__setattr__(self, "bias_instability_tau_range_s", (lo, hi))
+        try:
+            t_gm = float(self.gm_correlation_time_s)
+        except (TypeError, ValueError):
+            t_gm = float("nan")
+        if not (t_gm > 0 and math.isfinite(t_gm)):
+            raise ConfigError(f"gm_correlation_time_s: expected a positive time in s, got "
+                              f"{self.gm_correlation_time_s!r}")
+        object.__setattr__(self, "gm_correlation_time_s", t_gm)
         nu = self.heavy_tail_dof
         if nu is not None:
             try:
@@ -393,16 +412,19 @@ def analytic_allan_deviation(model: ImuErrorModel, tau_s, rate_hz: float | None 
     tau = np.atleast_1d(np.asarray(tau_s, dtype=np.float64))
     times, weights = bias_instability_components(model.bias_instability_tau_range_s)
     gm = sum(w * gauss_markov_allan_variance(tau, t) for t, w in zip(times, weights))
+    gm1 = gauss_markov_allan_variance(tau, model.gm_correlation_time_s)
     out = {"tau_s": tau}
-    for sensor, white, bi, rrw, quant, unit in (
+    for sensor, white, bi, rrw, quant, gm_sig, unit in (
         ("gyro", "arw_deg_per_sqrt_h", "gyro_bias_instability_deg_per_h",
-         "gyro_rrw_deg_per_h_per_sqrt_h", "gyro_quantization_arcsec", DEG_PER_H),
+         "gyro_rrw_deg_per_h_per_sqrt_h", "gyro_quantization_arcsec", "gyro_gm_sigma_deg_per_h",
+         DEG_PER_H),
         ("accel", "vrw_ug_per_sqrt_hz", "accel_bias_instability_ug", "accel_rrw_ug_per_sqrt_s",
-         "accel_quantization_m_per_s", UG),
+         "accel_quantization_m_per_s", "accel_gm_sigma_ug", UG),
     ):
-        n, b, k, q = (model.vector_si(x) for x in (white, bi, rrw, quant))
+        n, b, k, q, s = (model.vector_si(x) for x in (white, bi, rrw, quant, gm_sig))
         t = tau[:, None]
-        avar = n**2 / t + gm[:, None] * b**2 + k**2 * t / 3.0 + 3.0 * q**2 / t**2
+        avar = (n**2 / t + gm[:, None] * b**2 + k**2 * t / 3.0 + 3.0 * q**2 / t**2
+                + gm1[:, None] * s**2)
         key = "gyro_deg_per_h" if sensor == "gyro" else "accel_ug"
         out[key] = np.sqrt(avar) / unit
     return out
@@ -415,7 +437,8 @@ def analytic_allan_deviation(model: ImuErrorModel, tau_s, rate_hz: float | None 
 # Child-stream indices of the SeedSequence (fixed: adding terms never reshuffles the others).
 _S_GYRO_WHITE, _S_ACCEL_WHITE, _S_GYRO_BI, _S_ACCEL_BI = 0, 1, 2, 3
 _S_GYRO_RRW, _S_ACCEL_RRW, _S_GYRO_Q, _S_ACCEL_Q = 4, 5, 6, 7
-_N_STREAMS = 8
+_S_GYRO_GM, _S_ACCEL_GM = 8, 9  # appended: the earlier streams (and their draws) are unchanged
+_N_STREAMS = 10
 
 
 def _seed_sequence(seed) -> np.random.SeedSequence:
@@ -432,22 +455,27 @@ def _white(rng: np.random.Generator, n: int, nu: float | None) -> np.ndarray:
     return rng.standard_t(nu, (n, 3)) * math.sqrt((nu - 2.0) / nu)
 
 
+def _gauss_markov(rng: np.random.Generator, n: int, dt: float, t_corr: float) -> np.ndarray:
+    """A stationary unit-variance first-order Gauss-Markov process, shape (n, 3), exactly
+    discretised: ``y[k+1] = e^(-dt/T) y[k] + sqrt(1 - e^(-2 dt/T)) w[k]``, ``y[-1] ~ N(0, 1)``."""
+    from scipy.signal import lfilter
+
+    a = math.exp(-dt / t_corr)
+    c = math.sqrt(-math.expm1(-2.0 * dt / t_corr))
+    y0 = rng.standard_normal(3)  # stationary start, unit variance
+    x = rng.standard_normal((n, 3))
+    return lfilter([c], [1.0, -a], x, axis=0, zi=(a * y0)[None, :])[0]
+
+
 def _gm_sum(rng: np.random.Generator, n: int, dt: float, sigma_b: np.ndarray,
             tau_range) -> np.ndarray:
     """Sum of stationary GM processes (rate units of ``sigma_b``), shape (n, 3)."""
-    from scipy.signal import lfilter
-
     times, weights = bias_instability_components(tau_range)
     total = np.zeros((n, 3))
     for t_corr, w in zip(times, weights):
         if w <= 0:
             continue
-        a = math.exp(-dt / t_corr)
-        c = math.sqrt(-math.expm1(-2.0 * dt / t_corr))
-        y0 = rng.standard_normal(3)  # stationary start, unit variance
-        x = rng.standard_normal((n, 3))
-        y = lfilter([c], [1.0, -a], x, axis=0, zi=(a * y0)[None, :])[0]
-        total += y * (math.sqrt(w) * sigma_b)
+        total += _gauss_markov(rng, n, dt, t_corr) * (math.sqrt(w) * sigma_b)
     return total
 
 
@@ -456,13 +484,19 @@ def _error_terms(errors: ImuErrorModel, n: int, dt: float, ss: np.random.SeedSeq
     streams = ss.spawn(_N_STREAMS)
     nu = errors.heavy_tail_dof
     out = {}
-    for sensor, bias, white, bi, rrw, s_w, s_bi, s_rrw in (
+    for sensor, bias, white, bi, rrw, gm, s_w, s_bi, s_rrw, s_gm in (
         ("gyro", "gyro_bias_deg_per_h", "arw_deg_per_sqrt_h", "gyro_bias_instability_deg_per_h",
-         "gyro_rrw_deg_per_h_per_sqrt_h", _S_GYRO_WHITE, _S_GYRO_BI, _S_GYRO_RRW),
+         "gyro_rrw_deg_per_h_per_sqrt_h", "gyro_gm_sigma_deg_per_h", _S_GYRO_WHITE, _S_GYRO_BI,
+         _S_GYRO_RRW, _S_GYRO_GM),
         ("accel", "accel_bias_ug", "vrw_ug_per_sqrt_hz", "accel_bias_instability_ug",
-         "accel_rrw_ug_per_sqrt_s", _S_ACCEL_WHITE, _S_ACCEL_BI, _S_ACCEL_RRW),
+         "accel_rrw_ug_per_sqrt_s", "accel_gm_sigma_ug", _S_ACCEL_WHITE, _S_ACCEL_BI,
+         _S_ACCEL_RRW, _S_ACCEL_GM),
     ):
         b = np.broadcast_to(errors.vector_si(bias), (n, 3)).copy()
+        sig_gm = errors.vector_si(gm)
+        if np.any(sig_gm > 0):
+            b += _gauss_markov(np.random.default_rng(streams[s_gm]), n, dt,
+                               errors.gm_correlation_time_s) * sig_gm
         sig_bi = errors.vector_si(bi)
         if np.any(sig_bi > 0):
             b += _gm_sum(np.random.default_rng(streams[s_bi]), n, dt, sig_bi,

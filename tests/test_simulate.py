@@ -464,3 +464,28 @@ def test_cli_bad_set_exits_2_with_one_line(tmp_path, capsys, args, needle):
     assert not (tmp_path / "x.mcap").exists()
     if needle == "bogus":
         assert "valid keys" in err[0] and "duration_s" in err[0] and "accel_bias_ug" in err[0]
+
+
+def test_first_order_gauss_markov_bias():
+    # A single first-order GM bias: stationary variance sigma^2 and autocorrelation exp(-lag/T)
+    # (the defining facts of the process), read off the error series of a noise-free-but-GM log.
+    sigma, T, dt = 0.05, 20.0, 0.1
+    err = ImuErrorModel(gyro_gm_sigma_deg_per_h=sigma, accel_gm_sigma_ug=30.0,
+                        gm_correlation_time_s=T)
+    log = simulate_static(duration_s=20000.0, rate_hz=1 / dt, errors=err, seed=5)
+    perfect = simulate_static(duration_s=20000.0, rate_hz=1 / dt, errors=ImuErrorModel.none(),
+                              seed=5)
+    b = (log.gyro - perfect.gyro) / dt / DEG_PER_H  # deg/h, (n, 3): the GM bias itself
+    # ~500 correlation times per axis: variance to ~6% per axis, pooled over 3 axes ~4%
+    assert np.mean(b**2) == pytest.approx(sigma**2, rel=0.12)
+    lag = int(T / dt)
+    rho = np.mean(b[:-lag] * b[lag:]) / np.mean(b**2)
+    assert rho == pytest.approx(np.exp(-1.0), abs=0.06)
+    a = (log.accel - perfect.accel) / dt / UG
+    assert np.sqrt(np.mean(a**2)) == pytest.approx(30.0, rel=0.06)
+    # and the model's analytic Allan deviation carries it: peak ~0.62 sigma near tau = 1.9 T
+    tau = np.logspace(0, 3, 200)
+    adev = analytic_allan_deviation(err, tau)["gyro_deg_per_h"][:, 0]
+    k = np.argmax(adev)
+    assert adev[k] == pytest.approx(0.6178 * sigma, rel=0.01)
+    assert tau[k] == pytest.approx(1.89 * T, rel=0.05)

@@ -81,6 +81,12 @@ _ERROR_KEYS = {
     "accel_quantization_m_per_s": ((1, 3), "m/s", "accelerometer quantisation Q (quantum "
                                    "sqrt(12) Q)"),
     "heavy_tail_dof": (None, "", "none (Gaussian) or nu > 2: unit-variance Student-t white noise"),
+    "gyro_gm_sigma_deg_per_h": ((1, 3), "deg/h", "first-order Gauss-Markov gyro bias, stationary "
+                                "1-sigma"),
+    "accel_gm_sigma_ug": ((1, 3), "micro-g", "first-order Gauss-Markov accelerometer bias, "
+                          "stationary 1-sigma"),
+    "gm_correlation_time_s": ((1,), "s", "correlation time of the Gauss-Markov biases (default "
+                              "100)"),
 }
 
 _DEFAULT_MODEL_TEXT = {
