@@ -1,6 +1,6 @@
 """``lax.scan`` with nested checkpointing, so reverse-mode memory does not grow with every step.
 
-A scan of ``n`` steps is split into ``ceil(n / chunk)`` chunks; each chunk's inner scan is wrapped in
+A scan of ``n`` steps is split into ``n // chunk`` chunks; each chunk's inner scan is wrapped in
 ``jax.checkpoint``, so the backward pass stores only the carry at chunk boundaries (plus the
 outputs) and recomputes the inside of one chunk at a time.  With ``chunk ~ sqrt(n)`` the stored
 residuals fall from O(n) to O(sqrt(n)) step-states for roughly one extra forward pass.  Forward
