@@ -30,9 +30,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "(gyro_bias_deg_per_h, accel_bias_ug)")
     p.add_argument("--init", choices=INIT_CHOICES, default=None,
                    help="initial attitude: truth (simulated logs; the default when present), "
-                        "coarse (analytic alignment over the first static segment; the default "
-                        "otherwise) or fine (the KF with the biases held); coarse and fine align "
-                        "over --align-s at the start and navigate from the end of that window")
+                        "coarse (analytic alignment) or fine (the KF with the biases held; the "
+                        "default otherwise: on the vibrating PSINS laser-gyro log coarse gives "
+                        "43 km, fine 2.6 km); coarse and fine align over --align-s at the start "
+                        "and navigate from the end of that window")
     p.add_argument("--align-s", type=float, default=DEFAULT_ALIGN_WINDOW_S, metavar="S",
                    help=f"alignment window for --init coarse|fine (default {DEFAULT_ALIGN_WINDOW_S:g}"
                         " s, at most the first static segment)")
@@ -52,7 +53,7 @@ def run(args) -> int:
     from .._io import load_log
 
     log = load_log(args.nav)
-    init = args.init or ("truth" if log.truth is not None else "coarse")
+    init = args.init or ("truth" if log.truth is not None else "fine")
     biases = BiasCompensation.from_json_file(args.biases) if args.biases else BiasCompensation()
     config = StrapdownConfig(decimation=args.decimation, attitude_update=args.attitude_update)
     hist, summary = navigate_log(log, init=init, biases=biases, config=config,
