@@ -38,7 +38,7 @@ from ._kalman import (
     kalman_filter_jit,
     kf_decimation_for,
 )
-from ._rotation import dcm_from_euler, dcm_from_rotvec, euler_from_dcm
+from ._rotation import dcm_from_euler, dcm_from_euler_np, dcm_from_rotvec, euler_from_dcm
 from ._units import DEG
 
 #: The shortest window (s) either alignment accepts.
@@ -213,8 +213,6 @@ def initial_attitude(log, init: str, window_s=None, noise=None, kf_rate_hz=10.0)
         if log.truth is None:
             raise ConfigError(f"{log.source}: --init truth needs simulated data with a truth "
                               "record; use --init coarse or fine")
-        from ._kalman import dcm_from_euler_np
-
         r, p, h = log.truth.initial_roll_pitch_heading_deg
         return dcm_from_euler_np(r * DEG, p * DEG, h * DEG)
     if init == "coarse":

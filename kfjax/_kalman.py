@@ -66,7 +66,7 @@ import numpy as np
 
 from . import _earth as earth
 from ._errors import ConfigError, NumericalError
-from ._rotation import dcm_from_rotvec, skew
+from ._rotation import dcm_from_euler_np, dcm_from_rotvec, skew
 from ._scan import checkpointed_scan
 from ._strapdown import (
     NavState,
@@ -543,15 +543,6 @@ def _segment_dcm(seg) -> np.ndarray | None:
     if seg is None or seg.roll_deg is None or seg.pitch_deg is None or seg.heading_deg is None:
         return None
     return dcm_from_euler_np(seg.roll_deg * DEG, seg.pitch_deg * DEG, seg.heading_deg * DEG)
-
-
-def dcm_from_euler_np(roll_rad, pitch_rad, heading_rad) -> np.ndarray:
-    """NumPy float64 ``C_bn = Rz(-heading) Rx(pitch) Ry(roll)`` (the :mod:`kfjax._rotation`
-    convention), independent of ``jax_enable_x64``."""
-    from ._rotation import dcm_from_euler
-
-    with jax.enable_x64(True):
-        return np.asarray(dcm_from_euler(roll_rad, pitch_rad, heading_rad), np.float64)
 
 
 def hold_flags(log, kf_decimation: int, n_kf: int) -> np.ndarray:

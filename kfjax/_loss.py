@@ -213,7 +213,6 @@ def build_loss_data(
     """
     from ._align import initial_attitude
     from ._data import ImuLog
-    from ._kalman import dcm_from_euler_np
 
     logs = [cal_logs] if isinstance(cal_logs, ImuLog) else list(cal_logs)
     noise = KalmanNoise.from_human() if noise is None else noise
@@ -225,14 +224,9 @@ def build_loss_data(
         d_nav = kf_decimation_for(nav_log.rate_hz, nav_rate_hz)
         dth, dv = nav_log.increments()
         n = (nav_log.n_samples // d_nav) * d_nav
-        if nav_log.truth is not None:
-            r, p, h = nav_log.truth.initial_roll_pitch_heading_deg
-            C_nav = dcm_from_euler_np(r * DEG, p * DEG, h * DEG)
-        elif init == "truth":
-            raise ConfigError(f"{nav_log.source}: --init truth needs simulated data with a truth "
-                              "record; use --init coarse or fine")
-        else:
-            C_nav = np.eye(3)
+        # the truth attitude (only read by init="truth", which raises without a truth record)
+        has_truth = nav_log.truth is not None or init == "truth"
+        C_nav = initial_attitude(nav_log, "truth") if has_truth else np.eye(3)
         nav = NavData(
             dtheta_rad=jnp.asarray(dth[:n], jnp.float64),
             dv_m_per_s=jnp.asarray(dv[:n], jnp.float64),

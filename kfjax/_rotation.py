@@ -177,6 +177,14 @@ def dcm_from_euler(roll_rad, pitch_rad, heading_rad):
     return _rz(-heading) @ _rx(pitch) @ _ry(roll)
 
 
+def dcm_from_euler_np(roll_rad, pitch_rad, heading_rad) -> np.ndarray:
+    """:func:`dcm_from_euler` as a NumPy float64 array, whatever ``jax_enable_x64`` is."""
+    import jax
+
+    with jax.enable_x64(True):
+        return np.asarray(dcm_from_euler(roll_rad, pitch_rad, heading_rad), np.float64)
+
+
 def euler_from_dcm(c):
     """``(roll, pitch, heading)`` in radians from ``C_bn``; heading in [0, 2 pi), pitch in [-pi/2, pi/2].
 

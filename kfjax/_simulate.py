@@ -84,7 +84,7 @@ import numpy as np
 
 from ._data import ImuLog, Segment, Truth
 from ._errors import ConfigError
-from ._rotation import quat_mul
+from ._rotation import dcm_from_euler_np, dcm_from_rotvec, dcm_to_quat, quat_mul
 from ._units import (
     ARCSEC,
     DEG,
@@ -548,23 +548,11 @@ def _x64(fn, *args):
         return np.asarray(fn(*args), dtype=np.float64)
 
 
-def _dcm_from_euler_deg(roll_deg, pitch_deg, heading_deg) -> np.ndarray:
-    from ._rotation import dcm_from_euler
-
-    return _x64(dcm_from_euler, roll_deg * DEG, pitch_deg * DEG, heading_deg * DEG)
-
-
 def _euler_deg(c_bn) -> tuple[float, float, float]:
     from ._rotation import euler_from_dcm
 
     r, p, h = _x64(lambda c: np.stack(euler_from_dcm(c)), c_bn)
     return float(r / DEG) + 0.0, float(p / DEG) + 0.0, float(h / DEG) + 0.0
-
-
-def _rodrigues(axis: np.ndarray, angle: float) -> np.ndarray:
-    """``exp(angle [axis x])`` for a unit axis."""
-    k = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])
-    return np.eye(3) + math.sin(angle) * k + (1.0 - math.cos(angle)) * (k @ k)
 
 
 _AXES = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0)}
@@ -701,8 +689,8 @@ def _generate(
     g = float(_x64(normal_gravity, lat, height_m))
     w_ie_n = np.array([0.0, OMEGA_IE_RAD_PER_S * math.cos(lat), OMEGA_IE_RAD_PER_S * math.sin(lat)])
     f_n = np.array([0.0, 0.0, g])
-    c0 = _dcm_from_euler_deg(roll_deg, pitch_deg, heading_deg)
-    c2 = c0 @ _rodrigues(axis, angle_rad) if n_rot else c0
+    c0 = dcm_from_euler_np(roll_deg * DEG, pitch_deg * DEG, heading_deg * DEG)
+    c2 = c0 @ _x64(dcm_from_rotvec, axis * angle_rad) if n_rot else c0
 
     # True interval-mean rates (rad/s, m/s^2); static parts exactly C^T w and C^T f.
     rate_g = np.empty((n, 3))
@@ -758,7 +746,7 @@ def _generate(
     decim = max(1, int(round(rate_hz / tr)))
     idx = np.arange(decim - 1, n, decim)
     t_series = t_s[idx]
-    q0 = _x64(_dcm_to_quat_jax, c0)
+    q0 = _x64(dcm_to_quat, c0)
     if n_rot:
         theta = smooth_rotation_angle(t_series - n_static1 * dt, rot_time, angle_rad)
         q_rot = np.concatenate([np.cos(0.5 * theta)[:, None],
@@ -803,12 +791,6 @@ def _generate(
         source="<simulated>",
         extra=extra,
     )
-
-
-def _dcm_to_quat_jax(c):
-    from ._rotation import dcm_to_quat
-
-    return dcm_to_quat(c)
 
 
 # ------------------------------------------------------------------------------------------------
