@@ -41,7 +41,7 @@ import numpy as np
 
 from . import _earth as earth
 from ._errors import ConfigError, PrecisionError
-from ._rotation import dcm_first_order, dcm_from_rotvec, dcm_orthonormalize, skew
+from ._rotation import dcm_first_order, dcm_from_rotvec, dcm_orthonormalize
 from ._scan import checkpointed_scan
 
 

@@ -45,24 +45,29 @@ def _same_file(a: str, b: Path) -> bool:
         return False
 
 
-def run_psins(args) -> int:
+def _write(args, log, out: Path | None) -> int:
+    """Write ``log`` to ``out`` (never over the input) and print the one-line summary."""
     from .._errors import ConfigError
-    from .._importers import import_psins
     from .._mcap import write_log
 
-    out = _out_path(args.out)
-    log = import_psins(args.input)
-    if _same_file(args.input, out):
-        raise ConfigError("--out must differ from the input file (inputs are never modified)")
-    write_log(out, log, samples_per_message=args.samples_per_message)
+    if out is not None:
+        if _same_file(args.input, out):
+            raise ConfigError("--out must differ from the input file (inputs are never modified)")
+        write_log(out, log, samples_per_message=args.samples_per_message)
     print(_summary(log, out))
     return 0
+
+
+def run_psins(args) -> int:
+    from .._importers import import_psins
+
+    out = _out_path(args.out)
+    return _write(args, import_psins(args.input), out)
 
 
 def run_csv(args) -> int:
     from .._errors import ConfigError
     from .._importers import import_csv
-    from .._mcap import write_log
 
     out = _out_path(args.out)
     columns = None
@@ -77,27 +82,14 @@ def run_csv(args) -> int:
         longitude_deg=args.longitude_deg, height_m=args.height_m, time_column=args.time_column,
         time_unit=args.time_unit, body_frame=args.body_frame,
     )
-    if _same_file(args.input, out):
-        raise ConfigError("--out must differ from the input file (inputs are never modified)")
-    write_log(out, log, samples_per_message=args.samples_per_message)
-    print(_summary(log, out))
-    return 0
+    return _write(args, log, out)
 
 
 def run_mcap(args) -> int:
-    from .._errors import ConfigError
     from .._io import load_log
-    from .._mcap import write_log
 
     log = load_log(args.input)
-    out = None
-    if args.out is not None:
-        out = _out_path(args.out)
-        if _same_file(args.input, out):
-            raise ConfigError("--out must differ from the input file (inputs are never modified)")
-        write_log(out, log, samples_per_message=args.samples_per_message)
-    print(_summary(log, out))
-    return 0
+    return _write(args, log, None if args.out is None else _out_path(args.out))
 
 
 def _common(p: argparse.ArgumentParser, out_required: bool = True) -> None:
