@@ -37,7 +37,6 @@ import json
 import math
 import os
 import struct
-import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -45,6 +44,7 @@ import numpy as np
 
 from ._data import ImuLog, Segment, Truth
 from ._errors import ConfigError, FormatError
+from ._files import atomic_output, jsonable
 from ._units import DEG
 
 FORMAT_NAME = "kfjax-imu"
@@ -86,21 +86,9 @@ def _layout_text(topic: str, columns: list[str]) -> bytes:
     ).encode()
 
 
-def _jsonable(obj: Any):
-    if isinstance(obj, dict):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_jsonable(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return _jsonable(obj.tolist())
-    if isinstance(obj, (np.floating, np.integer, np.bool_)):
-        return obj.item()
-    return obj
-
-
 def _dumps(obj: Any, what: str) -> str:
     try:
-        return json.dumps(_jsonable(obj), allow_nan=False)
+        return json.dumps(jsonable(obj), allow_nan=False)
     except (TypeError, ValueError) as exc:
         raise ConfigError(f"cannot store {what} as JSON ({exc}): use finite numbers, strings, "
                           "lists and dicts only") from None
@@ -110,6 +98,15 @@ def _ns(t: float) -> int:
     if not math.isfinite(t) or t <= 0:
         return 0
     return min(int(round(t * NS_PER_S)), _U64_MAX)
+
+
+def _add_blocks(writer, channel_id: int, table: np.ndarray, samples_per_message: int) -> None:
+    """One message per block of ``samples_per_message`` rows; log time = the block's first t."""
+    for b in range(-(-table.shape[0] // samples_per_message)):
+        rows = table[b * samples_per_message:(b + 1) * samples_per_message]
+        ns = _ns(float(rows[0, 0]))
+        writer.add_message(channel_id, log_time=ns, data=_block_bytes(rows), publish_time=ns,
+                           sequence=b)
 
 
 def _block_bytes(rows: np.ndarray) -> bytes:
@@ -197,49 +194,26 @@ def write_log(path: str | os.PathLike, log: ImuLog, *, samples_per_message: int 
             "the truth",
         )
 
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
-        with os.fdopen(fd, "wb") as f:
-            w = Writer(f, compression=CompressionType.ZSTD, enable_crcs=True,
-                       enable_data_crcs=True)
-            w.start(profile="", library=f"kfjax {FORMAT_NAME} v{FORMAT_VERSION}")
-            w.add_metadata(DATASET_METADATA, {"json": dataset_json})
-            if truth_json is not None:
-                w.add_metadata(TRUTH_METADATA, {"json": truth_json})
-            sid = w.register_schema(IMU_SCHEMA, SCHEMA_ENCODING,
-                                    _layout_text(IMU_TOPIC, list(IMU_COLUMNS)))
-            cid = w.register_channel(IMU_TOPIC, MESSAGE_ENCODING, sid,
-                                     {"columns": ",".join(IMU_COLUMNS),
-                                      "sample_kind": str(log.kind)})
-            for b in range(n_blocks):
-                rows = table[b * spm:(b + 1) * spm]
-                ns = _ns(float(rows[0, 0]))
-                w.add_message(cid, log_time=ns, data=_block_bytes(rows), publish_time=ns,
-                              sequence=b)
-            if truth_table is not None:
-                tsid = w.register_schema(TRUTH_SCHEMA, SCHEMA_ENCODING,
-                                         _layout_text(TRUTH_TOPIC, truth_cols))
-                tcid = w.register_channel(TRUTH_TOPIC, MESSAGE_ENCODING, tsid,
-                                          {"columns": ",".join(truth_cols)})
-                m = truth_table.shape[0]
-                for b in range(-(-m // spm)):
-                    rows = truth_table[b * spm:(b + 1) * spm]
-                    ns = _ns(float(rows[0, 0]))
-                    w.add_message(tcid, log_time=ns, data=_block_bytes(rows), publish_time=ns,
-                                  sequence=b)
-            w.finish()
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    with atomic_output(path) as f:
+        w = Writer(f, compression=CompressionType.ZSTD, enable_crcs=True,
+                   enable_data_crcs=True)
+        w.start(profile="", library=f"kfjax {FORMAT_NAME} v{FORMAT_VERSION}")
+        w.add_metadata(DATASET_METADATA, {"json": dataset_json})
+        if truth_json is not None:
+            w.add_metadata(TRUTH_METADATA, {"json": truth_json})
+        sid = w.register_schema(IMU_SCHEMA, SCHEMA_ENCODING,
+                                _layout_text(IMU_TOPIC, list(IMU_COLUMNS)))
+        cid = w.register_channel(IMU_TOPIC, MESSAGE_ENCODING, sid,
+                                 {"columns": ",".join(IMU_COLUMNS),
+                                  "sample_kind": str(log.kind)})
+        _add_blocks(w, cid, table, spm)
+        if truth_table is not None:
+            tsid = w.register_schema(TRUTH_SCHEMA, SCHEMA_ENCODING,
+                                     _layout_text(TRUTH_TOPIC, truth_cols))
+            tcid = w.register_channel(TRUTH_TOPIC, MESSAGE_ENCODING, tsid,
+                                      {"columns": ",".join(truth_cols)})
+            _add_blocks(w, tcid, truth_table, spm)
+        w.finish()
 
 
 # ----------------------------------------------------------------------------------- reading

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 
 import numpy as np
 import pytest
@@ -44,6 +45,10 @@ def test_navigate_json_series_and_plot(bias_only_log, tmp_path, capsys):
     assert len(s["t_s"]) == len(s["east_m"]) == len(s["north_m"])
     assert np.max(np.diff(s["t_s"])) <= 1.0 + 1e-9 and s["t_s"][-1] == pytest.approx(600.0)
     assert png.stat().st_size > 10_000
+    # written atomically through a temporary file, yet with the usual permissions (not mkstemp's 0600)
+    umask = os.umask(0)
+    os.umask(umask)
+    assert out.stat().st_mode & 0o777 == 0o666 & ~umask
     assert "horizontal RMSE" in capsys.readouterr().out
 
 
