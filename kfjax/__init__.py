@@ -14,7 +14,10 @@ Subjects (one private module each, public names re-exported here):
 - Allan variance: :func:`allan_deviation`, :func:`analyse_log`, :func:`fit_noise_terms`;
 - alignment and two-position calibration: :func:`coarse_align`, :func:`fine_align_log`,
   :func:`calibrate_analytic`, :func:`calibrate_kf`, the filter :func:`kalman_filter`;
-- the KF-based loss: :func:`loss` (F, m), :func:`residual_vector`, :func:`build_loss_data`.
+- the KF-based loss: :func:`loss` (F, m), :func:`residual_vector`, :func:`build_loss_data`;
+- minimising it: :func:`minimise_loss` (the paper's AdaGrad-FD, AdaGrad, gradient descent, line
+  search, BFGS, Gauss-Newton, Levenberg-Marquardt, the regularised ``map`` fit), the Table 3 and
+  held-out studies :func:`table3_study`, :func:`holdout_study`.
 """
 
 from importlib.metadata import PackageNotFoundError, version
@@ -46,6 +49,7 @@ from ._kalman import CalData as CalData
 from ._kalman import KalmanConfig as KalmanConfig
 from ._kalman import KalmanNoise as KalmanNoise
 from ._kalman import kalman_filter as kalman_filter
+from ._kf_noise import kalman_noise_for as kalman_noise_for
 from ._loss import LossConfig as LossConfig
 from ._loss import LossData as LossData
 from ._loss import LossParams as LossParams
@@ -53,6 +57,12 @@ from ._loss import build_loss_data as build_loss_data
 from ._loss import loss as loss
 from ._loss import residual_vector as residual_vector
 from ._loss import residuals as residuals
+from ._optimise import METHODS as OPTIMISER_METHODS
+from ._optimise import OptimiseResult as OptimiseResult
+from ._optimise import calibrated_x as calibrated_x
+from ._optimise import jacobian_diagnostics as jacobian_diagnostics
+from ._optimise import minimise_loss as minimise_loss
+from ._optimise.plot import plot_optimisation as plot_optimisation
 from ._navigation import BiasCompensation as BiasCompensation
 from ._navigation import navigate_log as navigate_log
 from ._scan import checkpointed_scan as checkpointed_scan
@@ -61,6 +71,10 @@ from ._simulate import simulate_paper as simulate_paper
 from ._simulate import simulate_psins_two_position as simulate_psins_two_position
 from ._simulate import simulate_static as simulate_static
 from ._simulate import simulate_two_position as simulate_two_position
+from ._study import PAPER_TABLE3 as PAPER_TABLE3
+from ._study import holdout_study as holdout_study
+from ._study import simulate_study_data as simulate_study_data
+from ._study import table3_study as table3_study
 from ._strapdown import NavHistory as NavHistory
 from ._strapdown import NavState as NavState
 from ._strapdown import StrapdownConfig as StrapdownConfig

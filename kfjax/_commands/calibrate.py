@@ -6,10 +6,18 @@ import time
 
 import numpy as np
 
+from .._errors import ConfigError
+
 HELP = """Estimate the six IMU biases from two-position calibration data: one continuous log with a
 rotation between two static positions, or several static logs (the relative rotation from their
 metadata or --rotation). --method kf runs the paper's 12-state Kalman filter (closed loop, zero
-velocity updates) and reports 1-sigma; two-position-analytic is the classical baseline. With --nav,
+velocity updates) and reports 1-sigma; two-position-analytic is the classical baseline. The other
+methods minimise F over the biases (they need --nav): adagrad-fd is the paper's Algorithm 1
+(AdaGrad on forward differences, eta 0.005, from x = 0), adagrad the same on the autodiff gradient,
+gd fixed-step gradient descent, line-search steepest descent with an Armijo line search, bfgs,
+gauss-newton and levenberg-marquardt (optimistix), map a least-squares fit regularised by the KF's
+estimate and covariance; their JSON adds loss_history_m, evaluations, iterations, termination and,
+with --holdout, holdout_rmse_m (F on a second navigation log of the same IMU). With --nav,
 also reports loss_m, the KF-based loss F at the estimate (the calibration pass started from the
 estimate, then the navigation log compensated by the calibrated biases: horizontal position RMSE,
 m), and nav_rmse_m, the RMSE of the navigation log compensated by the estimate itself (F's "direct"
@@ -17,6 +25,7 @@ ablation). The JSON (gyro_bias_deg_per_h, accel_bias_ug) is what 'kfjax navigate
 
 
 def register(sub) -> None:
+    from .._optimise._minimise import METHODS
     from ._calib_common import add_noise_options
 
     p = sub.add_parser("calibrate", help="two-position bias calibration (KF or analytic)",
@@ -26,7 +35,18 @@ def register(sub) -> None:
     p.add_argument("--init", choices=("truth", "coarse", "fine"), default=None,
                    help="initial attitude of the calibration and navigation passes (default truth "
                         "for simulated data, else coarse)")
-    p.add_argument("--method", choices=("two-position-analytic", "kf"), required=True)
+    p.add_argument("--method", required=True, metavar="METHOD", help="kf | two-position-analytic | " + " | ".join(METHODS))
+    p.add_argument("--max-steps", type=int, default=None, metavar="N",
+                   help="iteration limit of an optimiser (default 5000 first-order, 100 others)")
+    p.add_argument("--fd", choices=("vmap", "sequential"), default="vmap",
+                   help="adagrad-fd: its 7 F evaluations batched with vmap or one by one (paper)")
+    p.add_argument("--direct", action="store_true",
+                   help="optimisers: F without the calibration pass (as 'kfjax loss --direct')")
+    p.add_argument("--learn-noise", action="store_true",
+                   help="optimisers: also fit the KF's ARW and VRW (log form) through F")
+    p.add_argument("--holdout", metavar="NAV2.mcap",
+                   help="optimisers: a second static navigation log of the same IMU and site: "
+                        "report holdout_rmse_m, F there at the estimate")
     p.add_argument("--rotation", action="append", default=None, metavar="AXIS,ANGLE_DEG",
                    help="relative rotation between consecutive separate logs (body axis, deg), "
                         "e.g. y,180 for 'x up, then x down'; once per gap")
@@ -47,6 +67,15 @@ def run(args) -> int:
     from ._common import write_json
 
     t0 = time.perf_counter()
+    from .._optimise._minimise import METHODS
+
+    if args.method not in ("kf", "two-position-analytic", *METHODS):
+        raise ConfigError(f"unknown --method {args.method!r}; expected kf, two-position-analytic, "
+                          + ", ".join(METHODS))
+    if args.method not in ("kf", "two-position-analytic"):
+        from ._optimise_run import run_optimiser
+
+        return run_optimiser(args, t0)
     logs = [load_log(p) for p in args.cal]
     rotations = None if args.rotation is None else [parse_rotation(r) for r in args.rotation]
     init = args.init or ("truth" if logs[0].truth is not None else "coarse")

@@ -1,0 +1,105 @@
+"""``kfjax calibrate --method adagrad-fd|adagrad|gd|line-search|bfgs|gauss-newton|
+levenberg-marquardt|map``: calibration by minimising F (the optimiser half of ``calibrate``)."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from .._errors import ConfigError
+
+
+def check_holdout(nav, holdout) -> None:
+    """A held-out navigation log must be of the same IMU rate and site as the fitted one."""
+    if abs(holdout.rate_hz - nav.rate_hz) > 1e-3 * nav.rate_hz:
+        raise ConfigError(f"--holdout {holdout.source}: rate {holdout.rate_hz:g} Hz differs from "
+                          f"the navigation log's {nav.rate_hz:g} Hz; hold out a log of the same IMU")
+    d_lat = abs(holdout.latitude_rad - nav.latitude_rad)
+    d_lon = abs(holdout.longitude_rad - nav.longitude_rad)
+    if max(d_lat, d_lon) > np.deg2rad(1e-3) or abs(holdout.height_m - nav.height_m) > 100.0:
+        raise ConfigError(f"--holdout {holdout.source}: another site than {nav.source} "
+                          "(latitude/longitude differ by > 0.001 deg or height by > 100 m); "
+                          "F compares position with the site, so hold out a log of the same site")
+
+
+def run_optimiser(args, t0: float) -> int:
+    import jax.numpy as jnp
+
+    from .._io import load_log
+    from .._loss import build_loss_data, evaluate
+    from .._optimise import minimise_loss
+    from ._calib_common import noise_from_args, parse_rotation, truth_dict
+    from ._common import write_json
+
+    if not args.nav:
+        raise ConfigError(f"--method {args.method} minimises F over a navigation log: give "
+                          "--nav NAV.mcap")
+    if args.max_steps is not None and args.max_steps < 1:
+        raise ConfigError(f"--max-steps must be a positive integer, got {args.max_steps}")
+    if args.learn_noise and args.direct:
+        raise ConfigError("--learn-noise fits the KF's noise through the calibration pass, "
+                          "which --direct skips")
+    logs = [load_log(p) for p in args.cal]
+    nav = load_log(args.nav)
+    holdout = load_log(args.holdout) if args.holdout else None
+    if holdout is not None:
+        check_holdout(nav, holdout)
+    rotations = None if args.rotation is None else [parse_rotation(r) for r in args.rotation]
+    init = args.init or ("truth" if logs[0].truth is not None else "coarse")
+    noise = noise_from_args(args, logs[0])
+    common = dict(init=init, noise=noise, rotations=rotations, kf_rate_hz=args.kf_rate_hz,
+                  nav_rate_hz=args.kf_rate_hz, align_window_s=args.align_s,
+                  feedback=args.feedback)
+    data, cfg = build_loss_data(logs, nav, direct=args.direct, **common)
+    res = minimise_loss(data, cfg, args.method, max_steps=args.max_steps, fd=args.fd,
+                        learn_noise=args.learn_noise)
+    b = np.asarray(res.extra["calibrated_x"])
+    out = {
+        "method": args.method,
+        "gyro_bias_deg_per_h": b[:3].tolist(),
+        "accel_bias_ug": b[3:].tolist(),
+    }
+    if "sigma_x" in res.extra:
+        sig = np.asarray(res.extra["sigma_x"])
+        out["gyro_bias_sigma_deg_per_h"] = sig[:3].tolist()
+        out["accel_bias_sigma_ug"] = sig[3:].tolist()
+    out.update(res.to_dict())
+    out["method"] = args.method
+    out["init"] = init
+    out["direct"] = bool(args.direct)
+    if args.method == "adagrad-fd":
+        out["fd"] = args.fd
+    for key in ("map", "jacobian"):
+        if key in res.extra:
+            out[key] = res.extra[key]
+    # the navigation logs compensated by the calibrated biases themselves (F's direct form: F at
+    # the estimate equals this on any log, since F's navigation pass uses the calibrated biases)
+    data_d, cfg_d = build_loss_data(logs, nav, direct=True, **common)
+    out["nav_rmse_m"], _ = evaluate(jnp.asarray(b), data_d, cfg_d, gradient=False)
+    if holdout is not None:
+        data_h, cfg_h = build_loss_data(logs, holdout, direct=True, **common)
+        out["holdout_rmse_m"], _ = evaluate(jnp.asarray(b), data_h, cfg_h, gradient=False)
+    out["wall_time_s"] = time.perf_counter() - t0
+    tr = truth_dict(logs[0])
+    if tr is not None:
+        out["truth"] = tr
+    print(f"{args.method}: gyro bias [{', '.join(f'{v:.5f}' for v in b[:3])}] deg/h, accel bias "
+          f"[{', '.join(f'{v:.2f}' for v in b[3:])}] micro-g; F {res.loss_history_m[0]:.3f} -> "
+          f"{res.loss_m:.3f} m in {res.iterations} iterations ({res.termination}; "
+          f"{res.evaluations['loss']} F, {res.evaluations['gradient']} gradient, "
+          f"{res.evaluations['jacobian']} Jacobian evaluations, {res.wall_time_s:.1f} s)"
+          + (f"; held out: {out['holdout_rmse_m']:.3f} m" if holdout is not None else ""))
+    if "jacobian" in res.extra:
+        j = res.extra["jacobian"]
+        print(f"  Jacobian of the residuals: condition number {j['condition_number']:.3g}, "
+              f"{j['rank']} of {len(j['singular_values'])} directions informed "
+              f"(rcond {j['rcond']:g})")
+    if args.json:
+        write_json(args.json, out)
+    if args.plot:
+        from .._optimise.plot import plot_optimisation
+        from ._common import save_figure
+
+        save_figure(plot_optimisation({args.method: res}, truth=tr), args.plot)
+    return 0

@@ -1,0 +1,160 @@
+"""The paper's Table 3 study, in sample and held out (PIPELINE.md 2.4-2.5).
+
+- :func:`table3_study`: on one calibration + navigation data set, the in-sample loss F after 0, 10,
+  100, 200, 1000, 2000 and 5000 iterations of gradient descent, line search, AdaGrad-FD and
+  AdaGrad-autodiff (the paper's numbers beside), then the iterations and wall time every solver
+  needs to reach AdaGrad-FD's final loss.
+- :func:`holdout_study`: over seeds, each method's error against the true biases (per axis) and the
+  RMSE of a second, independent navigation log of the same IMU compensated by its calibrated
+  biases, for a quiet (PSINS-class) and the paper's IMU.
+
+Both return plain dicts (JSON-ready); ``scale`` names the data durations and rates used, so a
+reduced-scale run says so.
+"""
+
+from __future__ import annotations
+
+import time
+
+import jax.numpy as jnp
+import numpy as np
+
+from ._kf_noise import kalman_noise_for
+from ._loss import build_loss_data, loss_jit
+from ._optimise import METHODS, minimise_loss
+from ._optimise._minimise import calibrated_x
+from ._simulate import paper_error_model, psins_error_model, simulate_paper
+from ._two_position import calibrate_analytic
+from ._units import DEG_PER_H, UG
+
+#: The paper's Table 3 (position RMSE, m, after k iterations; x0 = 0).
+PAPER_TABLE3 = {
+    "iterations": [0, 10, 100, 200, 1000, 2000, 5000],
+    "gd": [214.2765, 150.2434, 135.7649, 133.2765, 132.2653, 132.2653, 132.2652],
+    "line-search": [214.2765, 145.7865, 108.9873, 87.9087, 76.9876, 72.8974, 70.7477],
+    "adagrad-fd": [214.2765, 134.9809, 90.091, 78.9007, 22.1107, 22.1098, 22.1097],
+}
+TABLE3_METHODS = ("gd", "line-search", "adagrad-fd", "adagrad")
+#: The paper scale (20 min two-position calibration, 1 h navigation, KF/navigation at 10 Hz).
+FULL_SCALE = dict(rate_hz=10.0, static1_s=591.0, rotation_s=18.0, static2_s=591.0,
+                  navigation_duration_s=3600.0, kf_rate_hz=10.0)
+#: The quick scale (5 min calibration, 10 min navigation, KF/navigation at 2 Hz).
+QUICK_SCALE = dict(rate_hz=10.0, static1_s=141.0, rotation_s=18.0, static2_s=141.0,
+                   navigation_duration_s=600.0, kf_rate_hz=2.0)
+IMUS = {"paper": paper_error_model, "psins": psins_error_model}
+
+
+def _loss_at(history, k):
+    h = np.asarray(history)
+    return float(h[min(k, len(h) - 1)])
+
+
+def simulate_study_data(seed: int, imu: str = "paper", scale: dict | None = None,
+                        holdout: bool = True):
+    """``(cal, nav, nav2, x_true)``: the paper's geometry at ``scale`` with the ``imu`` error model
+    (biases drawn from ``seed``), and a second navigation log with the same biases and independent
+    noise (``None`` unless ``holdout``).  ``x_true`` in scaled units (deg/h, micro-g)."""
+    scale = dict(QUICK_SCALE if scale is None else scale)
+    scale.pop("kf_rate_hz", None)
+    errors = IMUS[imu](seed)
+    cal, nav = simulate_paper(seed, errors=errors, **scale)
+    nav2 = simulate_paper(seed + 100_003, errors=errors, **scale)[1] if holdout else None
+    x_true = np.concatenate([np.asarray(nav.truth.gyro_bias_rad_per_s) / DEG_PER_H,
+                             np.asarray(nav.truth.accel_bias_m_per_s2) / UG])
+    return cal, nav, nav2, x_true
+
+
+def table3_study(data, config, *, methods=TABLE3_METHODS, reach_methods=None,
+                 max_steps: int = 5000, checkpoints=None, fd: str = "vmap",
+                 progress=None, ls_max_steps: int = 50) -> dict:
+    """Table 3 on ``(data, config)`` (see the module docstring).
+
+    **Returns:** ``{"table": {method: [F after each checkpoint]}, "checkpoints", "paper",
+    "target_m" (AdaGrad-FD's final loss), "reach": {method: {"iterations", "wall_time_s",
+    "reached"}}, "runs": {method: result dict}}``; ``reach`` wall times are the run's wall time
+    (compilation included) pro rata to the iterations needed.
+    """
+    checkpoints = list(PAPER_TABLE3["iterations"] if checkpoints is None else checkpoints)
+    checkpoints = [k for k in checkpoints if k <= max_steps]
+    if reach_methods is None:
+        reach_methods = ("bfgs", "gauss-newton", "levenberg-marquardt")
+    results = {}
+    for m in dict.fromkeys([*methods, *reach_methods]):
+        steps = max_steps if m in TABLE3_METHODS else ls_max_steps
+        results[m] = minimise_loss(data, config, m, max_steps=steps, fd=fd, progress=progress,
+                                   diagnose=False)
+    target = results["adagrad-fd"].loss_m if "adagrad-fd" in results else None
+    reach = {}
+    if target is not None:
+        for m, r in results.items():
+            h = np.asarray(r.loss_history_m)
+            hit = np.nonzero(h <= target * (1 + 1e-9))[0]
+            k = int(hit[0]) if hit.size else None
+            reach[m] = {
+                "iterations": k,
+                "reached": k is not None,
+                "wall_time_s": None if k is None else r.wall_time_s * (k + 1) / len(h),
+            }
+    return {
+        "checkpoints": checkpoints,
+        "table": {m: [_loss_at(results[m].loss_history_m, k) for k in checkpoints]
+                  for m in methods},
+        "paper": PAPER_TABLE3,
+        "target_m": target,
+        "reach": reach,
+        "runs": {m: {**r.to_dict(), "wall_time_s": r.wall_time_s,
+                     "calibrated_x": r.extra["calibrated_x"]} for m, r in results.items()},
+    }
+
+
+def holdout_study(seeds, *, imu: str = "paper", scale: dict | None = None,
+                  methods=("kf", "two-position-analytic", "adagrad-fd", "gauss-newton",
+                           "levenberg-marquardt", "map"),
+                  max_steps: int = 200, ls_max_steps: int = 30, progress=None) -> dict:
+    """Over ``seeds``: per method, the calibrated biases' error against the truth (scaled units,
+    per axis), the in-sample F and the held-out RMSE (the second log navigated with the calibrated
+    biases).  ``kf`` is the calibration KF alone (F's calibration pass from x = 0);
+    ``two-position-analytic`` the classical method; the others minimise F from x = 0
+    (``max_steps`` for the first-order ones, ``ls_max_steps`` for the rest)."""
+    scale = dict(QUICK_SCALE if scale is None else scale)
+    kf_rate = scale.get("kf_rate_hz", 10.0)
+    rows = {m: {"error": [], "in_sample_m": [], "holdout_m": [], "wall_time_s": []}
+            for m in methods}
+    for seed in seeds:
+        cal, nav, nav2, x_true = simulate_study_data(seed, imu, scale)
+        kw = dict(init="truth", kf_rate_hz=kf_rate, nav_rate_hz=kf_rate,
+                  noise=kalman_noise_for(cal))
+        data, cfg = build_loss_data(cal, nav, **kw)
+        # the held-out log navigated with given calibrated biases (F's direct mode)
+        data_h, cfg_h = build_loss_data(cal, nav2, direct=True, **kw)
+        data_d, cfg_d = build_loss_data(cal, nav, direct=True, **kw)
+        for m in methods:
+            t0 = time.perf_counter()
+            if m == "kf":
+                b = calibrated_x(jnp.zeros(6), data, cfg)
+            elif m == "two-position-analytic":
+                b = calibrate_analytic([cal]).x_scaled
+            elif m in METHODS:
+                steps = max_steps if m in TABLE3_METHODS else ls_max_steps
+                r = minimise_loss(data, cfg, m, max_steps=steps, progress=progress,
+                                  diagnose=False)
+                b = np.asarray(r.extra["calibrated_x"])
+            else:
+                raise ValueError(f"unknown method {m!r}")
+            wall = time.perf_counter() - t0
+            rows[m]["error"].append((b - x_true).tolist())
+            rows[m]["in_sample_m"].append(float(loss_jit(jnp.asarray(b), data_d, cfg_d)))
+            rows[m]["holdout_m"].append(float(loss_jit(jnp.asarray(b), data_h, cfg_h)))
+            rows[m]["wall_time_s"].append(wall)
+    summary = {}
+    for m, r in rows.items():
+        err = np.asarray(r["error"])
+        summary[m] = {
+            "rms_error": np.sqrt(np.mean(err**2, axis=0)).tolist(),
+            "mean_in_sample_m": float(np.mean(r["in_sample_m"])),
+            "mean_holdout_m": float(np.mean(r["holdout_m"])),
+            "median_holdout_m": float(np.median(r["holdout_m"])),
+        }
+    return {"imu": imu, "seeds": list(map(int, seeds)), "scale": scale, "methods": list(methods),
+            "per_seed": rows, "summary": summary,
+            "units": "error: deg/h (gyro x, y, z), micro-g (accelerometer x, y, z); RMSE: m"}
