@@ -58,6 +58,7 @@ from ._loss import loss as loss
 from ._loss import residual_vector as residual_vector
 from ._loss import residuals as residuals
 from ._optimise import METHODS as OPTIMISER_METHODS
+from ._optimise import TERMINATION as TERMINATION
 from ._optimise import OptimiseResult as OptimiseResult
 from ._optimise import calibrated_x as calibrated_x
 from ._optimise import jacobian_diagnostics as jacobian_diagnostics
@@ -72,7 +73,11 @@ from ._simulate import simulate_psins_two_position as simulate_psins_two_positio
 from ._simulate import simulate_static as simulate_static
 from ._simulate import simulate_two_position as simulate_two_position
 from ._study import PAPER_TABLE3 as PAPER_TABLE3
+from ._study import QUICK_SCALE as QUICK_SCALE
+from ._study import FULL_SCALE as FULL_SCALE
+from ._study import study_noise as study_noise
 from ._study import holdout_study as holdout_study
+from ._study import noise_learning_study as noise_learning_study
 from ._study import simulate_study_data as simulate_study_data
 from ._study import table3_study as table3_study
 from ._strapdown import NavHistory as NavHistory

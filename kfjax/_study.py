@@ -14,8 +14,10 @@ reduced-scale run says so.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 
+import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 
@@ -23,7 +25,15 @@ from ._kf_noise import kalman_noise_for
 from ._loss import build_loss_data, loss_jit
 from ._optimise import METHODS, minimise_loss
 from ._optimise._minimise import calibrated_x
-from ._simulate import paper_error_model, psins_error_model, simulate_paper
+from ._simulate import (
+    PAPER_ACCEL_BIAS_SIGMA_UG,
+    PAPER_GYRO_BIAS_SIGMA_DEG_PER_H,
+    PSINS_ACCEL_BIAS_SIGMA_UG,
+    PSINS_GYRO_BIAS_SIGMA_DEG_PER_H,
+    paper_error_model,
+    psins_error_model,
+    simulate_paper,
+)
 from ._two_position import calibrate_analytic
 from ._units import DEG_PER_H, UG
 
@@ -41,7 +51,33 @@ FULL_SCALE = dict(rate_hz=10.0, static1_s=591.0, rotation_s=18.0, static2_s=591.
 #: The quick scale (5 min calibration, 10 min navigation, KF/navigation at 2 Hz).
 QUICK_SCALE = dict(rate_hz=10.0, static1_s=141.0, rotation_s=18.0, static2_s=141.0,
                    navigation_duration_s=600.0, kf_rate_hz=2.0)
-IMUS = {"paper": paper_error_model, "psins": psins_error_model}
+def irregular_error_model(seed: int = 0):
+    """The paper's IMU with the noise its premise is about (its Abstract: "IMU sensors noise is
+    irregular"): Student-t white noise (nu = 4) and a first-order Gauss-Markov bias (0.005 deg/h,
+    20 micro-g, correlation time 300 s) on top of the turn-on biases, ARW and VRW."""
+    return dataclasses.replace(paper_error_model(seed), heavy_tail_dof=4.0,
+                               gyro_gm_sigma_deg_per_h=0.005, accel_gm_sigma_ug=20.0,
+                               gm_correlation_time_s=300.0)
+
+
+IMUS = {"paper": paper_error_model, "psins": psins_error_model,
+        "irregular": irregular_error_model}
+#: Turn-on bias 1-sigma of each IMU (deg/h, micro-g): the calibration KF's bias prior in the study.
+IMU_BIAS_SIGMA = {"paper": (PAPER_GYRO_BIAS_SIGMA_DEG_PER_H, PAPER_ACCEL_BIAS_SIGMA_UG),
+                  "psins": (PSINS_GYRO_BIAS_SIGMA_DEG_PER_H, PSINS_ACCEL_BIAS_SIGMA_UG),
+                  "irregular": (PAPER_GYRO_BIAS_SIGMA_DEG_PER_H, PAPER_ACCEL_BIAS_SIGMA_UG)}
+
+
+def study_noise(cal, imu: str, bias_prior: str = "spec"):
+    """The calibration KF's noise for a study log: the log's true white noise
+    (:func:`kfjax.kalman_noise_for`) and, with ``bias_prior="spec"``, bias priors at the IMU's
+    turn-on sigma (the KF's own default, ``"default"``, is 10x a navigation-grade IMU)."""
+    noise = kalman_noise_for(cal)
+    if bias_prior == "default":
+        return noise
+    g, a = IMU_BIAS_SIGMA[imu]
+    return eqx.tree_at(lambda n: (n.gyro_bias0_sigma_rad_per_s, n.accel_bias0_sigma_m_per_s2),
+                       noise, (jnp.full(3, g * DEG_PER_H), jnp.full(3, a * UG)))
 
 
 def _loss_at(history, k):
@@ -110,12 +146,14 @@ def table3_study(data, config, *, methods=TABLE3_METHODS, reach_methods=None,
 def holdout_study(seeds, *, imu: str = "paper", scale: dict | None = None,
                   methods=("kf", "two-position-analytic", "adagrad-fd", "gauss-newton",
                            "levenberg-marquardt", "map"),
-                  max_steps: int = 200, ls_max_steps: int = 30, progress=None) -> dict:
+                  max_steps: int = 200, ls_max_steps: int = 30, bias_prior: str = "spec",
+                  progress=None) -> dict:
     """Over ``seeds``: per method, the calibrated biases' error against the truth (scaled units,
     per axis), the in-sample F and the held-out RMSE (the second log navigated with the calibrated
     biases).  ``kf`` is the calibration KF alone (F's calibration pass from x = 0);
     ``two-position-analytic`` the classical method; the others minimise F from x = 0
-    (``max_steps`` for the first-order ones, ``ls_max_steps`` for the rest)."""
+    (``max_steps`` for the first-order ones, ``ls_max_steps`` for the rest).  The KF's noise is
+    the log's true white noise with bias priors by ``bias_prior`` (:func:`study_noise`)."""
     scale = dict(QUICK_SCALE if scale is None else scale)
     kf_rate = scale.get("kf_rate_hz", 10.0)
     rows = {m: {"error": [], "in_sample_m": [], "holdout_m": [], "wall_time_s": []}
@@ -123,7 +161,7 @@ def holdout_study(seeds, *, imu: str = "paper", scale: dict | None = None,
     for seed in seeds:
         cal, nav, nav2, x_true = simulate_study_data(seed, imu, scale)
         kw = dict(init="truth", kf_rate_hz=kf_rate, nav_rate_hz=kf_rate,
-                  noise=kalman_noise_for(cal))
+                  noise=study_noise(cal, imu, bias_prior))
         data, cfg = build_loss_data(cal, nav, **kw)
         # the held-out log navigated with given calibrated biases (F's direct mode)
         data_h, cfg_h = build_loss_data(cal, nav2, direct=True, **kw)
@@ -156,5 +194,46 @@ def holdout_study(seeds, *, imu: str = "paper", scale: dict | None = None,
             "median_holdout_m": float(np.median(r["holdout_m"])),
         }
     return {"imu": imu, "seeds": list(map(int, seeds)), "scale": scale, "methods": list(methods),
+            "bias_prior": bias_prior,
             "per_seed": rows, "summary": summary,
             "units": "error: deg/h (gyro x, y, z), micro-g (accelerometer x, y, z); RMSE: m"}
+
+
+def noise_learning_study(seeds, *, imu: str = "irregular", scale: dict | None = None,
+                         method: str = "levenberg-marquardt", max_steps: int = 30,
+                         progress=None) -> dict:
+    """Does learning the KF's noise through F help on held-out data?  Over ``seeds``, on an IMU
+    whose noise the KF's white model does not describe (default :func:`irregular_error_model`):
+    the KF alone with the nominal (white-noise) Q, ``method`` over the six biases, and ``method``
+    over the biases plus log ARW and VRW (``learn_noise``); each judged in sample, on a second
+    log and against the truth, as :func:`holdout_study`.  Reported either way."""
+    scale = dict(QUICK_SCALE if scale is None else scale)
+    kf_rate = scale.get("kf_rate_hz", 10.0)
+    variants = ("kf", method, f"{method}+noise")
+    rows = {v: {"error": [], "in_sample_m": [], "holdout_m": [], "learned_log_noise": []}
+            for v in variants}
+    for seed in seeds:
+        cal, nav, nav2, x_true = simulate_study_data(seed, imu, scale)
+        kw = dict(init="truth", kf_rate_hz=kf_rate, nav_rate_hz=kf_rate,
+                  noise=study_noise(cal, imu))
+        data, cfg = build_loss_data(cal, nav, **kw)
+        data_h, cfg_h = build_loss_data(cal, nav2, direct=True, **kw)
+        data_d, cfg_d = build_loss_data(cal, nav, direct=True, **kw)
+        for v in variants:
+            if v == "kf":
+                b, learned = calibrated_x(jnp.zeros(6), data, cfg), None
+            else:
+                r = minimise_loss(data, cfg, method, max_steps=max_steps, progress=progress,
+                                  learn_noise=v.endswith("+noise"), diagnose=False)
+                b = np.asarray(r.extra["calibrated_x"])
+                learned = r.to_dict().get("learned_log_noise")
+            rows[v]["error"].append((b - x_true).tolist())
+            rows[v]["in_sample_m"].append(float(loss_jit(jnp.asarray(b), data_d, cfg_d)))
+            rows[v]["holdout_m"].append(float(loss_jit(jnp.asarray(b), data_h, cfg_h)))
+            rows[v]["learned_log_noise"].append(learned)
+    summary = {v: {"rms_error": np.sqrt(np.mean(np.asarray(r["error"]) ** 2, axis=0)).tolist(),
+                   "mean_in_sample_m": float(np.mean(r["in_sample_m"])),
+                   "mean_holdout_m": float(np.mean(r["holdout_m"]))} for v, r in rows.items()}
+    nominal = {k: float(np.log(getattr(study_noise(cal, imu), k))) for k in ("arw", "vrw")}
+    return {"imu": imu, "seeds": list(map(int, seeds)), "scale": scale, "method": method,
+            "nominal_log_noise": nominal, "per_seed": rows, "summary": summary}

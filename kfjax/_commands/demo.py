@@ -11,8 +11,11 @@ accelerometers, 200 Hz; a 20 min two-position calibration log and a separate 1 h
 log) as native MCAP files; calibrate the biases with the classical analytic two-position method and
 with the paper's 12-state Kalman filter; evaluate the KF-based loss F (horizontal position RMSE of
 the navigation log after the calibration pass, m) and its autodiff gradient; navigate the static log
-compensated by each estimate. Writes OUT/calibration.mcap, OUT/navigation.mcap, OUT/demo.json and
-OUT/demo.png."""
+compensated by each estimate; then calibrate by minimising F (the paper's AdaGrad on finite
+differences, AdaGrad on the autodiff gradient, Levenberg-Marquardt and the KF-regularised map fit,
+at a 2 Hz KF/navigation rate) and judge every estimate in sample and on a second, independent
+navigation log of the same IMU. Writes OUT/calibration.mcap, OUT/navigation.mcap,
+OUT/navigation2.mcap, OUT/demo.json, OUT/demo.png and OUT/demo_optimisers.png (about 2 min)."""
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -24,7 +27,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="short data (5 min calibration, 10 min navigation at 100 Hz) for a smoke run")
     p.add_argument("--kf-rate-hz", type=float, default=10.0,
                    help="KF and F navigation rate (Hz, default 10; increments summed)")
-    p.add_argument("--no-plot", action="store_true", help="skip the PNG")
+    p.add_argument("--opt-steps", type=int, default=200, metavar="N",
+                   help="AdaGrad iterations of the optimiser comparison (default 200; the paper "
+                        "ran 5000, see benchmarks/bench_optimisers.py)")
+    p.add_argument("--no-plot", action="store_true", help="skip the PNGs")
     p.set_defaults(func=run)
 
 
@@ -123,6 +129,9 @@ def run(args) -> int:
           "of metres in an hour,\n  so the true biases need not beat x = 0 on one log (PIPELINE.md "
           "2.4): judge a calibration on the truth.")
 
+    # 5. calibration by minimising F, judged in sample and on a second navigation log
+    opt = _optimisers(args, cal, nav, noise, kf, analytic, x_true, out, kw, stamp)
+
     summary = {
         "seed": args.seed, "quick": bool(args.quick), "kf_rate_hz": args.kf_rate_hz,
         "truth": truth,
@@ -130,12 +139,89 @@ def run(args) -> int:
         "loss": {"F_at_zero_m": F0, "F_at_kf_estimate_m": F_kf, "F_at_truth_m": F_true,
                  "gradient_at_zero": list(map(float, grad0)), "gradient_time_s": t_grad},
         "navigation": results,
+        "optimisers": opt["table"],
         "wall_time_s": time.perf_counter() - t_start,
     }
     write_json(out / "demo.json", summary)
     if not args.no_plot:
         save_figure(plot_navigation(hists, "kfjax demo: static navigation of the paper's IMU, "
                                            "compensated by each calibration"), out / "demo.png")
+    if not args.no_plot:
+        from .._optimise.plot import plot_optimisation
+
+        save_figure(plot_optimisation(opt["results"], truth=truth,
+                                      title="kfjax demo: minimising F (KF and navigation at "
+                                            f"{OPT_RATE_HZ:g} Hz), bias estimates and loss"),
+                    out / "demo_optimisers.png")
     print(f"\n{stamp()} wrote {out / 'demo.json'}"
-          + ("" if args.no_plot else f" and {out / 'demo.png'}"))
+          + ("" if args.no_plot else f", {out / 'demo.png'} and {out / 'demo_optimisers.png'}"))
     return 0
+
+
+#: KF and navigation rate of the demo's optimiser comparison (Hz).
+OPT_RATE_HZ = 2.0
+
+
+def _optimisers(args, cal, nav, noise, kf, analytic, x_true, out, kw, stamp) -> dict:
+    """Section 5 of the demo: minimise F with four methods; every estimate (with the KF and the
+    analytic one) in sample and on a second navigation log (same IMU, independent noise)."""
+    import jax.numpy as jnp
+    import numpy as np
+
+    from .._io import load_log, save_log
+    from .._loss import build_loss_data, loss_jit
+    from .._optimise import minimise_loss
+    from .._simulate import paper_error_model, simulate_paper
+
+    if args.opt_steps < 1:
+        from .._errors import ConfigError
+
+        raise ConfigError(f"--opt-steps must be a positive integer, got {args.opt_steps}")
+    nav2 = simulate_paper(args.seed + 100_003, errors=paper_error_model(args.seed), **kw)[1]
+    save_log(out / "navigation2.mcap", nav2)
+    nav2 = load_log(out / "navigation2.mcap")
+    common = dict(init="truth", kf_rate_hz=args.kf_rate_hz, nav_rate_hz=args.kf_rate_hz,
+                  noise=noise, direct=True)
+    data_in, cfg_in = build_loss_data(cal, nav, **common)
+    data_out, cfg_out = build_loss_data(cal, nav2, **common)
+    data, cfg = build_loss_data(cal, nav, init="truth", kf_rate_hz=OPT_RATE_HZ,
+                                nav_rate_hz=OPT_RATE_HZ, noise=noise)
+    runs = (("adagrad-fd", args.opt_steps), ("adagrad", args.opt_steps),
+            ("levenberg-marquardt", 20), ("map", 30))
+    results, table = {}, {}
+    estimates = {"KF (two-position)": (kf.x_scaled, None),
+                 "two-position analytic": (analytic.x_scaled, None)}
+    for method, steps in runs:
+        r = minimise_loss(data, cfg, method, max_steps=steps)
+        results[method] = r
+        estimates[method] = (np.asarray(r.extra["calibrated_x"]), r)
+    print(f"\n{stamp()} calibration by minimising F (KF and navigation at {OPT_RATE_HZ:g} Hz, "
+          f"x0 = 0), each estimate judged on {out / 'navigation.mcap'} (in sample) and on "
+          f"{out / 'navigation2.mcap'} (same IMU, independent noise), navigated at "
+          f"{args.kf_rate_hz:g} Hz:")
+    print(f"  {'':<22} {'iter':>5} {'F evals':>8} {'time s':>7} {'in-sample m':>12} "
+          f"{'held-out m':>11} {'max |gyro err|':>15} {'max |accel err|':>16}")
+    for label, (b, r) in estimates.items():
+        b = jnp.asarray(b)
+        err = np.asarray(b) - x_true
+        row = {
+            "x": np.asarray(b).tolist(),
+            "in_sample_rmse_m": float(loss_jit(b, data_in, cfg_in)),
+            "holdout_rmse_m": float(loss_jit(b, data_out, cfg_out)),
+            "error_vs_truth": err.tolist(),
+        }
+        if r is not None:
+            row.update(iterations=r.iterations, evaluations=r.evaluations,
+                       wall_time_s=r.wall_time_s, termination=r.termination,
+                       loss_history_m=np.asarray(r.loss_history_m).tolist())
+        table[label] = row
+        it = "" if r is None else f"{r.iterations}"
+        ev = "" if r is None else f"{r.evaluations['loss']}"
+        tm = "" if r is None else f"{r.wall_time_s:.1f}"
+        print(f"  {label:<22} {it:>5} {ev:>8} {tm:>7} {row['in_sample_rmse_m']:12.2f} "
+              f"{row['holdout_rmse_m']:11.2f} {np.max(np.abs(err[:3])):11.4f} deg/h "
+              f"{np.max(np.abs(err[3:])):9.2f} micro-g")
+    print("  (six biases fitted to one noisy log can beat the truth in sample by fitting its noise: "
+          "the held-out log and\n  the error against the truth are what judge them; the paper ran "
+          "AdaGrad for 5000 iterations: --opt-steps)")
+    return {"results": results, "table": table}

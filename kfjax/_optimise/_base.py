@@ -41,10 +41,12 @@ TERMINATION = {
     5: "non-finite gradient",
     6: "max_steps reached",
     7: "solver failure (linear solve or step)",
+    8: "reached the target loss",
 }
 NONFINITE_LOSS = 4
 NONFINITE_GRADIENT = 5
 MAX_STEPS = 6
+TARGET = 8
 
 
 def zero_counts() -> jax.Array:
@@ -139,7 +141,7 @@ def _progress(total: int, desc: str, show: bool | None):
 
 
 @eqx.filter_jit
-def _run_chunk(solver, problem, state, k, max_steps, n: int):
+def _run_chunk(solver, problem, state, k, max_steps, target, n: int):
     """``n`` iterations in one scan; steps once ``done`` are skipped.  The state's non-array parts
     (optimistix keeps jaxprs there) stay outside the carry, as in optimistix's own loop."""
     dyn, static = eqx.partition(state, eqx.is_array)
@@ -155,7 +157,8 @@ def _run_chunk(solver, problem, state, k, max_steps, n: int):
             return eqx.filter(new, eqx.is_array), y_rep, f_rep, jnp.array(True)
 
         dyn, y_rep, f_rep, valid = lax.cond(done, skip, do, dyn)
-        code = jnp.where(valid & ~jnp.isfinite(f_rep), NONFINITE_LOSS, dyn.code)
+        code = jnp.where(valid & ~jnp.isfinite(f_rep), NONFINITE_LOSS,
+                         jnp.where(valid & (f_rep <= target) & (dyn.code == 0), TARGET, dyn.code))
         dyn = eqx.tree_at(lambda s: s.code, dyn, code)
         k = k + valid.astype(k.dtype)
         done = done | (code != 0) | (k >= max_steps)
@@ -170,17 +173,20 @@ _final_loss = eqx.filter_jit(lambda problem, y: problem.loss(y))
 
 
 def run_solver(solver: AbstractSolver, problem: Problem, y0, *, method: str,
-               max_steps: int | None = None, progress: bool | None = None) -> OptimiseResult:
+               max_steps: int | None = None, progress: bool | None = None,
+               target_m: float | None = None) -> OptimiseResult:
     """Drive ``solver`` from ``y0`` (see the module docstring); returns :class:`OptimiseResult`.
 
     ``max_steps`` (default the solver's) bounds the iterations; ``progress`` None shows a bar only
-    on a terminal outside tests.
+    on a terminal outside tests; ``target_m`` stops once a reported F is at or below it (the
+    iterate that reached it is the result; for time-to-target benchmarks).
     """
     max_steps = solver.default_max_steps if max_steps is None else max_steps
     if not isinstance(max_steps, (int, np.integer)) or max_steps < 1:
         raise ConfigError(f"max_steps must be a positive integer, got {max_steps!r}")
     max_steps = int(max_steps)
     t0 = time.perf_counter()
+    target = -np.inf if target_m is None else float(target_m)
     y0 = jnp.asarray(y0, jnp.float64)
     state = eqx.filter_jit(solver.init)(problem, y0)
     n = min(solver.chunk, max_steps)
@@ -190,8 +196,8 @@ def run_solver(solver: AbstractSolver, problem: Problem, y0, *, method: str,
     done = False
     try:
         while not done:
-            state, k, done_arr, ys, fs, valid = _run_chunk(solver, problem, state, k,
-                                                          jnp.array(max_steps), n)
+            state, k, done_arr, ys, fs, valid = _run_chunk(
+                solver, problem, state, k, jnp.array(max_steps), jnp.array(target), n)
             valid = np.asarray(valid)
             ys_all.append(np.asarray(ys)[valid])
             fs_all.append(np.asarray(fs)[valid])
@@ -219,6 +225,8 @@ def run_solver(solver: AbstractSolver, problem: Problem, y0, *, method: str,
             y_final, f_final = np.asarray(y0), float("nan")
         if code == 0 or code == MAX_STEPS:
             code = NONFINITE_LOSS
+    elif code == TARGET:
+        y_final, f_final = ys_h[-1], float(fs_h[-1])
     elif solver.final_eval:
         f_final = float(_final_loss(problem, jnp.asarray(y_final)))
         counts[0] += 1
@@ -244,6 +252,6 @@ def run_solver(solver: AbstractSolver, problem: Problem, y0, *, method: str,
                      "jacobian": int(counts[2])},
         wall_time_s=time.perf_counter() - t0,
         termination=TERMINATION[code],
-        converged=code in (1, 2),
+        converged=code in (1, 2, TARGET),
         problem=problem,
     )

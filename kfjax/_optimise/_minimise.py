@@ -119,6 +119,7 @@ def minimise_loss(
     progress: bool | None = None,
     diagnose: bool | None = None,
     map_options: dict | None = None,
+    target_m: float | None = None,
     **solver_options,
 ) -> OptimiseResult:
     """Calibrate the biases by minimising F with ``method`` (:data:`METHODS`).
@@ -131,7 +132,7 @@ def minimise_loss(
     :data:`kfjax._loss.LOG_NOISE_FIELDS`), ``progress`` (None: a bar on a terminal only),
     ``diagnose`` (report the Jacobian's conditioning and informed directions; default for the
     least-squares methods), ``map_options`` (:func:`kfjax._optimise.map_problem` keywords), solver
-    options (e.g. ``eta``, ``step_size``, ``rtol``).
+    options (e.g. ``eta``, ``step_size``, ``rtol``), ``target_m`` (stop once F <= it).
     **Returns:** :class:`OptimiseResult`; ``extra["calibrated_x"]`` the biases the navigation
     uses (after the calibration pass from the estimate; equal to ``x`` in direct mode),
     ``extra["map"]`` the prior and weighting, ``extra["jacobian"]`` the diagnostics.
@@ -149,7 +150,7 @@ def minimise_loss(
         if x0 is None:
             x0 = np.asarray(problem.prior_mean[:6])
     res = run_solver(solver, problem, problem.y0(x0), method=method, max_steps=max_steps,
-                     progress=progress)
+                     progress=progress, target_m=target_m)
     diagnose = method in LEAST_SQUARES if diagnose is None else diagnose
     if diagnose and np.all(np.isfinite(res.y)):
         extra["jacobian"] = jacobian_diagnostics(problem, res.y)
