@@ -12,10 +12,11 @@ log) as native MCAP files; calibrate the biases with the classical analytic two-
 with the paper's 12-state Kalman filter; evaluate the KF-based loss F (horizontal position RMSE of
 the navigation log after the calibration pass, m) and its autodiff gradient; navigate the static log
 compensated by each estimate; then calibrate by minimising F (the paper's AdaGrad on finite
-differences, AdaGrad on the autodiff gradient, Levenberg-Marquardt and the KF-regularised map fit,
-at a 2 Hz KF/navigation rate) and judge every estimate in sample and on a second, independent
-navigation log of the same IMU. Writes OUT/calibration.mcap, OUT/navigation.mcap,
-OUT/navigation2.mcap, OUT/demo.json, OUT/demo.png and OUT/demo_optimisers.png (about 2 min)."""
+differences, AdaGrad on the autodiff gradient, Levenberg-Marquardt and the KF-regularised map fit)
+on quick-scale logs of the same IMU (5 min calibration, 10 min navigation, KF and navigation at
+2 Hz) and judge every estimate in sample and on a second, independent navigation log. Writes
+OUT/calibration.mcap, OUT/navigation.mcap, OUT/opt_*.mcap, OUT/demo.json, OUT/demo.png and
+OUT/demo_optimisers.png (about 2 min)."""
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -130,7 +131,7 @@ def run(args) -> int:
           "2.4): judge a calibration on the truth.")
 
     # 5. calibration by minimising F, judged in sample and on a second navigation log
-    opt = _optimisers(args, cal, nav, noise, kf, analytic, x_true, out, kw, stamp)
+    opt = _optimisers(args, x_true, out, stamp)
 
     summary = {
         "seed": args.seed, "quick": bool(args.quick), "kf_rate_hz": args.kf_rate_hz,
@@ -150,57 +151,61 @@ def run(args) -> int:
         from .._optimise.plot import plot_optimisation
 
         save_figure(plot_optimisation(opt["results"], truth=truth,
-                                      title="kfjax demo: minimising F (KF and navigation at "
-                                            f"{OPT_RATE_HZ:g} Hz), bias estimates and loss"),
+                                      title="kfjax demo: minimising F (quick-scale logs, KF and "
+                                            f"navigation at {opt['rate_hz']:g} Hz), bias "
+                                            "estimates and loss"),
                     out / "demo_optimisers.png")
     print(f"\n{stamp()} wrote {out / 'demo.json'}"
           + ("" if args.no_plot else f", {out / 'demo.png'} and {out / 'demo_optimisers.png'}"))
     return 0
 
 
-#: KF and navigation rate of the demo's optimiser comparison (Hz).
-OPT_RATE_HZ = 2.0
-
-
-def _optimisers(args, cal, nav, noise, kf, analytic, x_true, out, kw, stamp) -> dict:
-    """Section 5 of the demo: minimise F with four methods; every estimate (with the KF and the
-    analytic one) in sample and on a second navigation log (same IMU, independent noise)."""
+def _optimisers(args, x_true, out, stamp) -> dict:
+    """Section 5 of the demo: minimise F with four methods on the same IMU's quick-scale logs
+    (:data:`kfjax.QUICK_SCALE`: 5 min two-position calibration, 10 min static navigation at
+    10 Hz, KF and navigation at 2 Hz, so that hundreds of iterations take seconds); every estimate,
+    with the KF's and the analytic one, in sample and on a second navigation log (same IMU,
+    independent noise)."""
     import jax.numpy as jnp
     import numpy as np
 
-    from .._io import load_log, save_log
+    from .._io import save_log
     from .._loss import build_loss_data, loss_jit
-    from .._optimise import minimise_loss
-    from .._simulate import paper_error_model, simulate_paper
+    from .._optimise import calibrated_x, minimise_loss
+    from .._study import QUICK_SCALE, simulate_study_data, study_noise
+    from .._two_position import calibrate_analytic
 
     if args.opt_steps < 1:
         from .._errors import ConfigError
 
         raise ConfigError(f"--opt-steps must be a positive integer, got {args.opt_steps}")
-    nav2 = simulate_paper(args.seed + 100_003, errors=paper_error_model(args.seed), **kw)[1]
-    save_log(out / "navigation2.mcap", nav2)
-    nav2 = load_log(out / "navigation2.mcap")
-    common = dict(init="truth", kf_rate_hz=args.kf_rate_hz, nav_rate_hz=args.kf_rate_hz,
-                  noise=noise, direct=True)
-    data_in, cfg_in = build_loss_data(cal, nav, **common)
-    data_out, cfg_out = build_loss_data(cal, nav2, **common)
-    data, cfg = build_loss_data(cal, nav, init="truth", kf_rate_hz=OPT_RATE_HZ,
-                                nav_rate_hz=OPT_RATE_HZ, noise=noise)
+    cal, nav, nav2, x_q = simulate_study_data(args.seed, "paper", QUICK_SCALE)
+    assert np.allclose(x_q, x_true)  # the same IMU as the demo's logs
+    for name, lg in (("opt_calibration", cal), ("opt_navigation", nav),
+                     ("opt_navigation2", nav2)):
+        save_log(out / f"{name}.mcap", lg)
+    rate = QUICK_SCALE["kf_rate_hz"]
+    common = dict(init="truth", kf_rate_hz=rate, nav_rate_hz=rate, noise=study_noise(cal, "paper"))
+    data, cfg = build_loss_data(cal, nav, **common)
+    data_in, cfg_in = build_loss_data(cal, nav, direct=True, **common)
+    data_out, cfg_out = build_loss_data(cal, nav2, direct=True, **common)
     runs = (("adagrad-fd", args.opt_steps), ("adagrad", args.opt_steps),
             ("levenberg-marquardt", 20), ("map", 30))
-    results, table = {}, {}
-    estimates = {"KF (two-position)": (kf.x_scaled, None),
-                 "two-position analytic": (analytic.x_scaled, None)}
+    results = {}
+    estimates = {"KF (two-position)": (calibrated_x(jnp.zeros(6), data, cfg), None),
+                 "two-position analytic": (calibrate_analytic([cal]).x_scaled, None)}
     for method, steps in runs:
         r = minimise_loss(data, cfg, method, max_steps=steps)
         results[method] = r
         estimates[method] = (np.asarray(r.extra["calibrated_x"]), r)
-    print(f"\n{stamp()} calibration by minimising F (KF and navigation at {OPT_RATE_HZ:g} Hz, "
-          f"x0 = 0), each estimate judged on {out / 'navigation.mcap'} (in sample) and on "
-          f"{out / 'navigation2.mcap'} (same IMU, independent noise), navigated at "
-          f"{args.kf_rate_hz:g} Hz:")
+    print(f"\n{stamp()} calibration by minimising F (x0 = 0) on quick-scale logs of the same IMU "
+          f"({cal.duration_s / 60:.0f} min calibration, {nav.duration_s / 60:.0f} min "
+          f"navigation, {cal.rate_hz:g} Hz, KF and navigation at {rate:g} Hz: "
+          f"{out / 'opt_*.mcap'}); each estimate in sample and on a second navigation log "
+          "(same IMU, independent noise):")
     print(f"  {'':<22} {'iter':>5} {'F evals':>8} {'time s':>7} {'in-sample m':>12} "
           f"{'held-out m':>11} {'max |gyro err|':>15} {'max |accel err|':>16}")
+    table = {}
     for label, (b, r) in estimates.items():
         b = jnp.asarray(b)
         err = np.asarray(b) - x_true
@@ -218,10 +223,10 @@ def _optimisers(args, cal, nav, noise, kf, analytic, x_true, out, kw, stamp) -> 
         it = "" if r is None else f"{r.iterations}"
         ev = "" if r is None else f"{r.evaluations['loss']}"
         tm = "" if r is None else f"{r.wall_time_s:.1f}"
-        print(f"  {label:<22} {it:>5} {ev:>8} {tm:>7} {row['in_sample_rmse_m']:12.2f} "
-              f"{row['holdout_rmse_m']:11.2f} {np.max(np.abs(err[:3])):11.4f} deg/h "
+        print(f"  {label:<22} {it:>5} {ev:>8} {tm:>7} {row['in_sample_rmse_m']:12.3f} "
+              f"{row['holdout_rmse_m']:11.3f} {np.max(np.abs(err[:3])):9.4f} deg/h "
               f"{np.max(np.abs(err[3:])):9.2f} micro-g")
     print("  (six biases fitted to one noisy log can beat the truth in sample by fitting its noise: "
-          "the held-out log and\n  the error against the truth are what judge them; the paper ran "
-          "AdaGrad for 5000 iterations: --opt-steps)")
-    return {"results": results, "table": table}
+          "the held-out log and\n  the error against the truth judge them; the paper ran AdaGrad "
+          "for 5000 iterations: --opt-steps, or benchmarks/bench_optimisers.py)")
+    return {"results": results, "table": table, "rate_hz": rate}
