@@ -92,6 +92,16 @@ def test_demo_quick(tmp_path, capsys):
                                                        rel=0.05)
     assert (tmp_path / "demo" / "demo.png").exists()
     assert (tmp_path / "demo" / "calibration.mcap").exists()
+    # the optimisers, each judged in sample and on the second navigation log
+    opt = res["optimisers"]
+    assert set(opt) == {"KF (two-position)", "two-position analytic", "adagrad-fd", "adagrad",
+                        "levenberg-marquardt", "map"}
+    for row in opt.values():
+        assert np.isfinite(row["in_sample_rmse_m"]) and np.isfinite(row["holdout_rmse_m"])
+    assert opt["adagrad-fd"]["iterations"] == 20 and opt["adagrad-fd"]["evaluations"]["loss"] == 141
+    # F after 20 AdaGrad-FD iterations has come down from F(0), the KF alone's in-sample RMSE
+    assert opt["adagrad-fd"]["loss_history_m"][-1] < opt["KF (two-position)"]["in_sample_rmse_m"]
+    assert (tmp_path / "demo" / "demo_optimisers.png").exists()
 
 
 def test_navigate_real_psins_log_defaults_to_fine_alignment(tmp_path):

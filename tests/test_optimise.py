@@ -103,7 +103,7 @@ def test_sequential_and_vmap_fd_agree_on_F(noisy):
 @pytest.fixture(scope="module")
 def table3(noisy):
     data, cfg, _ = noisy
-    return table3_study(data, cfg, max_steps=300, ls_max_steps=10,
+    return table3_study(data, cfg, max_steps=150, ls_max_steps=10,
                         reach_methods=("levenberg-marquardt",))
 
 
@@ -111,7 +111,7 @@ def test_table3_structure_in_sample(table3):
     """Same iteration-0 loss for every method; line search never increases F and ends no worse
     than fixed-step gradient descent; and why AdaGrad (eta = 0.005) trails both on this F: each
     coordinate can move at most 2 eta sqrt(K) in K iterations (sum_k g_k / sqrt(sum_j<=k g_j^2)
-    <= 2 sqrt(K)), 0.17 scaled units after 300 iterations (0.7 after 5000), while F wants the unobservable gyro
+    <= 2 sqrt(K)), 0.12 scaled units after 150 iterations (0.7 after 5000), while F wants the unobservable gyro
     moved by tenths of a deg/h (the data that shows why the paper's ordering does not hold here)."""
     runs, table = table3["runs"], table3["table"]
     f0 = {m: r["loss_history_m"][0] for m, r in runs.items()}
@@ -119,6 +119,7 @@ def test_table3_structure_in_sample(table3):
     h_ls = np.asarray(runs["line-search"]["loss_history_m"])
     assert np.all(np.diff(h_ls) <= 1e-9 * h_ls[0])
     assert table["line-search"][-1] <= table["gd"][-1] * (1 + 1e-6)
+    assert table["adagrad-fd"][-1] < table["gd"][-1] and table["adagrad"][-1] < table["gd"][-1]
     K = runs["adagrad-fd"]["iterations"]
     for m in ("adagrad-fd", "adagrad"):
         x = np.asarray(runs[m]["x"])

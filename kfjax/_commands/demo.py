@@ -28,9 +28,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="short data (5 min calibration, 10 min navigation at 100 Hz) for a smoke run")
     p.add_argument("--kf-rate-hz", type=float, default=10.0,
                    help="KF and F navigation rate (Hz, default 10; increments summed)")
-    p.add_argument("--opt-steps", type=int, default=200, metavar="N",
-                   help="AdaGrad iterations of the optimiser comparison (default 200; the paper "
-                        "ran 5000, see benchmarks/bench_optimisers.py)")
+    p.add_argument("--opt-steps", type=int, default=None, metavar="N",
+                   help="AdaGrad iterations of the optimiser comparison (default 200, 20 with "
+                        "--quick; the paper ran 5000, see benchmarks/bench_optimisers.py)")
     p.add_argument("--no-plot", action="store_true", help="skip the PNGs")
     p.set_defaults(func=run)
 
@@ -175,6 +175,8 @@ def _optimisers(args, x_true, out, stamp) -> dict:
     from .._study import QUICK_SCALE, simulate_study_data, study_noise
     from .._two_position import calibrate_analytic
 
+    if args.opt_steps is None:
+        args.opt_steps = 20 if args.quick else 200
     if args.opt_steps < 1:
         from .._errors import ConfigError
 
@@ -189,8 +191,9 @@ def _optimisers(args, x_true, out, stamp) -> dict:
     data, cfg = build_loss_data(cal, nav, **common)
     data_in, cfg_in = build_loss_data(cal, nav, direct=True, **common)
     data_out, cfg_out = build_loss_data(cal, nav2, direct=True, **common)
+    ls_steps = 5 if args.quick else 20
     runs = (("adagrad-fd", args.opt_steps), ("adagrad", args.opt_steps),
-            ("levenberg-marquardt", 20), ("map", 30))
+            ("levenberg-marquardt", ls_steps), ("map", ls_steps))
     results = {}
     estimates = {"KF (two-position)": (calibrated_x(jnp.zeros(6), data, cfg), None),
                  "two-position analytic": (calibrate_analytic([cal]).x_scaled, None)}

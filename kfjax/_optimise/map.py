@@ -94,10 +94,8 @@ def map_problem(problem: Problem, *, n_runs: int = 64, seed: int = 0,
     noise-only RMSE), ``data_sigma`` (the log's own 1-sigma on each bias, inf where it informs
     none) and the rule, for the JSON."""
     y_kf, P_kf = (np.asarray(a) for a in kf_prior(problem))
-    mean = y_kf
-    cov = P_kf
     # L^-1 with P = L L^T, through the eigen-decomposition (robust to a tiny eigenvalue)
-    w, V = np.linalg.eigh(cov)
+    w, V = np.linalg.eigh(P_kf)
     w = np.maximum(w, 1e-30 * w.max())
     sqrt_info = (V / np.sqrt(w)).T
     cfg_d = dataclasses.replace(problem.config, direct=True)
@@ -113,7 +111,7 @@ def map_problem(problem: Problem, *, n_runs: int = 64, seed: int = 0,
     whiten = (Vc[:, good] / np.sqrt(wc[good])).T  # (k, 6)
     weight = whiten @ J_pinv  # (k, m)
     out = dataclasses.replace(
-        problem, config=cfg_d, prior_mean=jnp.asarray(mean),
+        problem, config=cfg_d, prior_mean=jnp.asarray(y_kf),
         prior_sqrt_info=jnp.asarray(sqrt_info), residual_weight=jnp.asarray(weight))
     informed = np.linalg.norm(Vt[keep], axis=0) > 1e-3  # coordinates in J's row space
     data_sigma = np.where(informed, np.sqrt(np.maximum(np.diag(C), 0.0)), np.inf)
