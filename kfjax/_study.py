@@ -85,16 +85,30 @@ def _loss_at(history, k):
     return float(h[min(k, len(h) - 1)])
 
 
+#: Attitude of the held-out navigation log, (roll, pitch, heading) deg: another geometry than the
+#: fitted log's level (0, 0, 0).  Rolled 90 deg the body x axis points up and z lies level, so the
+#: biases the fitted log cannot see (the vertical accelerometer, the up gyro) act on it: a bias set
+#: that only mimics the fitted log's error signature does not pass as right.  (A turn in heading
+#: alone changes little: a horizontal position error's size is nearly heading-invariant.)
+HOLDOUT_ATTITUDE_DEG = (90.0, 0.0, 0.0)
+
+
 def simulate_study_data(seed: int, imu: str = "paper", scale: dict | None = None,
-                        holdout: bool = True):
+                        holdout: bool = True, holdout_attitude_deg=HOLDOUT_ATTITUDE_DEG):
     """``(cal, nav, nav2, x_true)``: the paper's geometry at ``scale`` with the ``imu`` error model
-    (biases drawn from ``seed``), and a second navigation log with the same biases and independent
-    noise (``None`` unless ``holdout``).  ``x_true`` in scaled units (deg/h, micro-g)."""
+    (biases drawn from ``seed``), and a second navigation log with the same biases, independent
+    noise and the body at ``holdout_attitude_deg`` (roll, pitch, heading; ``None`` unless
+    ``holdout``; ``(0, 0, 0)`` is the fitted log's own geometry).  ``x_true`` in scaled units
+    (deg/h, micro-g)."""
     scale = dict(QUICK_SCALE if scale is None else scale)
     scale.pop("kf_rate_hz", None)
     errors = IMUS[imu](seed)
     cal, nav = simulate_paper(seed, errors=errors, **scale)
-    nav2 = simulate_paper(seed + 100_003, errors=errors, **scale)[1] if holdout else None
+    nav2 = None
+    if holdout:
+        r, p, h = holdout_attitude_deg
+        nav2 = simulate_paper(seed + 100_003, errors=errors, navigation_roll_deg=r,
+                              navigation_pitch_deg=p, navigation_heading_deg=h, **scale)[1]
     x_true = np.concatenate([np.asarray(nav.truth.gyro_bias_rad_per_s) / DEG_PER_H,
                              np.asarray(nav.truth.accel_bias_m_per_s2) / UG])
     return cal, nav, nav2, x_true
@@ -143,6 +157,35 @@ def table3_study(data, config, *, methods=TABLE3_METHODS, reach_methods=None,
     }
 
 
+class _Seed:
+    """One seed of a held-out study: the fitted problem, the logs as direct-mode data (in sample and
+    held out) and the truth."""
+
+    def __init__(self, seed, imu, scale, bias_prior="spec"):
+        kf_rate = scale.get("kf_rate_hz", 10.0)
+        self.cal, nav, nav2, self.x_true = simulate_study_data(seed, imu, scale)
+        kw = dict(init="truth", kf_rate_hz=kf_rate, nav_rate_hz=kf_rate,
+                  noise=study_noise(self.cal, imu, bias_prior))
+        self.data, self.cfg = build_loss_data(self.cal, nav, **kw)
+        # the logs navigated with given calibrated biases (F's direct mode)
+        self.in_sample = build_loss_data(self.cal, nav, direct=True, **kw)
+        self.held_out = build_loss_data(self.cal, nav2, direct=True, **kw)
+
+    def score(self, row: dict, b) -> None:
+        """Append the error against the truth and the in-sample and held-out RMSE of ``b``."""
+        b = np.asarray(b)
+        row["error"].append((b - self.x_true).tolist())
+        row["in_sample_m"].append(float(loss_jit(jnp.asarray(b), *self.in_sample)))
+        row["holdout_m"].append(float(loss_jit(jnp.asarray(b), *self.held_out)))
+
+
+def _summary(rows: dict) -> dict:
+    return {m: {"rms_error": np.sqrt(np.mean(np.asarray(r["error"]) ** 2, axis=0)).tolist(),
+                "mean_in_sample_m": float(np.mean(r["in_sample_m"])),
+                "mean_holdout_m": float(np.mean(r["holdout_m"])),
+                "median_holdout_m": float(np.median(r["holdout_m"]))} for m, r in rows.items()}
+
+
 def holdout_study(seeds, *, imu: str = "paper", scale: dict | None = None,
                   methods=("kf", "two-position-analytic", "adagrad-fd", "gauss-newton",
                            "levenberg-marquardt", "map"),
@@ -155,46 +198,28 @@ def holdout_study(seeds, *, imu: str = "paper", scale: dict | None = None,
     (``max_steps`` for the first-order ones, ``ls_max_steps`` for the rest).  The KF's noise is
     the log's true white noise with bias priors by ``bias_prior`` (:func:`study_noise`)."""
     scale = dict(QUICK_SCALE if scale is None else scale)
-    kf_rate = scale.get("kf_rate_hz", 10.0)
     rows = {m: {"error": [], "in_sample_m": [], "holdout_m": [], "wall_time_s": []}
             for m in methods}
     for seed in seeds:
-        cal, nav, nav2, x_true = simulate_study_data(seed, imu, scale)
-        kw = dict(init="truth", kf_rate_hz=kf_rate, nav_rate_hz=kf_rate,
-                  noise=study_noise(cal, imu, bias_prior))
-        data, cfg = build_loss_data(cal, nav, **kw)
-        # the held-out log navigated with given calibrated biases (F's direct mode)
-        data_h, cfg_h = build_loss_data(cal, nav2, direct=True, **kw)
-        data_d, cfg_d = build_loss_data(cal, nav, direct=True, **kw)
+        sd = _Seed(seed, imu, scale, bias_prior)
         for m in methods:
             t0 = time.perf_counter()
             if m == "kf":
-                b = calibrated_x(jnp.zeros(6), data, cfg)
+                b = calibrated_x(jnp.zeros(6), sd.data, sd.cfg)
             elif m == "two-position-analytic":
-                b = calibrate_analytic([cal]).x_scaled
+                b = calibrate_analytic([sd.cal]).x_scaled
             elif m in METHODS:
                 steps = max_steps if m in TABLE3_METHODS else ls_max_steps
-                r = minimise_loss(data, cfg, m, max_steps=steps, progress=progress,
+                r = minimise_loss(sd.data, sd.cfg, m, max_steps=steps, progress=progress,
                                   diagnose=False)
-                b = np.asarray(r.extra["calibrated_x"])
+                b = r.extra["calibrated_x"]
             else:
                 raise ValueError(f"unknown method {m!r}")
-            wall = time.perf_counter() - t0
-            rows[m]["error"].append((b - x_true).tolist())
-            rows[m]["in_sample_m"].append(float(loss_jit(jnp.asarray(b), data_d, cfg_d)))
-            rows[m]["holdout_m"].append(float(loss_jit(jnp.asarray(b), data_h, cfg_h)))
-            rows[m]["wall_time_s"].append(wall)
-    summary = {}
-    for m, r in rows.items():
-        err = np.asarray(r["error"])
-        summary[m] = {
-            "rms_error": np.sqrt(np.mean(err**2, axis=0)).tolist(),
-            "mean_in_sample_m": float(np.mean(r["in_sample_m"])),
-            "mean_holdout_m": float(np.mean(r["holdout_m"])),
-            "median_holdout_m": float(np.median(r["holdout_m"])),
-        }
+            rows[m]["wall_time_s"].append(time.perf_counter() - t0)
+            sd.score(rows[m], b)
+    summary = _summary(rows)
     return {"imu": imu, "seeds": list(map(int, seeds)), "scale": scale, "methods": list(methods),
-            "bias_prior": bias_prior,
+            "bias_prior": bias_prior, "holdout_attitude_deg": list(HOLDOUT_ATTITUDE_DEG),
             "per_seed": rows, "summary": summary,
             "units": "error: deg/h (gyro x, y, z), micro-g (accelerometer x, y, z); RMSE: m"}
 
@@ -208,32 +233,22 @@ def noise_learning_study(seeds, *, imu: str = "irregular", scale: dict | None = 
     over the biases plus log ARW and VRW (``learn_noise``); each judged in sample, on a second
     log and against the truth, as :func:`holdout_study`.  Reported either way."""
     scale = dict(QUICK_SCALE if scale is None else scale)
-    kf_rate = scale.get("kf_rate_hz", 10.0)
     variants = ("kf", method, f"{method}+noise")
     rows = {v: {"error": [], "in_sample_m": [], "holdout_m": [], "learned_log_noise": []}
             for v in variants}
     for seed in seeds:
-        cal, nav, nav2, x_true = simulate_study_data(seed, imu, scale)
-        kw = dict(init="truth", kf_rate_hz=kf_rate, nav_rate_hz=kf_rate,
-                  noise=study_noise(cal, imu))
-        data, cfg = build_loss_data(cal, nav, **kw)
-        data_h, cfg_h = build_loss_data(cal, nav2, direct=True, **kw)
-        data_d, cfg_d = build_loss_data(cal, nav, direct=True, **kw)
+        sd = _Seed(seed, imu, scale)
         for v in variants:
             if v == "kf":
-                b, learned = calibrated_x(jnp.zeros(6), data, cfg), None
+                b, learned = calibrated_x(jnp.zeros(6), sd.data, sd.cfg), None
             else:
-                r = minimise_loss(data, cfg, method, max_steps=max_steps, progress=progress,
-                                  learn_noise=v.endswith("+noise"), diagnose=False)
-                b = np.asarray(r.extra["calibrated_x"])
-                learned = r.to_dict().get("learned_log_noise")
-            rows[v]["error"].append((b - x_true).tolist())
-            rows[v]["in_sample_m"].append(float(loss_jit(jnp.asarray(b), data_d, cfg_d)))
-            rows[v]["holdout_m"].append(float(loss_jit(jnp.asarray(b), data_h, cfg_h)))
+                r = minimise_loss(sd.data, sd.cfg, method, max_steps=max_steps,
+                                  progress=progress, learn_noise=v.endswith("+noise"),
+                                  diagnose=False)
+                b, learned = r.extra["calibrated_x"], r.to_dict().get("learned_log_noise")
+            sd.score(rows[v], b)
             rows[v]["learned_log_noise"].append(learned)
-    summary = {v: {"rms_error": np.sqrt(np.mean(np.asarray(r["error"]) ** 2, axis=0)).tolist(),
-                   "mean_in_sample_m": float(np.mean(r["in_sample_m"])),
-                   "mean_holdout_m": float(np.mean(r["holdout_m"]))} for v, r in rows.items()}
-    nominal = {k: float(np.log(getattr(study_noise(cal, imu), k))) for k in ("arw", "vrw")}
+    summary = _summary(rows)
+    nominal = {k: float(np.log(getattr(sd.data.noise, k))) for k in ("arw", "vrw")}
     return {"imu": imu, "seeds": list(map(int, seeds)), "scale": scale, "method": method,
             "nominal_log_noise": nominal, "per_seed": rows, "summary": summary}

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 
 from kfjax.cli import main
@@ -59,6 +60,11 @@ def test_calibrate_optimiser_json(logs, tmp_path, method, extra, capsys):
         assert "prior_x" in r["map"] and "gyro_bias_sigma_deg_per_h" in r
     assert png.stat().st_size > 10_000
     assert method in capsys.readouterr().out
+    # the result is what `kfjax navigate --biases` applies
+    nav_json = tmp_path / "nav.json"
+    assert main(["navigate", str(logs / "a" / "navigation.mcap"), "--biases", str(out),
+                 "--json", str(nav_json)]) == 0
+    assert np.isfinite(json.loads(nav_json.read_text())["horizontal_rmse_m"])
 
 
 def test_calibrate_direct_and_learn_noise(logs, tmp_path):

@@ -55,7 +55,9 @@ def reference_adagrad_fd(f, x0, eta, eps, n_iter):
 def test_adagrad_fd_is_algorithm_1_on_a_quadratic():
     q = Quadratic(a=jnp.array([1.0, 4.0, 0.25, 2.0, 9.0, 0.5]),
                   c=jnp.array([0.3, -0.2, 0.1, 1.5, -0.7, 0.05]))
-    f = lambda y: float(np.sqrt(np.sum(np.asarray(q.a) * (y - np.asarray(q.c)) ** 2) + 1.0))
+    def f(y):
+        return float(np.sqrt(np.sum(np.asarray(q.a) * (y - np.asarray(q.c)) ** 2) + 1.0))
+
     ref = reference_adagrad_fd(f, np.zeros(6), 0.005, 1e-8, 60)
     # a larger eta as well, so that the iterates travel
     ref_big = reference_adagrad_fd(f, np.zeros(6), 0.2, 1e-8, 60)
@@ -109,10 +111,11 @@ def table3(noisy):
 
 def test_table3_structure_in_sample(table3):
     """Same iteration-0 loss for every method; line search never increases F and ends no worse
-    than fixed-step gradient descent; and why AdaGrad (eta = 0.005) trails both on this F: each
-    coordinate can move at most 2 eta sqrt(K) in K iterations (sum_k g_k / sqrt(sum_j<=k g_j^2)
-    <= 2 sqrt(K)), 0.12 scaled units after 150 iterations (0.7 after 5000), while F wants the unobservable gyro
-    moved by tenths of a deg/h (the data that shows why the paper's ordering does not hold here)."""
+    than fixed-step gradient descent, AdaGrad below gradient descent; and why AdaGrad
+    (eta = 0.005) is slow on this F: each coordinate can move at most 2 eta sqrt(K) in K
+    iterations (sum_k g_k / sqrt(sum_j<=k g_j^2) <= 2 sqrt(K)), 0.12 scaled units after 150
+    iterations (0.7 after 5000), while F wants the unobservable gyro moved by tenths of a deg/h.
+    (After 5000 iterations AdaGrad-FD ends below line search: benchmarks/bench_optimisers.py.)"""
     runs, table = table3["runs"], table3["table"]
     f0 = {m: r["loss_history_m"][0] for m, r in runs.items()}
     assert np.ptp(list(f0.values())) < 1e-9 * max(f0.values())
@@ -144,8 +147,9 @@ def noise_free_direct():
 @pytest.mark.parametrize("method", ["gauss-newton", "levenberg-marquardt"])
 def test_noise_free_direct_least_squares(noise_free_direct, method):
     """Noise off, biases only, direct F: from hundreds of metres to below 1e-3 m in <= 5
-    iterations with Gauss-Newton (Levenberg-Marquardt's damping costs it a few more: <= 10), the observable biases recovered, and the vertical accelerometer bias (which a
-    static horizontal-position loss cannot see) kept bounded and reported as uninformed."""
+    iterations with Gauss-Newton (Levenberg-Marquardt's damping costs it a few more: <= 10), the
+    observable biases recovered, and the vertical accelerometer bias (which a static
+    horizontal-position loss cannot see) kept bounded and reported as uninformed."""
     data, cfg = noise_free_direct
     res = minimise_loss(data, cfg, method, max_steps=30)
     h = res.loss_history_m

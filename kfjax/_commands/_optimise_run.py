@@ -14,7 +14,8 @@ def check_holdout(nav, holdout) -> None:
     """A held-out navigation log must be of the same IMU rate and site as the fitted one."""
     if abs(holdout.rate_hz - nav.rate_hz) > 1e-3 * nav.rate_hz:
         raise ConfigError(f"--holdout {holdout.source}: rate {holdout.rate_hz:g} Hz differs from "
-                          f"the navigation log's {nav.rate_hz:g} Hz; hold out a log of the same IMU")
+                          f"the navigation log's {nav.rate_hz:g} Hz; hold out a log of the same "
+                          "IMU")
     d_lat = abs(holdout.latitude_rad - nav.latitude_rad)
     d_lon = abs(holdout.longitude_rad - nav.longitude_rad)
     if max(d_lat, d_lon) > np.deg2rad(1e-3) or abs(holdout.height_m - nav.height_m) > 100.0:

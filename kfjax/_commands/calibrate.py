@@ -28,14 +28,16 @@ def register(sub) -> None:
     from .._optimise._minimise import METHODS
     from ._calib_common import add_noise_options
 
-    p = sub.add_parser("calibrate", help="two-position bias calibration (KF or analytic)",
+    p = sub.add_parser("calibrate", help="bias calibration: two-position KF or analytic, or an "
+                                         "optimiser of F (the paper's AdaGrad and others)",
                        description=HELP)
     p.add_argument("cal", nargs="+", metavar="CAL.mcap", help="calibration log(s)")
     p.add_argument("--nav", metavar="NAV.mcap", help="static navigation log: report loss_m")
     p.add_argument("--init", choices=("truth", "coarse", "fine"), default=None,
                    help="initial attitude of the calibration and navigation passes (default truth "
                         "for simulated data, else coarse)")
-    p.add_argument("--method", required=True, metavar="METHOD", help="kf | two-position-analytic | " + " | ".join(METHODS))
+    p.add_argument("--method", required=True, metavar="METHOD",
+                   help="kf | two-position-analytic | " + " | ".join(METHODS))
     p.add_argument("--max-steps", type=int, default=None, metavar="N",
                    help="iteration limit of an optimiser (default 5000 first-order, 100 others)")
     p.add_argument("--fd", choices=("vmap", "sequential"), default="vmap",
@@ -46,7 +48,7 @@ def register(sub) -> None:
                    help="optimisers: also fit the KF's ARW and VRW (log form) through F")
     p.add_argument("--holdout", metavar="NAV2.mcap",
                    help="optimisers: a second static navigation log of the same IMU and site: "
-                        "report holdout_rmse_m, F there at the estimate")
+                        "report holdout_rmse_m, its RMSE navigated with the calibrated biases")
     p.add_argument("--rotation", action="append", default=None, metavar="AXIS,ANGLE_DEG",
                    help="relative rotation between consecutive separate logs (body axis, deg), "
                         "e.g. y,180 for 'x up, then x down'; once per gap")
@@ -62,13 +64,12 @@ def register(sub) -> None:
 
 def run(args) -> int:
     from .._io import load_log
+    from .._optimise._minimise import METHODS
     from .._two_position import calibrate_analytic, calibrate_kf
     from ._calib_common import noise_from_args, parse_rotation, truth_dict
     from ._common import write_json
 
     t0 = time.perf_counter()
-    from .._optimise._minimise import METHODS
-
     if args.method not in ("kf", "two-position-analytic", *METHODS):
         raise ConfigError(f"unknown --method {args.method!r}; expected kf, two-position-analytic, "
                           + ", ".join(METHODS))

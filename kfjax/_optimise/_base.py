@@ -8,7 +8,9 @@ A solver is a final :class:`equinox.Module` with three pure methods (optimistix'
 - ``step(problem, state) -> (state, y_reported, f_reported)``: one iteration; ``f_reported`` is F
   (m) at ``y_reported``, a point this step evaluated (the iterate it started from for the
   first-order methods, the accepted point for optimistix's solvers);
-- ``final_eval``: whether the last iterate still needs one F evaluation after the loop.
+- ``final_eval``: whether the last iterate still needs one F evaluation after the loop;
+- ``return_best``: whether the result is the best iterate seen (optimistix's ``BestSoFar``
+  policy, for solvers whose F need not decrease: Gauss-Newton's full steps) instead of the last.
 
 :func:`run_solver` runs ``chunk`` iterations at a time inside one jitted ``lax.scan`` (no Python
 between iterations; steps after termination are skipped with ``lax.cond``), keeps the loss and
@@ -62,6 +64,8 @@ class AbstractSolver(eqx.Module):
 
     #: Whether the final iterate needs one more F evaluation after the loop.
     final_eval: ClassVar[bool] = True
+    #: Return the iterate with the lowest reported F rather than the last one.
+    return_best: ClassVar[bool] = False
     #: Iterations per jitted chunk (progress granularity).
     chunk: ClassVar[int] = 25
     #: Default iteration limit.
@@ -83,8 +87,8 @@ class OptimiseResult:
     - ``loss_history_m``: F after 0, 1, 2, ... iterations (``loss_history_m[0]`` is F(y0) for every
       method); ``y_history`` the matching iterates (k, n);
     - ``iterations`` (``len(loss_history_m) - 1``); ``evaluations`` {``loss``, ``gradient``,
-      ``jacobian``} (a value-and-gradient call counts as one gradient; a Jacobian is one forward-mode
-      ``jacfwd`` of the residual vector); ``wall_time_s`` (compilation included);
+      ``jacobian``} (a value-and-gradient call counts as one gradient; a Jacobian is one
+      forward-mode ``jacfwd`` of the residual vector); ``wall_time_s`` (compilation included);
       ``termination`` (a :data:`TERMINATION` message) and ``converged``;
     - ``problem`` the :class:`Problem`; ``extra`` solver-specific details (prior, diagnostics).
     """
@@ -237,9 +241,11 @@ def run_solver(solver: AbstractSolver, problem: Problem, y0, *, method: str,
             i = int(np.argmin(fs_h)) if fs_h.size else 0
             y_final, f_final = (ys_h[i], float(fs_h[i])) if fs_h.size else (y_final, f_final)
             code = NONFINITE_LOSS
+    elif fs_h.size:
+        i = int(np.argmin(fs_h)) if solver.return_best else -1
+        y_final, f_final = ys_h[i], float(fs_h[i])
     else:
-        f_final = float(fs_h[-1]) if fs_h.size else float("nan")
-        y_final = ys_h[-1] if fs_h.size else y_final
+        f_final = float("nan")
     if code == 0:
         code = MAX_STEPS
     return OptimiseResult(

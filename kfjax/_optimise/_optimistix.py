@@ -3,8 +3,10 @@
 The optimistix solver's own ``init`` / ``step`` / ``terminate`` are driven by
 :func:`kfjax._optimise._base.run_solver` (as ``optimistix.minimise`` would drive them in its
 ``while_loop``), so every method shares one loop, history and stop handling.  After each step the
-state's ``f_info`` holds the objective at the accepted point, which gives the reported F.  (A weighted
-problem, ``map``, evaluates F at the accepted point separately: one loss evaluation a step.)  Each
+state's ``f_info`` holds the objective at the accepted point, which gives the reported F.  (A
+weighted problem, ``map``, evaluates F at the accepted point separately: one loss evaluation a
+step.)  The result is the best iterate seen (optimistix's ``BestSoFar`` policy: an undamped
+Gauss-Newton step through the KF can increase F by orders of magnitude).  Each
 step evaluates the objective once at a trial point: with its gradient for the minimisers (one
 gradient evaluation), with its Jacobian for the least-squares solvers (``jax.linearize`` plus one
 forward-mode tangent per coordinate: one Jacobian evaluation).
@@ -43,6 +45,7 @@ class OptimistixSolver(AbstractSolver):
     """Adapter base: subclasses give :meth:`solver` and ``least_squares``."""
 
     final_eval: ClassVar[bool] = False
+    return_best: ClassVar[bool] = True
     chunk: ClassVar[int] = 1
     default_max_steps: ClassVar[int] = 100
     least_squares: ClassVar[bool] = True

@@ -39,7 +39,8 @@ class AdaGradState(eqx.Module):
 
 
 def adagrad_transform(eta: float, eps: float) -> optax.GradientTransformation:
-    """optax AdaGrad with Duchi's ``G_0 = 0``: ``update = -eta g / sqrt(G + eps)``, G updated first."""
+    """optax AdaGrad with Duchi's ``G_0 = 0``: ``update = -eta g / sqrt(G + eps)``, G updated
+    first."""
     return optax.adagrad(eta, initial_accumulator_value=0.0, eps=eps)
 
 
