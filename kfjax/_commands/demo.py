@@ -14,8 +14,8 @@ the navigation log after the calibration pass, m) and its autodiff gradient; nav
 compensated by each estimate; then calibrate by minimising F (the paper's AdaGrad on finite
 differences, AdaGrad on the autodiff gradient, Levenberg-Marquardt and the KF-regularised map fit)
 on quick-scale logs of the same IMU (5 min calibration, 10 min navigation, KF and navigation at
-2 Hz) and judge every estimate in sample and on a second, independent navigation log at another
-heading. Writes
+2 Hz) and judge every estimate in sample and on a second, independent navigation log with the
+body rolled 90 deg (another geometry). Writes
 OUT/calibration.mcap, OUT/navigation.mcap, OUT/opt_*.mcap, OUT/demo.json, OUT/demo.png and
 OUT/demo_optimisers.png (about 2 min)."""
 
@@ -206,7 +206,7 @@ def _optimisers(args, x_true, out, stamp) -> dict:
           f"({cal.duration_s / 60:.0f} min calibration, {nav.duration_s / 60:.0f} min "
           f"navigation, {cal.rate_hz:g} Hz, KF and navigation at {rate:g} Hz: "
           f"{out / 'opt_*.mcap'}); each estimate in sample and on a second navigation log "
-          "(same IMU, independent noise, the body turned to heading 90 deg):")
+          "(same IMU, independent noise, the body rolled 90 deg: x up):")
     print(f"  {'':<22} {'iter':>5} {'F evals':>8} {'time s':>7} {'in-sample m':>12} "
           f"{'held-out m':>11} {'max |gyro err|':>15} {'max |accel err|':>16}")
     table = {}
