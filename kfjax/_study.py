@@ -168,7 +168,7 @@ class _Seed:
                   noise=study_noise(self.cal, imu, bias_prior))
         self.data, self.cfg = build_loss_data(self.cal, nav, **kw)
         # the logs navigated with given calibrated biases (F's direct mode)
-        self.in_sample = build_loss_data(self.cal, nav, direct=True, **kw)
+        self.in_sample = (self.data, dataclasses.replace(self.cfg, direct=True))
         self.held_out = build_loss_data(self.cal, nav2, direct=True, **kw)
 
     def score(self, row: dict, b) -> None:

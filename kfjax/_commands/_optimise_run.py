@@ -3,6 +3,7 @@ levenberg-marquardt|map``: calibration by minimising F (the optimiser half of ``
 
 from __future__ import annotations
 
+import dataclasses
 import time
 
 import numpy as np
@@ -76,8 +77,8 @@ def run_optimiser(args, t0: float) -> int:
             out[key] = res.extra[key]
     # the navigation logs compensated by the calibrated biases themselves (F's direct form: F at
     # the estimate equals this on any log, since F's navigation pass uses the calibrated biases)
-    data_d, cfg_d = build_loss_data(logs, nav, direct=True, **common)
-    out["nav_rmse_m"], _ = evaluate(jnp.asarray(b), data_d, cfg_d, gradient=False)
+    direct = dataclasses.replace(cfg, direct=True)  # the data do not depend on it
+    out["nav_rmse_m"], _ = evaluate(jnp.asarray(b), data, direct, gradient=False)
     if holdout is not None:
         data_h, cfg_h = build_loss_data(logs, holdout, direct=True, **common)
         out["holdout_rmse_m"], _ = evaluate(jnp.asarray(b), data_h, cfg_h, gradient=False)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import time
 from pathlib import Path
 
@@ -190,7 +191,7 @@ def _optimisers(args, x_true, out, stamp) -> dict:
     rate = QUICK_SCALE["kf_rate_hz"]
     common = dict(init="truth", kf_rate_hz=rate, nav_rate_hz=rate, noise=study_noise(cal, "paper"))
     data, cfg = build_loss_data(cal, nav, **common)
-    data_in, cfg_in = build_loss_data(cal, nav, direct=True, **common)
+    cfg_in = dataclasses.replace(cfg, direct=True)  # the in-sample log navigated with given biases
     data_out, cfg_out = build_loss_data(cal, nav2, direct=True, **common)
     ls_steps = 5 if args.quick else 20
     runs = (("adagrad-fd", args.opt_steps), ("adagrad", args.opt_steps),
@@ -215,7 +216,7 @@ def _optimisers(args, x_true, out, stamp) -> dict:
         err = np.asarray(b) - x_true
         row = {
             "x": np.asarray(b).tolist(),
-            "in_sample_rmse_m": float(loss_jit(b, data_in, cfg_in)),
+            "in_sample_rmse_m": float(loss_jit(b, data, cfg_in)),
             "holdout_rmse_m": float(loss_jit(b, data_out, cfg_out)),
             "error_vs_truth": err.tolist(),
         }

@@ -45,10 +45,21 @@ TERMINATION = {
     7: "solver failure (linear solve or step)",
     8: "reached the target loss",
 }
+CONVERGED_GRADIENT = 1
+CONVERGED_TOLERANCE = 2
+LINE_SEARCH_FAILED = 3
 NONFINITE_LOSS = 4
 NONFINITE_GRADIENT = 5
 MAX_STEPS = 6
+SOLVER_FAILURE = 7
 TARGET = 8
+
+
+def gradient_code(g, gtol: float) -> jax.Array:
+    """The gradient-based stop rule of the first-order solvers: NONFINITE_GRADIENT if ``g`` has a
+    non-finite entry, CONVERGED_GRADIENT when ``max |g| < gtol``, else 0 (running)."""
+    return jnp.where(~jnp.all(jnp.isfinite(g)), NONFINITE_GRADIENT,
+                     jnp.where(jnp.max(jnp.abs(g)) < gtol, CONVERGED_GRADIENT, 0))
 
 
 def zero_counts() -> jax.Array:
@@ -258,6 +269,6 @@ def run_solver(solver: AbstractSolver, problem: Problem, y0, *, method: str,
                      "jacobian": int(counts[2])},
         wall_time_s=time.perf_counter() - t0,
         termination=TERMINATION[code],
-        converged=code in (1, 2, TARGET),
+        converged=code in (CONVERGED_GRADIENT, CONVERGED_TOLERANCE, TARGET),
         problem=problem,
     )

@@ -5,14 +5,13 @@ from __future__ import annotations
 import time
 
 import equinox as eqx
-import jax
 import jax.numpy as jnp
 import numpy as np
 
 from .._errors import ConfigError
 from .._loss import X_SCALE_SI, LossConfig, LossData, calibrated_biases, check_loss_inputs
 from ._base import OptimiseResult, run_solver
-from ._problem import Problem, problem_for
+from ._problem import Problem, nav_jacobian, problem_for
 from .adagrad import AdaGrad
 from .adagrad_fd import AdaGradFD
 from .bfgs import BFGS
@@ -50,16 +49,13 @@ def make_solver(method: str, fd: str = "vmap", **options):
         raise ConfigError(f"method {method!r}: bad option ({exc})") from None
 
 
-_jacobian = eqx.filter_jit(lambda problem, y: jax.jacfwd(problem.nav_residuals)(y))
-_jac_residuals = eqx.filter_jit(lambda problem, y: jax.jacfwd(problem.residuals)(y))
-
-
-def jacobian_diagnostics(problem: Problem, y, rcond: float = RCOND) -> dict:
+def jacobian_diagnostics(problem: Problem, y, rcond: float = RCOND, jacobian=None) -> dict:
     """What F informs at y: the singular values of the navigation residuals' Jacobian (scaled
     units), its condition number, its rank at ``rcond`` (relative), the informed directions (unit
     vectors over y's coordinates, strongest first) and each coordinate's sensitivity (the norm of
-    its Jacobian column: metres of RMSE change per unit, to first order)."""
-    J = np.asarray(_jacobian(problem, jnp.asarray(y)))
+    its Jacobian column: metres of RMSE change per unit, to first order).  ``jacobian``: that
+    Jacobian at y when already computed (:func:`nav_jacobian`)."""
+    J = np.asarray(nav_jacobian(problem, jnp.asarray(y)) if jacobian is None else jacobian)
     J = J[np.all(np.isfinite(J), axis=1)]
     _, s, Vt = np.linalg.svd(J, full_matrices=False)
     rank = int(np.sum(s > rcond * s[0])) if s.size and s[0] > 0 else 0
@@ -99,11 +95,12 @@ def _kf_sigma(problem: Problem, y):
         / X_SCALE_SI
 
 
-def posterior_sigma(problem: Problem, y) -> np.ndarray:
-    """The regularised fit's 1-sigma of y (Gauss-Newton approximation at y): the square roots of
-    the diagonal of ``(A^T A)^-1`` with A the Jacobian of the stacked (weighted data, prior)
-    residuals."""
-    A = np.asarray(_jac_residuals(problem, jnp.asarray(y)))
+def posterior_sigma(problem: Problem, jacobian) -> np.ndarray:
+    """The regularised fit's 1-sigma of y (Gauss-Newton approximation): the square roots of the
+    diagonal of ``(A^T A)^-1``, A the Jacobian of the stacked residuals, ``[W J; L^-1]`` with
+    ``jacobian`` = J, the navigation residuals' Jacobian at y (the residuals are linear in r)."""
+    A = np.vstack([np.asarray(problem.residual_weight) @ np.asarray(jacobian),
+                   np.asarray(problem.prior_sqrt_info)])
     return np.sqrt(np.diag(np.linalg.inv(A.T @ A)))
 
 
@@ -152,12 +149,14 @@ def minimise_loss(
     res = run_solver(solver, problem, problem.y0(x0), method=method, max_steps=max_steps,
                      progress=progress, target_m=target_m)
     diagnose = method in LEAST_SQUARES if diagnose is None else diagnose
+    J = None
+    if (diagnose and np.all(np.isfinite(res.y))) or method == "map":
+        J = np.asarray(nav_jacobian(problem, jnp.asarray(res.y)))
+        res.evaluations["jacobian"] += 1
     if diagnose and np.all(np.isfinite(res.y)):
-        extra["jacobian"] = jacobian_diagnostics(problem, res.y)
-        res.evaluations["jacobian"] += 1
+        extra["jacobian"] = jacobian_diagnostics(problem, res.y, jacobian=J)
     if method == "map":
-        extra["sigma_x"] = posterior_sigma(problem, res.y)[:6].tolist()
-        res.evaluations["jacobian"] += 1
+        extra["sigma_x"] = posterior_sigma(problem, J)[:6].tolist()
     elif not config.direct:
         extra["sigma_x"] = np.asarray(_kf_sigma(problem, jnp.asarray(res.y))).tolist()
     extra["calibrated_x"] = calibrated_x(problem.theta(jnp.asarray(res.y)), data,

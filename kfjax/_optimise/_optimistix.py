@@ -21,7 +21,13 @@ import jax
 import jax.numpy as jnp
 import optimistix as optx
 
-from ._base import AbstractSolver, counts_of, zero_counts
+from ._base import (
+    CONVERGED_TOLERANCE,
+    SOLVER_FAILURE,
+    AbstractSolver,
+    counts_of,
+    zero_counts,
+)
 
 _TAGS = frozenset()
 
@@ -74,5 +80,6 @@ class OptimistixSolver(AbstractSolver):
             f = jnp.sqrt(jnp.sum(inner.f_info.residual**2))
         else:
             f = jnp.sqrt(inner.f_info.f)
-        code = jnp.where(result != optx.RESULTS.successful, 7, jnp.where(done, 2, 0))
+        code = jnp.where(result != optx.RESULTS.successful, SOLVER_FAILURE,
+                         jnp.where(done, CONVERGED_TOLERANCE, 0))
         return OptxState(y=y, inner=inner, counts=state.counts + counts, code=code), y, f

@@ -101,6 +101,12 @@ class Problem(eqx.Module):
         return names + [f"log {k}" for k in self.noise_fields]
 
 
+@eqx.filter_jit
+def nav_jacobian(problem: Problem, y) -> jax.Array:
+    """(m, n): the forward-mode Jacobian of :meth:`Problem.nav_residuals` at y (m per unit)."""
+    return jax.jacfwd(problem.nav_residuals)(y)
+
+
 def problem_for(data: LossData, config: LossConfig, learn_noise=False) -> Problem:
     """A :class:`Problem` over the biases, plus KF noise parameters when ``learn_noise`` is True
     (``("arw", "vrw")``) or a tuple of names from :data:`kfjax._loss.LOG_NOISE_FIELDS`."""

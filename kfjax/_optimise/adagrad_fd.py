@@ -28,7 +28,7 @@ import optax
 from jax import lax
 
 from .._errors import ConfigError
-from ._base import NONFINITE_GRADIENT, AbstractSolver, counts_of, zero_counts
+from ._base import AbstractSolver, counts_of, gradient_code, zero_counts
 
 
 class AdaGradState(eqx.Module):
@@ -53,10 +53,8 @@ def adagrad_update(eta, eps, gtol, state: AdaGradState, g, counts):
     """The AdaGrad step shared by ``adagrad-fd`` and ``adagrad``; the termination code."""
     tx = adagrad_transform(eta, eps)
     updates, opt_state = tx.update(g, state.opt_state)
-    finite = jnp.all(jnp.isfinite(g))
-    code = jnp.where(~finite, NONFINITE_GRADIENT, jnp.where(jnp.max(jnp.abs(g)) < gtol, 1, 0))
     return AdaGradState(y=state.y + updates, opt_state=opt_state,
-                        counts=state.counts + counts, code=code)
+                        counts=state.counts + counts, code=gradient_code(g, gtol))
 
 
 def accumulator(state: AdaGradState) -> jax.Array:

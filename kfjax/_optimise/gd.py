@@ -12,7 +12,7 @@ import jax
 import jax.numpy as jnp
 import optax
 
-from ._base import NONFINITE_GRADIENT, AbstractSolver, counts_of, zero_counts
+from ._base import AbstractSolver, counts_of, gradient_code, zero_counts
 
 
 class GDState(eqx.Module):
@@ -35,9 +35,7 @@ class GradientDescent(AbstractSolver):
     def step(self, problem, state):
         f, g = jax.value_and_grad(problem.loss)(state.y)
         updates, opt_state = optax.sgd(self.step_size).update(g, state.opt_state)
-        finite = jnp.all(jnp.isfinite(g))
-        code = jnp.where(~finite, NONFINITE_GRADIENT,
-                         jnp.where(jnp.max(jnp.abs(g)) < self.gtol, 1, 0))
         new = GDState(y=state.y + updates, opt_state=opt_state,
-                      counts=state.counts + counts_of(gradient=1), code=code)
+                      counts=state.counts + counts_of(gradient=1),
+                      code=gradient_code(g, self.gtol))
         return new, state.y, f

@@ -16,7 +16,7 @@ import jax
 import jax.numpy as jnp
 from jax import lax
 
-from ._base import NONFINITE_GRADIENT, AbstractSolver, counts_of, zero_counts
+from ._base import LINE_SEARCH_FAILED, AbstractSolver, counts_of, gradient_code, zero_counts
 
 
 class LineSearchState(eqx.Module):
@@ -62,9 +62,8 @@ class SteepestDescentLineSearch(AbstractSolver):
         alpha, f_t, k, ok = lax.while_loop(
             cond, body, (state.alpha * self.growth, jnp.array(jnp.inf), jnp.array(0),
                          jnp.array(False)))
-        finite = jnp.all(jnp.isfinite(g))
-        code = jnp.where(~finite, NONFINITE_GRADIENT,
-                         jnp.where(jnp.max(jnp.abs(g)) < self.gtol, 1, jnp.where(ok, 0, 3)))
+        code = gradient_code(g, self.gtol)
+        code = jnp.where(code == 0, jnp.where(ok, 0, LINE_SEARCH_FAILED), code)
         y_new = jnp.where(ok, state.y + alpha * p, state.y)
         new = LineSearchState(y=y_new, alpha=jnp.where(ok, alpha, state.alpha),
                               counts=state.counts + counts_of(loss=k, gradient=1), code=code)

@@ -44,7 +44,7 @@ import numpy as np
 
 from .._kalman import kalman_filter
 from .._loss import X_SCALE_SI, residual_vector
-from ._problem import Problem
+from ._problem import Problem, nav_jacobian
 
 
 @eqx.filter_jit
@@ -72,7 +72,6 @@ def _noise_residuals(x, r0, data, cfg, key):
 
 
 _residual_vector = eqx.filter_jit(residual_vector)
-_jac_residual_vector = eqx.filter_jit(jax.jacfwd(residual_vector))
 
 
 def noise_residual_draws(problem: Problem, x, n_runs: int = 64, seed: int = 0) -> np.ndarray:
@@ -98,8 +97,8 @@ def map_problem(problem: Problem, *, n_runs: int = 64, seed: int = 0,
     w, V = np.linalg.eigh(P_kf)
     w = np.maximum(w, 1e-30 * w.max())
     sqrt_info = (V / np.sqrt(w)).T
-    cfg_d = dataclasses.replace(problem.config, direct=True)
-    J = np.asarray(_jac_residual_vector(jnp.asarray(y_kf), problem.data, cfg_d))
+    direct = dataclasses.replace(problem, config=dataclasses.replace(problem.config, direct=True))
+    J = np.asarray(nav_jacobian(direct, jnp.asarray(y_kf)))
     U, s, Vt = np.linalg.svd(J, full_matrices=False)
     keep = s > rcond * s[0]
     J_pinv = (Vt[keep].T / s[keep]) @ U[:, keep].T  # (6, m)
@@ -111,7 +110,7 @@ def map_problem(problem: Problem, *, n_runs: int = 64, seed: int = 0,
     whiten = (Vc[:, good] / np.sqrt(wc[good])).T  # (k, 6)
     weight = whiten @ J_pinv  # (k, m)
     out = dataclasses.replace(
-        problem, config=cfg_d, prior_mean=jnp.asarray(y_kf),
+        direct, prior_mean=jnp.asarray(y_kf),
         prior_sqrt_info=jnp.asarray(sqrt_info), residual_weight=jnp.asarray(weight))
     informed = np.linalg.norm(Vt[keep], axis=0) > 1e-3  # coordinates in J's row space
     data_sigma = np.where(informed, np.sqrt(np.maximum(np.diag(C), 0.0)), np.inf)
