@@ -21,14 +21,25 @@ from ._validate import validate_log
 _MCAP_MAGIC = b"\x89MCAP0\r\n"
 
 
-def load_log(path: str | os.PathLike, **csv_options) -> ImuLog:
+def load_log(path: str | os.PathLike, *, recover: bool = False, **csv_options) -> ImuLog:
     """Load and validate an IMU log from ``path`` (``.mcap``, ``.imu`` or, with options, ``.csv``).
+
+    ``path`` may also name a data set shipped with kfjax (``psins-lasergyro``, ... : see
+    :mod:`kfjax.datasets`) when no file of that name exists.  ``recover=True`` keeps the whole
+    MCAP chunks before a damaged part of a truncated or corrupted file (the loss is reported as a
+    warning) instead of refusing it.
 
     ``csv_options`` are the keyword arguments of :func:`kfjax._importers.import_csv`
     (``gyro_unit``, ``accel_unit``, ``latitude_deg``, ...); they are only accepted for ``.csv``.
     Raises :class:`FormatError` / :class:`DataError` with a one-line message on bad input.
     """
     path = Path(path)
+    if not path.exists():
+        from .datasets import dataset_path
+
+        shipped = dataset_path(str(path))
+        if shipped is not None:
+            path = shipped
     src = str(path)
     if not path.exists():
         raise FormatError(f"{src}: no such file")
@@ -47,13 +58,13 @@ def load_log(path: str | os.PathLike, **csv_options) -> ImuLog:
         raise FormatError(f"{src}: CSV options {sorted(csv_options)} given for a "
                           f"{suffix or 'suffix-less'} file; they apply to .csv files only")
     if suffix == ".mcap":
-        return validate_log(read_log(path))
+        return validate_log(read_log(path, recover=recover))
     if suffix == ".imu":
         return validate_log(import_psins(path))
     with open(path, "rb") as f:
         head = f.read(len(_MCAP_MAGIC))
     if head == _MCAP_MAGIC:
-        return validate_log(read_log(path))
+        return validate_log(read_log(path, recover=recover))
     raise FormatError(f"{src}: unknown file type {suffix or '(no suffix)'!r}: kfjax reads native "
                       ".mcap and PSINS .imu; convert CSV with `kfjax import csv ... --out X.mcap`")
 

@@ -354,7 +354,7 @@ def _num(d: dict, key: str, src: str, *, required: bool = True, default=None) ->
     return float(v)
 
 
-def read_log(path: str | os.PathLike) -> ImuLog:
+def read_log(path: str | os.PathLike, *, recover: bool = False) -> ImuLog:
     """Read a native kfjax MCAP file written by :func:`write_log`; arrays come back bit-exactly.
 
     The result is *not* validated here (use :func:`kfjax._io.load_log`, which is).  Raises

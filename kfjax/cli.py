@@ -22,6 +22,10 @@ def _enable_x64() -> None:
     jax.config.update("jax_enable_x64", True)
 
 
+# sub-commands that read no IMU log file (no --recover option)
+_NO_INPUT_FILE = {"demo", "simulate"}
+
+
 def build_parser() -> argparse.ArgumentParser:
     from . import _commands, __version__
 
@@ -39,6 +43,11 @@ def build_parser() -> argparse.ArgumentParser:
             continue
         module = importlib.import_module(f"{_commands.__name__}.{info.name}")
         module.register(sub)
+    for name, cmd in sub.choices.items():
+        if name not in _NO_INPUT_FILE:
+            cmd.add_argument("--recover", action="store_true",
+                             help="read a truncated or corrupted MCAP input anyway, keeping its "
+                                  "whole chunks before the damage (the loss is reported)")
     return parser
 
 

@@ -7,7 +7,6 @@ import os
 from pathlib import Path
 from typing import Any
 
-
 from .._errors import ConfigError
 from .._files import atomic_write_bytes, jsonable
 
@@ -46,3 +45,11 @@ def pyplot():
     import matplotlib.pyplot as plt
 
     return plt
+
+
+def load_input(path, args=None, **options):
+    """Load a command's input log through :func:`kfjax.load_log`, honouring the global
+    ``--recover`` option (keep the whole MCAP chunks before damage) when ``args`` carries it."""
+    from .._io import load_log
+
+    return load_log(path, recover=bool(getattr(args, "recover", False)), **options)

@@ -28,11 +28,10 @@ def check_holdout(nav, holdout) -> None:
 def run_optimiser(args, t0: float) -> int:
     import jax.numpy as jnp
 
-    from .._io import load_log
     from .._loss import build_loss_data, evaluate
     from .._optimise import minimise_loss
     from ._calib_common import noise_from_args, parse_rotation, truth_dict
-    from ._common import write_json
+    from ._common import load_input, write_json
 
     if not args.nav:
         raise ConfigError(f"--method {args.method} minimises F over a navigation log: give "
@@ -42,9 +41,9 @@ def run_optimiser(args, t0: float) -> int:
     if args.learn_noise and args.direct:
         raise ConfigError("--learn-noise fits the KF's noise through the calibration pass, "
                           "which --direct skips")
-    logs = [load_log(p) for p in args.cal]
-    nav = load_log(args.nav)
-    holdout = load_log(args.holdout) if args.holdout else None
+    logs = [load_input(p, args) for p in args.cal]
+    nav = load_input(args.nav, args)
+    holdout = load_input(args.holdout, args) if args.holdout else None
     if holdout is not None:
         check_holdout(nav, holdout)
     rotations = None if args.rotation is None else [parse_rotation(r) for r in args.rotation]

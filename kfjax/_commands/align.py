@@ -27,10 +27,9 @@ def register(sub) -> None:
 
 def run(args) -> int:
     from .._align import coarse_align_log, fine_align_log
-    from .._io import load_log
-    from ._common import write_json
+    from ._common import load_input, write_json
 
-    log = load_log(args.log)
+    log = load_input(args.log, args)
     coarse = coarse_align_log(log, args.start_s, args.window_s, args.heading_deg)
     res = coarse if args.method == "coarse" else fine_align_log(
         log, args.start_s, args.window_s, args.heading_deg, kf_rate_hz=args.kf_rate_hz)

@@ -43,9 +43,9 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args) -> int:
     from .._allan import analyse_log, format_fit_table, plot_allan
-    from .._io import load_log
+    from ._common import load_input
 
-    log = load_log(args.data)
+    log = load_input(args.data, args)
     report = analyse_log(log, kind=args.kind, max_tau_s=args.max_tau_s, per_decade=args.per_decade)
     a = report.allan
     print(

@@ -63,11 +63,10 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from .._io import load_log
     from .._optimise._minimise import METHODS
     from .._two_position import calibrate_analytic, calibrate_kf
     from ._calib_common import noise_from_args, parse_rotation, truth_dict
-    from ._common import write_json
+    from ._common import load_input, write_json
 
     t0 = time.perf_counter()
     if args.method not in ("kf", "two-position-analytic", *METHODS):
@@ -77,7 +76,7 @@ def run(args) -> int:
         from ._optimise_run import run_optimiser
 
         return run_optimiser(args, t0)
-    logs = [load_log(p) for p in args.cal]
+    logs = [load_input(p, args) for p in args.cal]
     rotations = None if args.rotation is None else [parse_rotation(r) for r in args.rotation]
     init = args.init or ("truth" if logs[0].truth is not None else "coarse")
     noise = noise_from_args(args, logs[0])
@@ -93,7 +92,7 @@ def run(args) -> int:
 
         from .._loss import build_loss_data, evaluate
 
-        nav = load_log(args.nav)
+        nav = load_input(args.nav, args)
         x = jnp.asarray(est.x_scaled)
         for key, direct in (("loss_m", False), ("nav_rmse_m", True)):
             data, cfg = build_loss_data(logs, nav, init=init, noise=noise, rotations=rotations,

@@ -86,9 +86,9 @@ def run_csv(args) -> int:
 
 
 def run_mcap(args) -> int:
-    from .._io import load_log
+    from ._common import load_input
 
-    log = load_log(args.input)
+    log = load_input(args.input, args)
     return _write(args, log, None if args.out is None else _out_path(args.out))
 
 

@@ -34,14 +34,13 @@ def register(sub) -> None:
 def run(args) -> int:
     import jax.numpy as jnp
 
-    from .._io import load_log
     from .._loss import build_loss_data, evaluate
     from ._calib_common import noise_from_args
-    from ._common import parse_floats, write_json
+    from ._common import load_input, parse_floats, write_json
 
     t0 = time.perf_counter()
     x = parse_floats(args.x, 6, "--x")
-    cal, nav = load_log(args.cal), load_log(args.nav)
+    cal, nav = load_input(args.cal, args), load_input(args.nav, args)
     init = args.init or ("truth" if nav.truth is not None else "coarse")
     data, cfg = build_loss_data(cal, nav, init=init, noise=noise_from_args(args, cal),
                                 kf_rate_hz=args.kf_rate_hz, nav_rate_hz=args.nav_rate_hz,

@@ -50,9 +50,9 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args) -> int:
-    from .._io import load_log
+    from ._common import load_input
 
-    log = load_log(args.nav)
+    log = load_input(args.nav, args)
     init = args.init or ("truth" if log.truth is not None else "fine")
     biases = BiasCompensation.from_json_file(args.biases) if args.biases else BiasCompensation()
     config = StrapdownConfig(decimation=args.decimation, attitude_update=args.attitude_update)
