@@ -29,6 +29,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import _earth as earth
+from ._cal_data import kf_decimation_for
 from ._errors import DataError
 from ._kalman import (
     CalData,
@@ -36,7 +37,6 @@ from ._kalman import (
     KalmanNoise,
     check_finite,
     kalman_filter_jit,
-    kf_decimation_for,
 )
 from ._rotation import dcm_from_euler, dcm_from_euler_np, dcm_from_rotvec, euler_from_dcm
 from ._units import DEG
@@ -204,10 +204,25 @@ def fine_align_log(log, start_s=None, window_s=None, heading_deg=None,
                            "fine", t0, window_s, np.asarray(P_phi))
 
 
-def initial_attitude(log, init: str, window_s=None, noise=None, kf_rate_hz=10.0) -> np.ndarray:
+#: The initial attitude of a log without truth, for every command and library entry point
+#: (``navigate``, ``calibrate``, ``loss``): the fine alignment (on the vibrating PSINS laser-gyro
+#: log a coarse start navigates to 43 km in 30 min, a fine one to 2.6 km).
+DEFAULT_INIT = "fine"
+
+
+def default_init(log) -> str:
+    """``"truth"`` for a log that carries its truth (simulated), else :data:`DEFAULT_INIT`."""
+    return "truth" if getattr(log, "truth", None) is not None else DEFAULT_INIT
+
+
+def initial_attitude(log, init: str | None, window_s=None, noise=None,
+                     kf_rate_hz=10.0) -> np.ndarray:
     """``C_bn`` at the start of ``log`` by ``init``: ``"truth"`` (simulated data), ``"coarse"`` or
-    ``"fine"`` (over the first static segment or ``window_s``)."""
+    ``"fine"`` (over the first static segment or ``window_s``); None: :func:`default_init`."""
     from ._errors import ConfigError
+
+    if init is None:
+        init = default_init(log)
 
     if init == "truth":
         if log.truth is None:

@@ -32,14 +32,13 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._align import coarse_align
+from ._cal_data import cal_data_from_logs, kf_decimation_for
 from ._errors import ConfigError, NumericalError
 from ._kalman import (
     CalData,
     KalmanConfig,
     KalmanNoise,
-    cal_data_from_logs,
     kalman_filter,
-    kf_decimation_for,
 )
 from ._strapdown import (
     StrapdownConfig,
@@ -188,7 +187,7 @@ residual_vector_jit = eqx.filter_jit(residual_vector)
 def build_loss_data(
     cal_logs,
     nav_log,
-    init: str = "truth",
+    init: str | None = None,
     kf_rate_hz: float | None = 10.0,
     nav_rate_hz: float | None = 10.0,
     noise: KalmanNoise | None = None,
@@ -205,15 +204,17 @@ def build_loss_data(
 
     **Arguments:** ``cal_logs`` (one continuous two-position log or several static logs),
     ``nav_log`` (a static navigation log), ``init`` (navigation initial attitude: "truth",
-    "coarse", "fine"), ``kf_rate_hz`` / ``nav_rate_hz`` (None: the IMU rate), ``noise`` (KF noise,
+    "coarse", "fine"; None: truth for a simulated log, else fine, :func:`kfjax._align.default_init`),
+    ``kf_rate_hz`` / ``nav_rate_hz`` (None: the IMU rate), ``noise`` (KF noise,
     default :meth:`KalmanNoise.from_human`), ``rotations``/``jump_sigma_deg`` (separate logs),
     ``align_window_s`` (navigation alignment window, s), ``direct``, ``residual_stride``,
     ``feedback``, ``cal_init`` (initial attitude of the calibration pass, default ``init``),
     ``checkpoint`` (both scans).
     """
-    from ._align import initial_attitude
+    from ._align import default_init, initial_attitude
     from ._data import ImuLog
 
+    init = default_init(nav_log) if init is None else init
     logs = [cal_logs] if isinstance(cal_logs, ImuLog) else list(cal_logs)
     noise = KalmanNoise.from_human() if noise is None else noise
     cal_init = init if cal_init is None else cal_init

@@ -96,7 +96,7 @@ DEFAULT_ALIGN_WINDOW_S = 300.0
 def navigate_log(
     log: ImuLog,
     *,
-    init: str = "truth",
+    init: str | None = None,
     C_bn0=None,
     biases: BiasCompensation | None = None,
     config: StrapdownConfig = StrapdownConfig(),
@@ -104,6 +104,7 @@ def navigate_log(
 ) -> tuple[NavHistory, NavigationSummary]:
     """Pure-inertial navigation over a static ``log`` from rest at its site.
 
+    ``init=None`` is truth for a simulated log, else fine (:func:`kfjax._align.default_init`).
     ``init="truth"`` (or a given ``C_bn0``) navigates from the first sample.  ``"coarse"`` and
     ``"fine"`` first align over ``align_window_s`` seconds at the start of the log (at most the
     first static segment) and navigate from the *end* of that window: on a real, quasi-static
@@ -115,6 +116,9 @@ def navigate_log(
     (horizontal position error against the start, velocity error against zero), whose
     ``nav_start_s`` says where navigation began.
     """
+    from ._align import default_init
+
+    init = default_init(log) if init is None else init
     start_s = 0.0
     k = 0  # first sample navigated
     if C_bn0 is not None:
@@ -172,7 +176,7 @@ def series_at(hist: NavHistory, max_spacing_s: float = 1.0) -> dict:
 
 def plot_navigation(hists: dict[str, NavHistory], title: str):
     """Figure: east/north error vs time, the ground track, and speed, one line per history."""
-    from ._commands._common import pyplot
+    from ._plotting import pyplot
 
     plt = pyplot()
     fig, axes = plt.subplots(1, 3, figsize=(15, 4.2))

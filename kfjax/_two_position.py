@@ -26,17 +26,14 @@ import jax
 import numpy as np
 
 from . import _earth as earth
+from ._cal_data import _relative_rotation, _segment_dcm, cal_data_from_logs, kf_decimation_for
 from ._data import ImuLog
 from ._errors import ConfigError, DataError
 from ._kalman import (
     KalmanConfig,
     KalmanNoise,
-    _relative_rotation,
-    _segment_dcm,
-    cal_data_from_logs,
     check_finite,
     kalman_filter_jit,
-    kf_decimation_for,
 )
 from ._units import DEG_PER_H, UG
 
@@ -221,7 +218,7 @@ def calibrate_analytic(logs, rotations=None) -> BiasEstimate:
 
 def calibrate_kf(
     logs,
-    init: str = "truth",
+    init: str | None = None,
     noise: KalmanNoise | None = None,
     kf_rate_hz: float | None = 10.0,
     rotations=None,
@@ -235,7 +232,7 @@ def calibrate_kf(
     """Two-position calibration with the 12-state KF (:func:`kfjax._kalman.kalman_filter`).
 
     **Arguments:** ``logs`` (either kind of data), ``init`` (initial attitude: "truth", "coarse",
-    "fine" over the first static segment), ``noise`` (:class:`KalmanNoise`; default
+    "fine" over the first static segment; None: truth for a simulated log, else fine), ``noise`` (:class:`KalmanNoise`; default
     :meth:`KalmanNoise.from_human`), ``kf_rate_hz`` (None: the IMU rate), ``rotations`` and
     ``jump_sigma_deg`` (separate logs), ``feedback`` (1 closed loop, 0 open loop), ``linearise``,
     ``history`` (keep per-step estimates in ``extra["history"]``), the initial bias compensation.

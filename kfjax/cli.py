@@ -27,7 +27,7 @@ _NO_INPUT_FILE = {"demo", "simulate"}
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from . import _commands, __version__
+    from . import __version__, _commands
 
     parser = argparse.ArgumentParser(
         prog="kfjax",

@@ -12,18 +12,17 @@ import numpy as np
 import pytest
 from scipy import stats
 
+from kfjax._cal_data import cal_data_from_logs, kf_decimation_for
 from kfjax._errors import ConfigError, DataError, NumericalError
 from kfjax._kalman import (
     KalmanConfig,
     KalmanNoise,
-    cal_data_from_logs,
-    dcm_from_euler_np,
     error_dynamics,
     kalman_filter,
-    kf_decimation_for,
     linear_filter,
     transition_matrix,
 )
+from kfjax._rotation import dcm_from_euler_np
 from kfjax._simulate import (
     ImuErrorModel,
     simulate_paper,
@@ -291,7 +290,9 @@ def test_bad_input_errors(psins_base):
     bad = dataclasses.replace(psins_base, gyro=gyro, source="bad.mcap")
     with pytest.raises(NumericalError, match=r"bad.mcap.*KF step 500 \(t = 50.1"):
         calibrate_kf(bad, kf_rate_hz=10.0)
-    with pytest.raises(ConfigError, match="divide"):
-        kf_decimation_for(100.0, 30.0)
+    assert kf_decimation_for(100.0, 30.0) == 3  # the nearest whole decimation
+    assert kf_decimation_for(64.05, 10.0) == 6 and kf_decimation_for(5.0, 10.0) == 1
+    with pytest.raises(ConfigError, match="positive"):
+        kf_decimation_for(100.0, 0.0)
     with pytest.raises(ConfigError):
         KalmanConfig(feedback=1.5)

@@ -9,6 +9,7 @@ from typing import Any
 
 from .._errors import ConfigError
 from .._files import atomic_write_bytes, jsonable
+from .._plotting import pyplot as pyplot  # noqa: F401  (re-exported for the commands)
 
 
 def write_json(path: str | os.PathLike, obj: Any) -> None:
@@ -35,16 +36,6 @@ def parse_floats(text: str, n: int | None, what: str) -> list[float]:
     if n is not None and len(vals) != n:
         raise ConfigError(f"{what}: expected {n} comma-separated numbers, got {text!r}")
     return vals
-
-
-def pyplot():
-    """matplotlib.pyplot with the non-interactive Agg backend."""
-    import matplotlib
-
-    matplotlib.use("Agg", force=True)
-    import matplotlib.pyplot as plt
-
-    return plt
 
 
 def load_input(path, args=None, **options):

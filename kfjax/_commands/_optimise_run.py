@@ -31,6 +31,7 @@ def run_optimiser(args, t0: float) -> int:
     from .._loss import build_loss_data, evaluate
     from .._optimise import minimise_loss
     from ._calib_common import noise_from_args, parse_rotation, truth_dict
+    from .._align import default_init
     from ._common import load_input, write_json
 
     if not args.nav:
@@ -47,7 +48,7 @@ def run_optimiser(args, t0: float) -> int:
     if holdout is not None:
         check_holdout(nav, holdout)
     rotations = None if args.rotation is None else [parse_rotation(r) for r in args.rotation]
-    init = args.init or ("truth" if logs[0].truth is not None else "coarse")
+    init = args.init or default_init(logs[0])
     noise = noise_from_args(args, logs[0])
     common = dict(init=init, noise=noise, rotations=rotations, kf_rate_hz=args.kf_rate_hz,
                   nav_rate_hz=args.kf_rate_hz, align_window_s=args.align_s,

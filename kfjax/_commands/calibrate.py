@@ -35,7 +35,8 @@ def register(sub) -> None:
     p.add_argument("--nav", metavar="NAV.mcap", help="static navigation log: report loss_m")
     p.add_argument("--init", choices=("truth", "coarse", "fine"), default=None,
                    help="initial attitude of the calibration and navigation passes (default truth "
-                        "for simulated data, else coarse)")
+                        "for simulated data, else fine: the one default of navigate, calibrate "
+                        "and loss)")
     p.add_argument("--method", required=True, metavar="METHOD",
                    help="kf | two-position-analytic | " + " | ".join(METHODS))
     p.add_argument("--max-steps", type=int, default=None, metavar="N",
@@ -66,6 +67,7 @@ def run(args) -> int:
     from .._optimise._minimise import METHODS
     from .._two_position import calibrate_analytic, calibrate_kf
     from ._calib_common import noise_from_args, parse_rotation, truth_dict
+    from .._align import default_init
     from ._common import load_input, write_json
 
     t0 = time.perf_counter()
@@ -78,7 +80,7 @@ def run(args) -> int:
         return run_optimiser(args, t0)
     logs = [load_input(p, args) for p in args.cal]
     rotations = None if args.rotation is None else [parse_rotation(r) for r in args.rotation]
-    init = args.init or ("truth" if logs[0].truth is not None else "coarse")
+    init = args.init or default_init(logs[0])
     noise = noise_from_args(args, logs[0])
     if args.method == "kf":
         est = calibrate_kf(logs, init=init, noise=noise, kf_rate_hz=args.kf_rate_hz,

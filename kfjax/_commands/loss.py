@@ -20,7 +20,8 @@ def register(sub) -> None:
     p.add_argument("--x", required=True, metavar="g1,g2,g3,a1,a2,a3",
                    help="bias vector: gyro deg/h, accelerometer micro-g (body axes)")
     p.add_argument("--init", choices=("truth", "coarse", "fine"), default=None,
-                   help="initial attitude (default truth for simulated data, else coarse)")
+                   help="initial attitude (default truth for simulated data, else fine, as in "
+                        "navigate and calibrate)")
     p.add_argument("--direct", action="store_true", help="skip the calibration pass (ablation)")
     p.add_argument("--nav-rate-hz", type=float, default=10.0,
                    help="navigation rate (Hz; increments summed; default 10)")
@@ -36,12 +37,13 @@ def run(args) -> int:
 
     from .._loss import build_loss_data, evaluate
     from ._calib_common import noise_from_args
+    from .._align import default_init
     from ._common import load_input, parse_floats, write_json
 
     t0 = time.perf_counter()
     x = parse_floats(args.x, 6, "--x")
     cal, nav = load_input(args.cal, args), load_input(args.nav, args)
-    init = args.init or ("truth" if nav.truth is not None else "coarse")
+    init = args.init or default_init(nav)
     data, cfg = build_loss_data(cal, nav, init=init, noise=noise_from_args(args, cal),
                                 kf_rate_hz=args.kf_rate_hz, nav_rate_hz=args.nav_rate_hz,
                                 align_window_s=args.align_s, direct=args.direct)

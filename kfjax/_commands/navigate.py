@@ -50,10 +50,11 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args) -> int:
+    from .._align import default_init
     from ._common import load_input
 
     log = load_input(args.nav, args)
-    init = args.init or ("truth" if log.truth is not None else "fine")
+    init = args.init or default_init(log)
     biases = BiasCompensation.from_json_file(args.biases) if args.biases else BiasCompensation()
     config = StrapdownConfig(decimation=args.decimation, attitude_update=args.attitude_update)
     hist, summary = navigate_log(log, init=init, biases=biases, config=config,
