@@ -28,10 +28,10 @@ def check_holdout(nav, holdout) -> None:
 def run_optimiser(args, t0: float) -> int:
     import jax.numpy as jnp
 
+    from .._align import default_init
     from .._loss import build_loss_data, evaluate
     from .._optimise import minimise_loss
     from ._calib_common import noise_from_args, parse_rotation, truth_dict
-    from .._align import default_init
     from ._common import load_input, write_json
 
     if not args.nav:

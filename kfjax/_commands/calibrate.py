@@ -64,10 +64,10 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
+    from .._align import default_init
     from .._optimise._minimise import METHODS
     from .._two_position import calibrate_analytic, calibrate_kf
     from ._calib_common import noise_from_args, parse_rotation, truth_dict
-    from .._align import default_init
     from ._common import load_input, write_json
 
     t0 = time.perf_counter()

@@ -35,9 +35,9 @@ def register(sub) -> None:
 def run(args) -> int:
     import jax.numpy as jnp
 
+    from .._align import default_init
     from .._loss import build_loss_data, evaluate
     from ._calib_common import noise_from_args
-    from .._align import default_init
     from ._common import load_input, parse_floats, write_json
 
     t0 = time.perf_counter()
