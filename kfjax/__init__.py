@@ -39,6 +39,7 @@ from ._errors import ConfigError as ConfigError
 from ._errors import DataError as DataError
 from ._errors import FormatError as FormatError
 from ._errors import KfjaxError as KfjaxError
+from ._errors import KfjaxWarning as KfjaxWarning
 from ._errors import NumericalError as NumericalError
 from ._errors import PrecisionError as PrecisionError
 from ._importers import import_csv as import_csv
@@ -88,6 +89,9 @@ from ._strapdown import navigate as navigate
 from ._strapdown import static_state as static_state
 from ._two_position import calibrate_analytic as calibrate_analytic
 from ._two_position import calibrate_kf as calibrate_kf
+from ._consistency import Consistency as Consistency
+from ._kf_noise import choose_kalman_noise as choose_kalman_noise
+from ._kf_noise import white_noise_at_rate as white_noise_at_rate
 from ._validate import validate_log as validate_log
 
 try:

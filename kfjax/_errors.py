@@ -30,3 +30,9 @@ class NumericalError(KfjaxError, FloatingPointError):
 
 class PrecisionError(KfjaxError, TypeError):
     """A float32 navigation result would be returned; enable float64 (jax_enable_x64)."""
+
+
+class KfjaxWarning(UserWarning):
+    """A result that stands but should not be trusted blindly (an inconsistent filter, data
+    recovered from a damaged file, an estimate not applied).  The CLI prints it as one line
+    ``kfjax: warning: <message>``."""

@@ -246,7 +246,10 @@ class KalmanResult(eqx.Module):
     ``x``: remaining (not fed back) state; ``C_bn``: final attitude with the remaining ``phi``
     applied; ``vel_enu_m_per_s``: final velocity; ``bad_step``: first KF step (0-based) with a
     non-finite state or covariance, -1 if none; ``history``: dict of per-step arrays or None
-    (``t_s``, ``bias`` (n, 6) SI, ``sigma`` (n, 12), ``vel_enu_m_per_s`` (n, 3)).
+    (``t_s``, ``bias`` (n, 6) SI, ``sigma`` (n, 12), ``vel_enu_m_per_s`` (n, 3), ``nis`` (n,));
+    ``nis_sum``: the sum over the updates of the normalised innovation squared ``y^T S^-1 y``
+    (3 degrees of freedom each; a consistent filter has a mean near 3) and ``n_updates`` their
+    number (:mod:`kfjax._consistency` turns them into a verdict).
     """
 
     gyro_bias_rad_per_s: jax.Array
@@ -259,6 +262,8 @@ class KalmanResult(eqx.Module):
     vel_enu_m_per_s: jax.Array
     bad_step: jax.Array
     history: dict | None
+    nis_sum: jax.Array = None
+    n_updates: jax.Array = None
 
 
 # --------------------------------------------------------------------------------------------
@@ -400,7 +405,7 @@ def kalman_filter(
     phi_var_mask = jnp.concatenate([jnp.ones(3), jnp.zeros(9)])
 
     def step(carry, inp):
-        nav, prev, x, P, bias, C_lin, k, bad = carry
+        nav, prev, x, P, bias, C_lin, k, bad, nis_sum = carry
         bth, bdv, hold, jump, jvar = inp
         bth = bth - bias[:3] * dt
         bdv = bdv - bias[3:] * dt
@@ -430,7 +435,8 @@ def kalman_filter(
             Qk = jnp.diag(qdiag * T)
         P = P + jnp.diag(phi_var_mask * jvar)
         x, P = kf_predict(x, P, Phi, Qk)
-        x, P, _, _ = kf_update_velocity(x, P, nav.vel_enu_m_per_s, R, gain_mask)
+        x, P, innov, S = kf_update_velocity(x, P, nav.vel_enu_m_per_s, R, gain_mask)
+        nis = innov @ inv3_sym(S) @ innov
 
         # feedback
         if fb > 0.0:
@@ -444,23 +450,24 @@ def kalman_filter(
         ok = _finite_all(x, P)
         bad = jnp.where((bad < 0) & ~ok, k, bad)
         new_prev = (bth[-1], bdv[-1])
-        carry = (nav, new_prev, x, P, bias, C_lin, k + 1, bad)
+        carry = (nav, new_prev, x, P, bias, C_lin, k + 1, bad, nis_sum + nis)
         if config.store_history:
             out = dict(
                 bias=bias + x[6:],
                 sigma=jnp.sqrt(jnp.abs(jnp.diagonal(P))),
                 vel_enu_m_per_s=nav.vel_enu_m_per_s,
+                nis=nis,
             )
         else:
             out = None
         return carry, out
 
     carry0 = (nav0, prev0, jnp.zeros(N_STATES), P0, bias0, nav0.C_bn,
-              jnp.asarray(0), jnp.asarray(-1))
+              jnp.asarray(0), jnp.asarray(-1), jnp.zeros((), jnp.float64))
     xs = (dtheta, dv, data.hold, data.jump, data.jump_phi_var_rad2)
     carry, hist = checkpointed_scan(step, carry0, xs, chunk=config.checkpoint,
                                     unroll=config.unroll)
-    nav, _, x, P, bias, _, _, bad = carry
+    nav, _, x, P, bias, _, _, bad, nis_sum = carry
     total = bias + x[6:]
     sig = jnp.sqrt(jnp.abs(jnp.diagonal(P)))
     C_final = dcm_from_rotvec(x[PHI]) @ nav.C_bn
@@ -478,6 +485,8 @@ def kalman_filter(
         vel_enu_m_per_s=nav.vel_enu_m_per_s - x[DV],
         bad_step=bad,
         history=hist,
+        nis_sum=nis_sum,
+        n_updates=jnp.asarray(n_kf),
     )
 
 

@@ -1,5 +1,20 @@
-"""The calibration filter's noise for a log: from an Allan fit, a simulated log's truth, or the
-defaults (shared by the library's studies and every command)."""
+"""The calibration filter's noise for a log: from the data's own static segments (the default),
+an Allan fit, a simulated log's truth, or given numbers (shared by the library and every command).
+
+**From the data** (:func:`white_noise_at_rate`): the increments are summed to the KF rate (the
+nearest whole decimation) over every static stretch (the logs' static segments, else the KF steps
+whose mean rate stays below 0.5 deg/s), a straight line is removed per axis and stretch, and the
+pooled residual variance ``s^2`` of a KF step of length ``T`` gives the density ``sqrt(s^2 / T)``
+-- what the filter sees at its rate, whatever the sensor does faster: a dithered ring-laser gyro's
+quantisation, white at the IMU rate, falls off at the KF rate.  The KF's Q is isotropic: the RMS
+over the axes.
+
+**From an Allan fit** (``--noise FIT.json``): the fit's white-noise densities ``N`` plus its
+quantisation ``q`` (the increment quantum, ``q = sqrt(12) Q``) as the white noise of the same
+per-step variance at the KF period ``T``: a sum of quantised increments carries the error of its
+two end points, variance ``2 Q^2 = q^2 / 6``, so ``N_kf^2 = N^2 + q^2 / (6 T)``.  A fit of a
+quantisation-dominated short tau (``ARW = 0``) still gives the filter the white noise it needs.
+"""
 
 from __future__ import annotations
 
@@ -7,7 +22,13 @@ import json
 
 import numpy as np
 
-from ._errors import ConfigError
+from ._errors import ConfigError, KfjaxWarning
+from ._units import ARCSEC, DEG_PER_SQRT_H, UG_PER_SQRT_HZ
+
+#: Fewest KF steps in a static stretch that enters the white-noise estimate.
+MIN_NOISE_STEPS = 20
+#: Zero-velocity measurement noise default: 0.01 m/s at 100 Hz (PSINS), in density form.
+DEFAULT_VEL_NOISE_M_PER_S = 0.01
 
 
 def kalman_noise_for(log=None, *, fit_path=None, arw=None, vrw=None, vel_noise_m_per_s=0.01):
@@ -42,3 +63,193 @@ def kalman_noise_for(log=None, *, fit_path=None, arw=None, vrw=None, vel_noise_m
         kw["vrw_ug_per_sqrt_hz"] = vrw
     return KalmanNoise.from_human(vel_noise_m_per_s=vel_noise_m_per_s, vel_noise_rate_hz=100.0,
                                   **kw)
+
+
+def _static_stretches(log, d: int, n_kf: int):
+    """(start, stop) KF-step index ranges of the static stretches of ``log``."""
+    from ._cal_data import hold_flags
+
+    hold = hold_flags(log, d, n_kf) > 0.5
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], hold.astype(int), [0]])))
+    return list(zip(edges[::2], edges[1::2]))
+
+
+def white_noise_at_rate(logs, kf_rate_hz: float | None = 10.0) -> dict | None:
+    """White-noise densities (per axis) that a KF at ``kf_rate_hz`` sees in the static stretches
+    of ``logs`` (one log or several of one IMU); None when no stretch has :data:`MIN_NOISE_STEPS`
+    KF steps.  Returns ``arw_deg_per_sqrt_h`` (3,), ``vrw_ug_per_sqrt_hz`` (3,), ``kf_rate_hz``
+    (the rate used), ``n_steps`` and ``n_stretches``.  See the module docstring."""
+    from ._cal_data import kf_decimation_for, rate_used_hz
+    from ._data import ImuLog
+
+    logs = [logs] if isinstance(logs, ImuLog) else list(logs)
+    d = kf_decimation_for(logs[0].rate_hz, kf_rate_hz)
+    T = d * logs[0].dt_s
+    ss = np.zeros((2, 3))
+    dof = 0
+    n_steps = n_str = 0
+    for lg in logs:
+        n_kf = lg.n_samples // d
+        if n_kf < MIN_NOISE_STEPS:
+            continue
+        dth, dv = lg.increments()
+        inc = np.stack([np.asarray(dth, np.float64)[: n_kf * d],
+                        np.asarray(dv, np.float64)[: n_kf * d]])
+        steps = inc.reshape(2, n_kf, d, 3).sum(axis=2)
+        for a, b in _static_stretches(lg, d, n_kf):
+            m = b - a
+            if m < MIN_NOISE_STEPS:
+                continue
+            y = steps[:, a:b]
+            if not np.all(np.isfinite(y)):  # left to the filter's own non-finite report
+                continue
+            tt = np.linspace(-1.0, 1.0, m)
+            A = np.stack([np.ones(m), tt], axis=1)
+            coef = np.linalg.lstsq(A, y.transpose(1, 0, 2).reshape(m, 6), rcond=None)[0]
+            r = y.transpose(1, 0, 2).reshape(m, 6) - A @ coef
+            ss += np.sum(r**2, axis=0).reshape(2, 3)
+            dof += m - 2
+            n_steps += m
+            n_str += 1
+    if dof <= 0:
+        return None
+    dens = np.sqrt(ss / dof / T)
+    return {
+        "arw_deg_per_sqrt_h": (dens[0] / DEG_PER_SQRT_H).tolist(),
+        "vrw_ug_per_sqrt_hz": (dens[1] / UG_PER_SQRT_HZ).tolist(),
+        "kf_rate_hz": rate_used_hz(logs[0].rate_hz, d),
+        "n_steps": int(n_steps),
+        "n_stretches": int(n_str),
+    }
+
+
+def _rms(v) -> float:
+    return float(np.sqrt(np.mean(np.square(np.asarray(v, np.float64)))))
+
+
+def _read_fit(fit_path) -> dict:
+    try:
+        with open(fit_path) as f:
+            fit = json.load(f)
+    except (OSError, ValueError) as exc:
+        raise ConfigError(f"--noise {fit_path}: cannot read JSON ({exc})") from None
+    if not isinstance(fit, dict):
+        raise ConfigError(f"--noise {fit_path}: not an Allan fit (expected a JSON object)")
+    return fit
+
+
+def fit_noise_at_rate(fit: dict, kf_period_s: float) -> dict:
+    """ARW/VRW (RMS over axes) the KF needs at its period from an Allan fit: white noise plus the
+    quantisation of the same per-step variance, ``N_kf^2 = N^2 + q^2 / (6 T)``."""
+    from ._allan import noise_for_kf
+
+    nk = noise_for_kf(fit)
+    f = fit["fit"] if isinstance(fit.get("fit"), dict) else fit
+    T = float(kf_period_s)
+
+    def quantum(key, scale):
+        v = np.asarray(f.get(key, [0.0, 0.0, 0.0]), np.float64).reshape(-1)
+        return _rms(v) * scale if v.size and np.all(np.isfinite(v)) else 0.0
+
+    qg = quantum("gyro_quantization_arcsec", ARCSEC)  # rad
+    qa = quantum("accel_quantization_m_per_s", 1.0)  # m/s
+    arw = np.hypot(nk["arw_deg_per_sqrt_h"] * DEG_PER_SQRT_H, qg / np.sqrt(6.0 * T))
+    vrw = np.hypot(nk["vrw_ug_per_sqrt_hz"] * UG_PER_SQRT_HZ, qa / np.sqrt(6.0 * T))
+    return {"arw_deg_per_sqrt_h": float(arw / DEG_PER_SQRT_H),
+            "vrw_ug_per_sqrt_hz": float(vrw / UG_PER_SQRT_HZ),
+            "white_arw_deg_per_sqrt_h": nk["arw_deg_per_sqrt_h"],
+            "white_vrw_ug_per_sqrt_hz": nk["vrw_ug_per_sqrt_hz"]}
+
+
+def choose_kalman_noise(logs=None, *, fit_path=None, arw=None, vrw=None,
+                        vel_noise_m_per_s=DEFAULT_VEL_NOISE_M_PER_S, kf_rate_hz=10.0,
+                        bias_prior=None, use_truth=False):
+    """The KF noise for a run and where it came from: ``(KalmanNoise, info)``.
+
+    Sources, first that applies: ``arw`` **and** ``vrw`` given (``"options"``); an Allan fit
+    ``fit_path`` (``"allan-fit"``, the quantisation rule of the module docstring at the KF rate);
+    with ``use_truth`` a simulated log's truth (``"truth"``); the data's static stretches at the KF
+    rate (``"data"``, :func:`white_noise_at_rate`); the :meth:`KalmanNoise.from_human` defaults
+    (``"default"``, with a warning, when the data hold no usable static stretch).  A single
+    ``arw`` or ``vrw`` overrides that component of the chosen source.  The zero-velocity
+    measurement noise is ``vel_noise_m_per_s`` at 100 Hz (density form): it is the tolerance of the
+    zero-velocity assumption, not a sensor property, so it does not come from the data.
+    ``bias_prior`` = (gyro deg/h, accel micro-g) 1-sigma of the bias prior (scalars or 3 each;
+    default 0.1 deg/h, 1000 micro-g).  ``info`` (JSON-able) holds ``source``, the ARW/VRW used,
+    ``vel_noise_m_per_s``, ``kf_rate_hz`` and the source's details.
+    """
+    from ._cal_data import kf_decimation_for, rate_used_hz
+    from ._data import ImuLog
+    from ._kalman import KalmanNoise
+
+    logs = [] if logs is None else ([logs] if isinstance(logs, ImuLog) else list(logs))
+    info: dict = {}
+    rate_used = None
+    if logs:
+        rate_used = rate_used_hz(logs[0].rate_hz, kf_decimation_for(logs[0].rate_hz, kf_rate_hz))
+    kw: dict = {}
+    if arw is not None and vrw is not None:
+        info["source"] = "options"
+    elif fit_path:
+        if rate_used is None:
+            T = 1.0 / kf_rate_hz if kf_rate_hz else 0.1
+        else:
+            T = 1.0 / rate_used
+        fn = fit_noise_at_rate(_read_fit(fit_path), T)
+        kw = {k: fn[k] for k in ("arw_deg_per_sqrt_h", "vrw_ug_per_sqrt_hz")}
+        info.update(source="allan-fit", fit=str(fit_path), **{k: fn[k] for k in fn if k not in kw})
+    elif use_truth and logs and logs[0].truth is not None and logs[0].truth.noise:
+        n = logs[0].truth.noise
+        for k in ("arw_deg_per_sqrt_h", "vrw_ug_per_sqrt_hz"):
+            if k in n and _rms(n[k]) > 0:
+                kw[k] = _rms(n[k])
+        info["source"] = "truth"
+    else:
+        est = white_noise_at_rate(logs, kf_rate_hz) if logs else None
+        if est is not None:
+            kw = {"arw_deg_per_sqrt_h": _rms(est["arw_deg_per_sqrt_h"]),
+                  "vrw_ug_per_sqrt_hz": _rms(est["vrw_ug_per_sqrt_hz"])}
+            info.update(source="data", per_axis={k: est[k] for k in
+                                                 ("arw_deg_per_sqrt_h", "vrw_ug_per_sqrt_hz")},
+                        n_steps=est["n_steps"], n_stretches=est["n_stretches"])
+        else:
+            info["source"] = "default"
+            if logs:
+                import warnings
+
+                warnings.warn(KfjaxWarning(
+                    f"{logs[0].source}: no static stretch of {MIN_NOISE_STEPS} KF steps to take "
+                    "the KF noise from; using the defaults (ARW 1e-4 deg/sqrt(h), VRW 1 "
+                    "micro-g/sqrt(Hz)): give --arw/--vrw or --noise FIT.json"), stacklevel=2)
+    if arw is not None:
+        kw["arw_deg_per_sqrt_h"] = float(arw)
+    if vrw is not None:
+        kw["vrw_ug_per_sqrt_hz"] = float(vrw)
+    if bias_prior is not None:
+        g, a = bias_prior
+        kw["gyro_bias0_sigma_deg_per_h"] = np.broadcast_to(np.asarray(g, np.float64), 3)
+        kw["accel_bias0_sigma_ug"] = np.broadcast_to(np.asarray(a, np.float64), 3)
+    for k, v in kw.items():
+        if not np.all(np.isfinite(v)) or np.any(np.asarray(v) < 0):
+            raise ConfigError(f"KF noise {k} = {v} must be finite and non-negative")
+    noise = KalmanNoise.from_human(vel_noise_m_per_s=vel_noise_m_per_s, vel_noise_rate_hz=100.0,
+                                   **kw)
+    info.update(
+        arw_deg_per_sqrt_h=float(noise.arw) / DEG_PER_SQRT_H,
+        vrw_ug_per_sqrt_hz=float(noise.vrw) / UG_PER_SQRT_HZ,
+        vel_noise_m_per_s=float(vel_noise_m_per_s),
+        kf_rate_hz=rate_used if rate_used is not None else kf_rate_hz,
+    )
+    return noise, info
+
+
+def describe_noise(info: dict) -> str:
+    """One line saying which KF noise a run uses and where it came from."""
+    where = {"data": "from the data's static stretches", "allan-fit": f"from {info.get('fit')}",
+             "truth": "from the simulated truth", "options": "as given",
+             "default": "the defaults"}.get(info.get("source"), info.get("source", "?"))
+    rate = info.get("kf_rate_hz")
+    at = f" at {rate:.6g} Hz" if isinstance(rate, (int, float)) else ""
+    return (f"KF noise {where}{at}: ARW {info['arw_deg_per_sqrt_h']:.3g} deg/sqrt(h), VRW "
+            f"{info['vrw_ug_per_sqrt_hz']:.3g} micro-g/sqrt(Hz), zero-velocity noise "
+            f"{info['vel_noise_m_per_s']:g} m/s at 100 Hz")

@@ -206,7 +206,8 @@ def build_loss_data(
     ``nav_log`` (a static navigation log), ``init`` (navigation initial attitude: "truth",
     "coarse", "fine"; None: truth for a simulated log, else fine, :func:`kfjax._align.default_init`),
     ``kf_rate_hz`` / ``nav_rate_hz`` (None: the IMU rate), ``noise`` (KF noise,
-    default :meth:`KalmanNoise.from_human`), ``rotations``/``jump_sigma_deg`` (separate logs),
+    default: from the calibration data's static stretches at the KF rate,
+    :func:`kfjax._kf_noise.choose_kalman_noise`), ``rotations``/``jump_sigma_deg`` (separate logs),
     ``align_window_s`` (navigation alignment window, s), ``direct``, ``residual_stride``,
     ``feedback``, ``cal_init`` (initial attitude of the calibration pass, default ``init``),
     ``checkpoint`` (both scans).
@@ -216,7 +217,10 @@ def build_loss_data(
 
     init = default_init(nav_log) if init is None else init
     logs = [cal_logs] if isinstance(cal_logs, ImuLog) else list(cal_logs)
-    noise = KalmanNoise.from_human() if noise is None else noise
+    if noise is None:
+        from ._kf_noise import choose_kalman_noise
+
+        noise = choose_kalman_noise(logs, kf_rate_hz=kf_rate_hz)[0]
     cal_init = init if cal_init is None else cal_init
     with jax.enable_x64(True):
         C_cal = initial_attitude(logs[0], cal_init, noise=noise)

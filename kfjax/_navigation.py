@@ -30,6 +30,9 @@ class BiasCompensation:
 
     gyro_bias_deg_per_h: tuple[float, float, float] = (0.0, 0.0, 0.0)
     accel_bias_ug: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    #: components of the result file not applied (set to 0), with the reason, e.g.
+    #: ``("nab_z: not separable",)``
+    withheld: tuple[str, ...] = ()
 
     def si(self):
         """``(gyro rad/s, accel m/s^2)`` as float64 arrays."""
@@ -37,9 +40,15 @@ class BiasCompensation:
                 np.asarray(self.accel_bias_ug, float) * UG)
 
     @classmethod
-    def from_json_file(cls, path) -> BiasCompensation:
+    def from_json_file(cls, path, *, apply_all: bool = False) -> BiasCompensation:
         """Read the calibration result JSON (``kfjax calibrate --json``): keys
-        ``gyro_bias_deg_per_h`` and ``accel_bias_ug`` (3 numbers each)."""
+        ``gyro_bias_deg_per_h`` and ``accel_bias_ug`` (3 numbers each).
+
+        Unless ``apply_all``, the components the result itself marks as not determined are
+        applied as 0 and listed in ``withheld``: ``separable_gyro``/``separable_accel`` false (the
+        analytic method), ``observable_gyro``/``observable_accel`` false (the KF: posterior sigma
+        above 0.9 of the prior), and every component of a KF run whose ``consistency`` verdict is
+        ``diverged``."""
         path = Path(path)
         try:
             data = json.loads(path.read_text())
@@ -57,7 +66,31 @@ class BiasCompensation:
                     "'kfjax calibrate --json')"
                 )
             vals[key] = tuple(float(a) for a in v)
-        return cls(**vals)
+        if apply_all or not isinstance(data, dict):
+            return cls(**vals)
+        names = ("eps_x", "eps_y", "eps_z", "nab_x", "nab_y", "nab_z")
+        keep = np.ones(6, bool)
+        why = [""] * 6
+        for mask_key, reason, sl in (("separable_gyro", "not separable", slice(0, 3)),
+                                     ("separable_accel", "not separable", slice(3, 6)),
+                                     ("observable_gyro", "unobservable", slice(0, 3)),
+                                     ("observable_accel", "unobservable", slice(3, 6))):
+            m = data.get(mask_key)
+            if isinstance(m, list) and len(m) == 3:
+                for i, ok in zip(range(6)[sl], m):
+                    if ok is False:
+                        keep[i] = False
+                        why[i] = why[i] or reason
+        verdict = (data.get("consistency") or {}).get("verdict") \
+            if isinstance(data.get("consistency"), dict) else None
+        if verdict == "diverged":
+            for i in range(6):
+                keep[i] = False
+                why[i] = why[i] or "the filter diverged"
+        x = np.concatenate([vals["gyro_bias_deg_per_h"], vals["accel_bias_ug"]])
+        x = np.where(keep, x, 0.0)
+        withheld = tuple(f"{names[i]}: {why[i]}" for i in range(6) if not keep[i])
+        return cls(tuple(float(v) for v in x[:3]), tuple(float(v) for v in x[3:]), withheld)
 
 
 def initial_C_bn(log: ImuLog, init: str, *, window_s: float | None = None):

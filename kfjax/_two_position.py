@@ -21,21 +21,34 @@ from __future__ import annotations
 
 import dataclasses
 import time
+import warnings
 
 import jax
 import numpy as np
 
 from . import _earth as earth
-from ._cal_data import _relative_rotation, _segment_dcm, cal_data_from_logs, kf_decimation_for
+from ._cal_data import (
+    _relative_rotation,
+    _segment_dcm,
+    cal_data_from_logs,
+    kf_decimation_for,
+    rate_used_hz,
+)
+from ._consistency import Consistency, assess
 from ._data import ImuLog
-from ._errors import ConfigError, DataError
+from ._errors import ConfigError, DataError, KfjaxWarning
 from ._kalman import (
     KalmanConfig,
     KalmanNoise,
     check_finite,
     kalman_filter_jit,
 )
-from ._units import DEG_PER_H, UG
+from ._kf_noise import choose_kalman_noise
+from ._units import DEG_PER_H, DEG_PER_SQRT_H, UG, UG_PER_SQRT_HZ
+
+#: A KF bias component counts as observable when its posterior sigma is below this fraction of
+#: its prior sigma (the data reduced its variance by at least 19 %).
+OBSERVABLE_SIGMA_RATIO = 0.9
 
 #: Fewest samples per static position the analytic method accepts.
 MIN_POSITION_SAMPLES = 10
@@ -44,8 +57,11 @@ MIN_POSITION_SAMPLES = 10
 @dataclasses.dataclass(frozen=True)
 class BiasEstimate:
     """Calibrated biases in body axes, human units: ``gyro_bias_deg_per_h`` (3,),
-    ``accel_bias_ug`` (3,), their 1-sigma (None for the analytic method), the method, which
-    components the data separate (analytic), the wall time (s), and extras (KF result, history)."""
+    ``accel_bias_ug`` (3,), their 1-sigma (None for the analytic method; ``inf`` where the KF's
+    covariance does not describe its errors, see :mod:`kfjax._consistency`), the method, which
+    components the data separate (analytic), the wall time (s), extras (KF result, history), and
+    for the KF its :class:`~kfjax._consistency.Consistency`, the KF rate used (Hz) and the noise
+    it assumed with its source."""
 
     method: str
     gyro_bias_deg_per_h: np.ndarray
@@ -56,6 +72,11 @@ class BiasEstimate:
     separable_accel: np.ndarray | None = None
     wall_time_s: float = 0.0
     extra: dict = dataclasses.field(default_factory=dict)
+    consistency: Consistency | None = None
+    observable_gyro: np.ndarray | None = None
+    observable_accel: np.ndarray | None = None
+    kf_rate_hz: float | None = None
+    noise: dict | None = None
 
     @property
     def x_scaled(self) -> np.ndarray:
@@ -69,11 +90,22 @@ class BiasEstimate:
             "accel_bias_ug": np.asarray(self.accel_bias_ug).tolist(),
         }
         if self.gyro_bias_sigma_deg_per_h is not None:
-            d["gyro_bias_sigma_deg_per_h"] = np.asarray(self.gyro_bias_sigma_deg_per_h).tolist()
-            d["accel_bias_sigma_ug"] = np.asarray(self.accel_bias_sigma_ug).tolist()
+            # no sigma (null) where the filter's covariance says nothing about its errors
+            for key in ("gyro_bias_sigma_deg_per_h", "accel_bias_sigma_ug"):
+                d[key] = [float(v) if np.isfinite(v) else None
+                          for v in np.asarray(getattr(self, key), np.float64)]
         if self.separable_gyro is not None:
             d["separable_gyro"] = np.asarray(self.separable_gyro).tolist()
             d["separable_accel"] = np.asarray(self.separable_accel).tolist()
+        if self.observable_gyro is not None:
+            d["observable_gyro"] = [bool(v) for v in self.observable_gyro]
+            d["observable_accel"] = [bool(v) for v in self.observable_accel]
+        if self.kf_rate_hz is not None:
+            d["kf_rate_hz"] = self.kf_rate_hz
+        if self.noise is not None:
+            d["noise"] = self.noise
+        if self.consistency is not None:
+            d["consistency"] = self.consistency.to_dict()
         d["wall_time_s"] = self.wall_time_s
         return d
 
@@ -232,10 +264,14 @@ def calibrate_kf(
     """Two-position calibration with the 12-state KF (:func:`kfjax._kalman.kalman_filter`).
 
     **Arguments:** ``logs`` (either kind of data), ``init`` (initial attitude: "truth", "coarse",
-    "fine" over the first static segment; None: truth for a simulated log, else fine), ``noise`` (:class:`KalmanNoise`; default
-    :meth:`KalmanNoise.from_human`), ``kf_rate_hz`` (None: the IMU rate), ``rotations`` and
+    "fine" over the first static segment; None: truth for a simulated log, else fine),
+    ``noise`` (:class:`KalmanNoise`; default: from the data), ``kf_rate_hz`` (None: the IMU rate), ``rotations`` and
     ``jump_sigma_deg`` (separate logs), ``feedback`` (1 closed loop, 0 open loop), ``linearise``,
-    ``history`` (keep per-step estimates in ``extra["history"]``), the initial bias compensation.
+    ``history`` (keep per-step estimates in ``extra["history"]``), the initial bias compensation
+    (the prior mean).  ``noise=None`` takes the noise from the data's static stretches at the KF
+    rate (:func:`kfjax._kf_noise.choose_kalman_noise`).  Every run is checked for consistency
+    (:mod:`kfjax._consistency`): an inconsistent or diverged run warns (:class:`KfjaxWarning`)
+    and reports no sigma, or a rescaled one.
     **Returns:** :class:`BiasEstimate` with 1-sigma; ``extra["result"]`` the :class:`KalmanResult`.
     Raises :class:`NumericalError` naming the KF step if the filter goes non-finite.
     """
@@ -245,7 +281,11 @@ def calibrate_kf(
     logs = _as_list(logs)
     if len(logs) == 1:
         static_positions(logs)  # "no second position" check
-    noise = KalmanNoise.from_human() if noise is None else noise
+    noise_info = {"source": "given",
+                  "arw_deg_per_sqrt_h": float(noise.arw) / DEG_PER_SQRT_H,
+                  "vrw_ug_per_sqrt_hz": float(noise.vrw) / UG_PER_SQRT_HZ} if noise else {}
+    if noise is None:
+        noise, noise_info = choose_kalman_noise(logs, kf_rate_hz=kf_rate_hz)
     with jax.enable_x64(True):
         C0 = initial_attitude(logs[0], init, noise=noise)
         d = kf_decimation_for(logs[0].rate_hz, kf_rate_hz)
@@ -259,12 +299,40 @@ def calibrate_kf(
         extra = {"result": res}
         if history:
             extra["history"] = jax.tree_util.tree_map(np.asarray, res.history)
+        est = np.concatenate([np.asarray(res.gyro_bias_rad_per_s) / DEG_PER_H,
+                              np.asarray(res.accel_bias_m_per_s2) / UG])
+        sig = np.concatenate([np.asarray(res.gyro_bias_sigma_rad_per_s) / DEG_PER_H,
+                              np.asarray(res.accel_bias_sigma_m_per_s2) / UG])
+        prior_mean = np.concatenate([np.zeros(3) if gyro_bias0_deg_per_h is None else
+                                     np.broadcast_to(gyro_bias0_deg_per_h, 3),
+                                     np.zeros(3) if accel_bias0_ug is None else
+                                     np.broadcast_to(accel_bias0_ug, 3)]).astype(np.float64)
+        prior_sig = np.concatenate([np.asarray(noise.gyro_bias0_sigma_rad_per_s) / DEG_PER_H,
+                                    np.asarray(noise.accel_bias0_sigma_m_per_s2) / UG])
+        note = ""
+        if "arw_deg_per_sqrt_h" in noise_info:
+            note = (f"ARW {noise_info['arw_deg_per_sqrt_h']:.3g} deg/sqrt(h), VRW "
+                    f"{noise_info['vrw_ug_per_sqrt_hz']:.3g} micro-g/sqrt(Hz) "
+                    f"({noise_info['source']})")
+        cons = assess(res.nis_sum, res.n_updates, est, prior_mean, prior_sig, noise_note=note,
+                      where=f"{logs[0].source}: calibration KF")
+        if not cons.trusted:
+            warnings.warn(KfjaxWarning(cons.message), stacklevel=2)
+        # a component whose posterior sigma stays above 0.9 of its prior is not determined by the
+        # data (e.g. eps_z and nab_z with a turn about z)
+        observable = sig < OBSERVABLE_SIGMA_RATIO * prior_sig
+        sig = sig * cons.sigma_scale
         return BiasEstimate(
             method="kf",
-            gyro_bias_deg_per_h=np.asarray(res.gyro_bias_rad_per_s) / DEG_PER_H,
-            accel_bias_ug=np.asarray(res.accel_bias_m_per_s2) / UG,
-            gyro_bias_sigma_deg_per_h=np.asarray(res.gyro_bias_sigma_rad_per_s) / DEG_PER_H,
-            accel_bias_sigma_ug=np.asarray(res.accel_bias_sigma_m_per_s2) / UG,
+            gyro_bias_deg_per_h=est[:3],
+            accel_bias_ug=est[3:],
+            gyro_bias_sigma_deg_per_h=sig[:3],
+            accel_bias_sigma_ug=sig[3:],
             wall_time_s=time.perf_counter() - t0,
             extra=extra,
+            consistency=cons,
+            observable_gyro=observable[:3],
+            observable_accel=observable[3:],
+            kf_rate_hz=rate_used_hz(logs[0].rate_hz, d),
+            noise=noise_info,
         )

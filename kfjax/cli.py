@@ -51,12 +51,40 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _one_line_warnings():
+    """Show kfjax's own warnings as one line ``kfjax: warning: ...`` on stderr (others as usual)."""
+    import warnings
+
+    from ._errors import KfjaxWarning
+
+    shown = warnings.showwarning
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        if issubclass(category, KfjaxWarning):
+            print(f"kfjax: warning: {' '.join(str(message).split())}", file=sys.stderr)
+        else:
+            shown(message, category, filename, lineno, file, line)
+
+    return show
+
+
 def main(argv: list[str] | None = None) -> int:
-    from ._errors import KfjaxError
+    import warnings
+
+    from ._errors import KfjaxWarning
 
     parser = build_parser()
     args = parser.parse_args(argv)
     _enable_x64()
+    with warnings.catch_warnings():
+        warnings.simplefilter("always", KfjaxWarning)
+        warnings.showwarning = _one_line_warnings()
+        return _run(args)
+
+
+def _run(args) -> int:
+    from ._errors import KfjaxError
+
     try:
         status = args.func(args)
     except KfjaxError as exc:

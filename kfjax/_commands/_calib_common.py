@@ -5,28 +5,52 @@ from __future__ import annotations
 import numpy as np
 
 from .._errors import ConfigError
+from .._kf_noise import choose_kalman_noise, describe_noise
 from .._kf_noise import kalman_noise_for as kalman_noise_for
 from .._units import DEG_PER_H, UG
 
 
 def add_noise_options(p) -> None:
     p.add_argument("--kf-rate-hz", type=float, default=10.0,
-                   help="KF rate (Hz; increments summed; must divide the IMU rate; default 10)")
+                   help="KF rate (Hz; default 10): the nearest whole decimation of the IMU rate "
+                        "is used (64.05 Hz gives 6 samples a step, 10.675 Hz) and reported")
     p.add_argument("--noise", metavar="FIT.json",
-                   help="KF process noise from a 'kfjax allan --json' fit (ARW, VRW)")
+                   help="KF process noise from a 'kfjax allan --json' fit: its white noise plus "
+                        "its quantisation as white noise of the same variance per KF step, "
+                        "N^2 + q^2/(6 T) (default: from the data's static stretches)")
     p.add_argument("--arw", type=float, default=None, metavar="DEG_PER_SQRT_H",
-                   help="gyro angle random walk for Q (deg/sqrt(h); default 1e-4, or --noise)")
+                   help="gyro angle random walk for Q (deg/sqrt(h); default: from the data, "
+                        "measured at the KF rate)")
     p.add_argument("--vrw", type=float, default=None, metavar="UG_PER_SQRT_HZ",
-                   help="accelerometer velocity random walk for Q (micro-g/sqrt(Hz); default 1)")
+                   help="accelerometer velocity random walk for Q (micro-g/sqrt(Hz); default: "
+                        "from the data, measured at the KF rate)")
+    p.add_argument("--bias-prior", metavar="DEG_PER_H,UG", default=None,
+                   help="1-sigma of the bias prior: gyro deg/h, accelerometer micro-g (default "
+                        "0.1,1000; widen it for a tactical or MEMS IMU)")
     p.add_argument("--vel-noise", type=float, default=0.01, metavar="M_PER_S",
                    help="zero-velocity measurement noise (m/s) at 100 Hz; R = r^2 / T_kf with "
                         "r = vel_noise / sqrt(100 Hz) (density form; default 0.01)")
 
 
-def noise_from_args(args, log=None):
-    """The KF noise of the ``--noise/--arw/--vrw/--vel-noise`` options (see :func:`kalman_noise_for`)."""
-    return kalman_noise_for(log, fit_path=getattr(args, "noise", None), arw=args.arw,
-                            vrw=args.vrw, vel_noise_m_per_s=args.vel_noise)
+def noise_from_args(args, logs=None, *, quiet: bool = False):
+    """``(KalmanNoise, info)`` of the ``--noise/--arw/--vrw/--vel-noise/--bias-prior`` options for
+    ``logs`` (see :func:`kfjax._kf_noise.choose_kalman_noise`: without options, from the data);
+    the choice is printed as one line unless ``quiet``."""
+    from ._common import parse_floats
+
+    bias_prior = None
+    if getattr(args, "bias_prior", None):
+        g, a = parse_floats(args.bias_prior, 2, "--bias-prior")
+        if not (g > 0 and a > 0):
+            raise ConfigError(f"--bias-prior {args.bias_prior}: both sigmas must be positive")
+        bias_prior = (g, a)
+    noise, info = choose_kalman_noise(
+        logs, fit_path=getattr(args, "noise", None), arw=args.arw, vrw=args.vrw,
+        vel_noise_m_per_s=args.vel_noise, kf_rate_hz=getattr(args, "kf_rate_hz", 10.0),
+        bias_prior=bias_prior)
+    if not quiet:
+        print(describe_noise(info))
+    return noise, info
 
 
 def truth_dict(log):

@@ -49,7 +49,7 @@ def run_optimiser(args, t0: float) -> int:
         check_holdout(nav, holdout)
     rotations = None if args.rotation is None else [parse_rotation(r) for r in args.rotation]
     init = args.init or default_init(logs[0])
-    noise = noise_from_args(args, logs[0])
+    noise, noise_info = noise_from_args(args, logs)
     common = dict(init=init, noise=noise, rotations=rotations, kf_rate_hz=args.kf_rate_hz,
                   nav_rate_hz=args.kf_rate_hz, align_window_s=args.align_s,
                   feedback=args.feedback)
@@ -69,6 +69,7 @@ def run_optimiser(args, t0: float) -> int:
     out.update(res.to_dict())
     out["method"] = args.method
     out["init"] = init
+    out["noise"] = noise_info
     out["direct"] = bool(args.direct)
     if args.method == "adagrad-fd":
         out["fd"] = args.fd

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 import time
 
 import numpy as np
@@ -58,6 +59,9 @@ def register(sub) -> None:
     p.add_argument("--align-s", type=float, default=300.0,
                    help="navigation alignment window for --init coarse|fine (s, default 300)")
     add_noise_options(p)
+    p.add_argument("--strict", action="store_true",
+                   help="exit with status 2 when the KF is inconsistent or diverged (the JSON "
+                        "is still written, with its 'consistency' verdict)")
     p.add_argument("--json", metavar="OUT.json", help="write the result as JSON")
     p.add_argument("--plot", metavar="OUT.png", help="plot the KF bias estimates and 1-sigma")
     p.set_defaults(func=run)
@@ -81,13 +85,17 @@ def run(args) -> int:
     logs = [load_input(p, args) for p in args.cal]
     rotations = None if args.rotation is None else [parse_rotation(r) for r in args.rotation]
     init = args.init or default_init(logs[0])
-    noise = noise_from_args(args, logs[0])
+    noise = noise_info = None
+    if args.method == "kf" or args.nav:
+        noise, noise_info = noise_from_args(args, logs)
     if args.method == "kf":
         est = calibrate_kf(logs, init=init, noise=noise, kf_rate_hz=args.kf_rate_hz,
                            rotations=rotations, feedback=args.feedback, history=bool(args.plot))
     else:
         est = calibrate_analytic(logs, rotations)
     out = est.to_dict()
+    if noise_info is not None:
+        out["noise"] = noise_info
     out["init"] = init
     if args.nav:
         import jax.numpy as jnp
@@ -108,16 +116,25 @@ def run(args) -> int:
     g, a = np.asarray(out["gyro_bias_deg_per_h"]), np.asarray(out["accel_bias_ug"])
     line = (f"{args.method}: gyro bias [{', '.join(f'{v:.5f}' for v in g)}] deg/h, accel bias "
             f"[{', '.join(f'{v:.2f}' for v in a)}] micro-g")
-    if "gyro_bias_sigma_deg_per_h" in out:
+    if est.consistency is not None and not np.all(np.isfinite(est.gyro_bias_sigma_deg_per_h)):
+        line += f" (no 1-sigma: the filter is {est.consistency.verdict})"
+    elif "gyro_bias_sigma_deg_per_h" in out:
         line += (f" (1-sigma [{', '.join(f'{v:.5f}' for v in out['gyro_bias_sigma_deg_per_h'])}]"
                  f" deg/h, [{', '.join(f'{v:.2f}' for v in out['accel_bias_sigma_ug'])}] micro-g)")
     if "loss_m" in out:
         line += f"; F = {out['loss_m']:.3f} m (navigation compensated by it: {out['nav_rmse_m']:.3f} m)"
     print(line)
+    if est.consistency is not None:
+        print(f"consistency: {est.consistency.message}")
     if args.json:
         write_json(args.json, out)
     if args.plot:
         _plot(args.plot, est, tr)
+    if getattr(args, "strict", False) and est.consistency is not None \
+            and not est.consistency.trusted:
+        print(f"kfjax: --strict: the calibration filter is {est.consistency.verdict}; "
+              "the result above is not to be used", file=sys.stderr)
+        return 2
     return 0
 
 

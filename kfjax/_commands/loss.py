@@ -44,12 +44,13 @@ def run(args) -> int:
     x = parse_floats(args.x, 6, "--x")
     cal, nav = load_input(args.cal, args), load_input(args.nav, args)
     init = args.init or default_init(nav)
-    data, cfg = build_loss_data(cal, nav, init=init, noise=noise_from_args(args, cal),
-                                kf_rate_hz=args.kf_rate_hz, nav_rate_hz=args.nav_rate_hz,
-                                align_window_s=args.align_s, direct=args.direct)
+    noise, noise_info = noise_from_args(args, cal)
+    data, cfg = build_loss_data(cal, nav, init=init, noise=noise, kf_rate_hz=args.kf_rate_hz,
+                                nav_rate_hz=args.nav_rate_hz, align_window_s=args.align_s, direct=args.direct)
     val, g = evaluate(jnp.asarray(x, jnp.float64), data, cfg)
     out = {"loss_m": val, "gradient": g.tolist(), "x": x, "init": init,
-           "direct": bool(args.direct), "wall_time_s": time.perf_counter() - t0}
+           "direct": bool(args.direct), "noise": noise_info,
+           "wall_time_s": time.perf_counter() - t0}
     print(f"F = {val:.6f} m; gradient [{', '.join(f'{v:.6g}' for v in g)}] "
           "(m per deg/h, m per micro-g)")
     if args.json:

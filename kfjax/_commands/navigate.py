@@ -28,6 +28,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--biases", metavar="RESULT.json",
                    help="compensate with the biases of a 'kfjax calibrate --json' result "
                         "(gyro_bias_deg_per_h, accel_bias_ug)")
+    p.add_argument("--apply-all", action="store_true",
+                   help="with --biases, also apply the components the result marks as not "
+                        "separable, unobservable or diverged (by default they are applied as 0)")
     p.add_argument("--init", choices=INIT_CHOICES, default=None,
                    help="initial attitude: truth (simulated logs; the default when present), "
                         "coarse (analytic alignment) or fine (the KF with the biases held; the "
@@ -55,13 +58,18 @@ def run(args) -> int:
 
     log = load_input(args.nav, args)
     init = args.init or default_init(log)
-    biases = BiasCompensation.from_json_file(args.biases) if args.biases else BiasCompensation()
+    biases = (BiasCompensation.from_json_file(args.biases, apply_all=args.apply_all)
+              if args.biases else BiasCompensation())
+    if biases.withheld:
+        print(f"navigate: {args.biases}: not applied (set to 0): {'; '.join(biases.withheld)} "
+              "(--apply-all applies them)")
     config = StrapdownConfig(decimation=args.decimation, attitude_update=args.attitude_update)
     hist, summary = navigate_log(log, init=init, biases=biases, config=config,
                                  align_window_s=args.align_s)
     result = {**summary.to_dict(), "init": init, "nav": str(args.nav),
               "biases": {"gyro_bias_deg_per_h": list(biases.gyro_bias_deg_per_h),
-                         "accel_bias_ug": list(biases.accel_bias_ug)}}
+                         "accel_bias_ug": list(biases.accel_bias_ug),
+                         "withheld": list(biases.withheld)}}
     if args.series:
         result["series"] = series_at(hist)
     start = f" from t = {summary.nav_start_s:g} s" if summary.nav_start_s else ""
