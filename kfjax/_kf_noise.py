@@ -27,6 +27,10 @@ from ._units import ARCSEC, DEG_PER_SQRT_H, UG_PER_SQRT_HZ
 
 #: Fewest KF steps in a static stretch that enters the white-noise estimate.
 MIN_NOISE_STEPS = 20
+#: The data-derived noise is floored at the navigation-grade defaults (the PSINS demo's ARW 1e-4
+#: deg/sqrt(h), VRW 1 micro-g/sqrt(Hz)): a filter with Q near 0 (noise-free simulated data, a
+#: stretch of constant quantised counts) stops adapting and is numerically fragile.
+DATA_NOISE_FLOOR = {"arw_deg_per_sqrt_h": 1e-4, "vrw_ug_per_sqrt_hz": 1.0}
 #: Zero-velocity measurement noise default: 0.01 m/s at 100 Hz (PSINS), in density form.
 DEFAULT_VEL_NOISE_M_PER_S = 0.01
 
@@ -169,7 +173,7 @@ def choose_kalman_noise(logs=None, *, fit_path=None, arw=None, vrw=None,
     Sources, first that applies: ``arw`` **and** ``vrw`` given (``"options"``); an Allan fit
     ``fit_path`` (``"allan-fit"``, the quantisation rule of the module docstring at the KF rate);
     with ``use_truth`` a simulated log's truth (``"truth"``); the data's static stretches at the KF
-    rate (``"data"``, :func:`white_noise_at_rate`); the :meth:`KalmanNoise.from_human` defaults
+    rate (``"data"``, :func:`white_noise_at_rate`, floored at :data:`DATA_NOISE_FLOOR`); the :meth:`KalmanNoise.from_human` defaults
     (``"default"``, with a warning, when the data hold no usable static stretch).  A single
     ``arw`` or ``vrw`` overrides that component of the chosen source.  The zero-velocity
     measurement noise is ``vel_noise_m_per_s`` at 100 Hz (density form): it is the tolerance of the
@@ -207,8 +211,10 @@ def choose_kalman_noise(logs=None, *, fit_path=None, arw=None, vrw=None,
     else:
         est = white_noise_at_rate(logs, kf_rate_hz) if logs else None
         if est is not None:
-            kw = {"arw_deg_per_sqrt_h": _rms(est["arw_deg_per_sqrt_h"]),
-                  "vrw_ug_per_sqrt_hz": _rms(est["vrw_ug_per_sqrt_hz"])}
+            kw = {k: max(_rms(est[k]), DATA_NOISE_FLOOR[k]) for k in DATA_NOISE_FLOOR}
+            floored = [k for k in DATA_NOISE_FLOOR if _rms(est[k]) < DATA_NOISE_FLOOR[k]]
+            if floored:
+                info["floored"] = floored
             info.update(source="data", per_axis={k: est[k] for k in
                                                  ("arw_deg_per_sqrt_h", "vrw_ug_per_sqrt_hz")},
                         n_steps=est["n_steps"], n_stretches=est["n_stretches"])
