@@ -30,3 +30,7 @@ class NumericalError(KfjaxError, FloatingPointError):
 
 class PrecisionError(KfjaxError, TypeError):
     """A float32 navigation result would be returned; enable float64 (jax_enable_x64)."""
+
+
+class KfjaxWarning(UserWarning):
+    """Base class of kfjax's warnings (the CLI prints them as one line ``kfjax: warning: ...``)."""

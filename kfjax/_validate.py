@@ -34,7 +34,14 @@ Checks, in order:
    that axis' largest |value|, where that value is beyond what a calibration log holds (accel
    > 1.5 g, gyro > 0.5 rad/s): the sensor clipped.
 
-"Too short to align" is checked by the alignment code, which knows the window it needs.
+7. segments (with the metadata, before the units): finite ``start_s < end_s``, kind "static" or
+   "rotation", inside the data; a static segment must hold at least ``MIN_STATIC_SEGMENT_S``
+   (1 s) and ``MIN_STATIC_SEGMENT_SAMPLES`` (10) samples, the least the alignment accepts
+   (:data:`kfjax._align.MIN_ALIGN_WINDOW_S`): "too short to align".
+
+The time checks hold on real, jittery stamps: a gap is an interval over 1.5 nominal periods, and
+the rate check compares the *mean* interval, so jitter of a few per cent of a period and
+non-integer rates (64.05 Hz) pass.  The alignment code still checks the window it is given.
 """
 
 from __future__ import annotations
@@ -54,6 +61,9 @@ RATE_TOLERANCE = 0.01
 UNIT_WINDOW_S = 10.0
 GYRO_MAX_MEDIAN_RAD_PER_S = 0.1
 SATURATION_RUN = 10
+#: Shortest static segment (s, samples) accepted: what the alignment needs at least.
+MIN_STATIC_SEGMENT_S = 1.0
+MIN_STATIC_SEGMENT_SAMPLES = 10
 SATURATION_MIN_ACCEL_M_PER_S2 = 1.5 * G0_M_PER_S2
 SATURATION_MIN_GYRO_RAD_PER_S = 0.5
 #: deg/s data read as rad/s are this many times too large.
@@ -311,3 +321,11 @@ def _check_segments(log: ImuLog) -> None:
         if b <= t0 or a >= t1:
             raise FormatError(f"{src}: segment {s.name!r} ({a:g}..{b:g} s) lies outside the data "
                               f"({t0:g}..{t1:g} s): fix the segment times (same clock as t_s)")
+        if s.kind == "static":
+            n_in = int(np.count_nonzero((log.t_s > a) & (log.t_s <= b)))
+            if (b - a) < MIN_STATIC_SEGMENT_S * (1 - 1e-9) or n_in < MIN_STATIC_SEGMENT_SAMPLES:
+                raise DataError(f"{src}: static segment {s.name!r} ({a:g}..{b:g} s) holds "
+                                f"{n_in} samples over {b - a:.6g} s: too short to align (at "
+                                f"least {MIN_STATIC_SEGMENT_S:g} s and "
+                                f"{MIN_STATIC_SEGMENT_SAMPLES} samples); fix the segment times "
+                                "or record a longer static position")

@@ -11,6 +11,7 @@ exit with status 2; ``--debug`` shows the traceback instead.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import pkgutil
 import sys
@@ -24,6 +25,28 @@ def _enable_x64() -> None:
 
 # sub-commands that read no IMU log file (no --recover option)
 _NO_INPUT_FILE = {"demo", "simulate"}
+
+
+@contextlib.contextmanager
+def _kfjax_warnings_as_lines():
+    """Print each :class:`kfjax.KfjaxWarning` as one line ``kfjax: warning: <message>`` on
+    stderr (always, whatever the warning filters say); other warnings are shown as usual."""
+    import warnings
+
+    from ._errors import KfjaxWarning
+
+    shown = warnings.showwarning
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        if issubclass(category, KfjaxWarning):
+            print(f"kfjax: warning: {' '.join(str(message).split())}", file=sys.stderr)
+        else:
+            shown(message, category, filename, lineno, file, line)
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("always", KfjaxWarning)
+        warnings.showwarning = show
+        yield
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -58,7 +81,8 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     _enable_x64()
     try:
-        status = args.func(args)
+        with _kfjax_warnings_as_lines():
+            status = args.func(args)
     except KfjaxError as exc:
         if args.debug:
             raise
