@@ -297,8 +297,9 @@ def validate_log(log: ImuLog) -> ImuLog:
     _check_finite(log)
     _check_time(log)
     _check_segments(log)
-    _check_units(log)
-    _check_saturation(log)
+    with np.errstate(over="ignore", invalid="ignore"):  # absurd but finite values: no warnings
+        _check_units(log)
+        _check_saturation(log)
     return log
 
 

@@ -8,6 +8,7 @@ import math
 import os
 import struct
 import time
+import zlib
 
 import numpy as np
 import pytest
@@ -17,7 +18,7 @@ from mcap.writer import Writer
 from kfjax._data import ImuLog, Segment, Truth
 from kfjax._errors import ConfigError, DataError, FormatError
 from kfjax._io import load_log, save_log
-from kfjax._mcap import read_log, write_log
+from kfjax._mcap import RecoveryWarning, read_log, scan_mcap, write_log
 from kfjax._units import DEG
 
 W_IE = 7.2921151467e-5  # rad/s
@@ -276,3 +277,124 @@ def test_hostile_and_inconsistent_blocks(tmp_path):
     p6 = tmp_path / "future.mcap"
     _handmade(p6, _dataset(1000, format_version=99), [_block(tab)], [1])
     _raises_format(p6, "version 99")
+
+
+# ------------------------------------------------------------ robust reading and recovery
+
+
+def _chunky(tmp_path, log=None):
+    """The full log (with truth and segments) in many small chunks."""
+    path = tmp_path / "chunky.mcap"
+    write_log(path, _full_log() if log is None else log, samples_per_message=100,
+              chunk_bytes=20_000)
+    return path, path.read_bytes()
+
+
+def _mcap_nonseeking_prefix(path):
+    """How many /imu samples mcap's own NonSeekingReader(validate_crcs=True) yields before it
+    stops at the damage (an independent reader of the same bytes)."""
+    from mcap.reader import NonSeekingReader
+
+    n = 0
+    with open(path, "rb") as f:
+        try:
+            for _s, ch, msg in NonSeekingReader(f, validate_crcs=True).iter_messages(
+                    log_time_order=False):
+                if ch.topic == "/imu":
+                    n += struct.unpack_from("<4sHHII", msg.data)[3]
+        except Exception:  # noqa: BLE001  (mcap raises several types at damage)
+            pass
+    return n
+
+
+def test_recover_keeps_whole_chunks_like_mcaps_nonseeking_reader(tmp_path):
+    good, data = _chunky(tmp_path)
+    full = read_log(good)
+    for frac in (0.3, 0.55, 0.8):
+        bad = tmp_path / f"cut{frac}.mcap"
+        bad.write_bytes(data[:int(len(data) * frac)])
+        with pytest.raises(FormatError, match="pass --recover to keep the") as info:
+            read_log(bad)
+        with pytest.warns(RecoveryWarning, match="recovered") as rec:
+            back = read_log(bad, recover=True)
+        n = back.n_samples
+        assert f"--recover to keep the {n} samples" in str(info.value)
+        assert f"recovered {n} samples ({n / 200:.1f} s" in str(rec[0].message)
+        assert f"{5000 - n} samples ({(5000 - n) / 200:.1f} s at 200 Hz) lost" in str(
+            rec[0].message)
+        assert 0 < n < 5000 and n % 100 == 0
+        assert n == _mcap_nonseeking_prefix(bad)
+        assert back.t_s.tobytes() == full.t_s[:n].tobytes()
+        assert back.accel.tobytes() == full.accel[:n].tobytes()
+        # segments past the kept data are dropped, a straddling one is cut
+        t_end = back.t_s[-1]
+        assert all(s.end_s <= t_end for s in back.segments)
+        assert back.truth is not None and back.truth.gyro_bias_rad_per_s.shape == (3,)
+    # the seeking reader gives nothing at all for such a file (why kfjax reads on its own)
+    from mcap.reader import make_reader
+
+    bad = tmp_path / "cut0.55.mcap"
+    with open(bad, "rb") as f:
+        try:
+            got = sum(1 for _ in make_reader(f).iter_messages())
+        except Exception:  # noqa: BLE001
+            got = 0
+    assert got == 0
+
+
+def test_recovered_log_passes_validation_and_keeps_metadata(tmp_path):
+    _good, data = _chunky(tmp_path, _static(n=5000, kind="rate"))
+    bad = tmp_path / "cut.mcap"
+    bad.write_bytes(data[:len(data) // 2])
+    with pytest.raises(FormatError):
+        load_log(bad)
+    with pytest.warns(RecoveryWarning):
+        log = load_log(bad, recover=True)
+    assert 0 < log.n_samples < 5000
+    assert log.latitude_rad == 34.0 * DEG and log.rate_hz == 200.0 and log.height_m == 480.0
+
+
+def test_every_crc_is_checked(tmp_path):
+    good, data = _chunky(tmp_path)
+    scan = scan_mcap(good)
+    assert scan.damage is None and scan.n_chunks > 5
+    # the metadata records come before the first chunk and carry their own CRC
+    assert data.index(b"kfjax.dataset") < data.index(b"KFJB")
+    md = scan.metadata["kfjax.dataset"]
+    assert md["json_crc32"] == f"{zlib.crc32(md['json'].encode()):08x}"
+    table = {r["topic"]: r for r in scan.channel_table()}
+    assert table["/imu"]["messages"] == 50 and table["/imu"]["schema"] == "kfjax.ImuBlock"
+    # a bit in the summary, in a chunk's stored CRC, in the closing magic
+    summary = data.rindex(b"kfjax.ImuBlock")  # the schema repeated in the summary section
+    for pos, needle in ((summary, "summary CRC"), (len(data) - 2, "closing magic")):
+        d = bytearray(data)
+        d[pos] ^= 0x10
+        bad = tmp_path / "b.mcap"
+        bad.write_bytes(bytes(d))
+        msg = _raises_format(bad, needle)
+        assert "samples themselves are intact" in msg
+        with pytest.warns(RecoveryWarning, match="0 samples"):
+            assert read_log(bad, recover=True).n_samples == 5000
+
+
+def test_hostile_lengths_do_not_allocate(tmp_path):
+    import tracemalloc
+
+    good, data = _chunky(tmp_path)
+    first_chunk = data.index(b"\x06", data.index(b"kfjax.truth"))  # a chunk record opcode
+    scan_ok = scan_mcap(good)
+    assert scan_ok.n_chunks > 0
+    cases = []
+    for field, value in ((1, 2**62), (9 + 16, 2**40), (9 + 16, 2**30 - 1)):
+        d = bytearray(data)
+        struct.pack_into("<Q", d, first_chunk + field, value)
+        cases.append(bytes(d))
+    for i, d in enumerate(cases):
+        bad = tmp_path / f"h{i}.mcap"
+        bad.write_bytes(d)
+        tracemalloc.start()
+        with pytest.raises(FormatError):
+            read_log(bad, recover=True)
+        peak = tracemalloc.get_traced_memory()[1]
+        tracemalloc.stop()
+        assert peak < 50e6, peak

@@ -210,3 +210,35 @@ def test_fast_on_a_million_samples():
         validate_log(log)
         best = min(best, time.perf_counter() - t0)
     assert best < 1.0, best
+
+
+def test_non_integer_rate_with_jittery_stamps_passes():
+    # 64.05 Hz, stamps with 1e-4 and 2e-2 of a period of jitter: no gap, no rate mismatch
+    for jitter in (1e-4, 2e-2):
+        log = static_log(n=20_000, rate_hz=64.05)
+        rng = np.random.default_rng(4)
+        t = log.t_s + jitter * log.dt_s * rng.standard_normal(log.n_samples)
+        assert validate_log(dataclasses.replace(log, t_s=t)).n_samples == log.n_samples
+    # a real gap (2 periods) in the same jittery log is still caught
+    keep = np.ones(log.n_samples, bool)
+    keep[5000] = False
+    gapped = dataclasses.replace(log, t_s=log.t_s[keep], gyro=log.gyro[keep],
+                                 accel=log.accel[keep])
+    _raises(DataError, gapped, "gap", "before sample 5000", "64.05 Hz")
+
+
+def test_static_segment_too_short_to_align():
+    log = static_log()
+    short = dataclasses.replace(log, segments=(Segment("p1", "static", 10.0, 10.5, 0, 0, 0),))
+    _raises(DataError, short, "segment 'p1'", "too short to align", "50 samples")
+    # a short rotation segment is fine
+    rot = dataclasses.replace(log, segments=(Segment("r", "rotation", 10.0, 10.5, axis="z",
+                                                     angle_deg=180.0),))
+    validate_log(rot)
+
+
+def test_absurd_finite_values_give_a_data_error_not_a_warning():
+    log = static_log(n=2000)
+    a = log.accel.copy()
+    a[:1500] = 1e300
+    _raises(DataError, dataclasses.replace(log, accel=a), "accel", "not near gravity")
