@@ -302,6 +302,8 @@ _OP_HEADER, _OP_FOOTER, _OP_SCHEMA, _OP_CHANNEL, _OP_MESSAGE, _OP_CHUNK = 1, 2, 
 _OP_METADATA, _OP_DATA_END = 12, 15
 #: Bytes decompressed per step (a chunk's output grows only as its real data expand).
 _DECOMPRESS_STEP = 16 << 20
+#: Chunks up to this size whose zstd frame declares the same size are decompressed in one go.
+_DIRECT_DECOMPRESS_BYTES = 64 << 20
 
 
 class _Damage(Exception):
@@ -374,21 +376,26 @@ def _decompress(compression: str, data: bytes, size: int, where: str, offset: in
 
     import zstandard
 
-    out = bytearray()
     try:
-        with zstandard.ZstdDecompressor().stream_reader(io.BytesIO(data)) as r:
-            while len(out) <= size:
-                piece = r.read(min(_DECOMPRESS_STEP, size + 1 - len(out)))
-                if not piece:
-                    break
-                out += piece
+        if size <= _DIRECT_DECOMPRESS_BYTES and zstandard.frame_content_size(data) == size:
+            # the frame declares the size the chunk declares: one allocation of a bounded size
+            out = zstandard.ZstdDecompressor().decompress(data, max_output_size=size)
+        else:
+            buf = bytearray()
+            with zstandard.ZstdDecompressor().stream_reader(io.BytesIO(data)) as r:
+                while len(buf) <= size:
+                    piece = r.read(min(_DECOMPRESS_STEP, size + 1 - len(buf)))
+                    if not piece:
+                        break
+                    buf += piece
+            out = bytes(buf)
     except zstandard.ZstdError as exc:
         raise _Damage("corrupted", offset, f"{where} does not decompress "
                       f"({' '.join(str(exc).split())})") from None
     if len(out) != size:
         raise _Damage("corrupted", offset, f"{where} declares {size} bytes uncompressed but "
                       f"holds {'more' if len(out) > size else len(out)}")
-    return bytes(out)
+    return out
 
 
 def _chunk_records(body: bytes, k: int, offset: int):
@@ -419,6 +426,7 @@ def _chunk_records(body: bytes, k: int, offset: int):
             raise _Damage("corrupted", offset, f"{where} fails its CRC check (stored "
                           f"{ucrc:08x}, computed {crc:08x})")
     out = []
+    data = memoryview(data)
     q, n = 0, len(data)
     while q < n:
         if q + 9 > n:
@@ -573,7 +581,8 @@ def scan_mcap(path: str | os.PathLike) -> McapScan:
     return scan
 
 
-def _read_channel(topic, columns, channels, messages, src) -> np.ndarray | None:
+def _channel_blocks(topic, columns, channels, messages, src) -> list[np.ndarray] | None:
+    """The decoded blocks (views) of channel ``topic``, in file order; None if no such channel."""
     ids = {cid for cid, ch in channels.items() if ch.topic == topic}
     if not ids:
         return None
@@ -586,13 +595,39 @@ def _read_channel(topic, columns, channels, messages, src) -> np.ndarray | None:
         if ch.metadata.get("columns") is not None and ch.metadata["columns"] != ",".join(columns):
             raise FormatError(f"{src}: channel {topic} has columns {ch.metadata['columns']!r}, "
                               f"expected {','.join(columns)!r}; {_FIX_REWRITE}")
-    blocks = [
+    return [
         _decode_block(data, len(columns), f"{src}: channel {topic} block {i}")
         for i, data in enumerate(d for cid, _lt, d in messages if cid in ids)
     ]
+
+
+def _read_channel(topic, columns, channels, messages, src) -> np.ndarray | None:
+    blocks = _channel_blocks(topic, columns, channels, messages, src)
+    if blocks is None:
+        return None
     if not blocks:
         return np.empty((0, len(columns)), dtype=np.float64)
     return np.concatenate(blocks, axis=0).astype(np.float64, copy=False)
+
+
+def _read_imu(channels, messages, src):
+    """``(t_s, gyro, accel)`` of the /imu channel as contiguous float64 arrays, filled block by
+    block (cache-friendly: no (N, 7) table and no strided column copies); None if no channel."""
+    blocks = _channel_blocks(IMU_TOPIC, IMU_COLUMNS, channels, messages, src)
+    if blocks is None:
+        return None
+    n = sum(b.shape[0] for b in blocks)
+    t = np.empty(n)
+    gyro = np.empty((n, 3))
+    accel = np.empty((n, 3))
+    i = 0
+    for b in blocks:
+        j = i + b.shape[0]
+        t[i:j] = b[:, 0]
+        gyro[i:j] = b[:, 1:4]
+        accel[i:j] = b[:, 4:7]
+        i = j
+    return t, gyro, accel
 
 
 def _foreign_hint(scan: McapScan) -> str:
@@ -705,14 +740,15 @@ def read_log(path: str | os.PathLike, *, recover: bool = False) -> ImuLog:
                           f"reads up to {FORMAT_VERSION}); upgrade kfjax")
 
     channels, messages = scan.channels, scan.messages
-    table = _read_channel(IMU_TOPIC, IMU_COLUMNS, channels, messages, src)
-    if table is None and not damaged and ds.get("n_samples") != 0:
+    imu = _read_imu(channels, messages, src)
+    if imu is None and not damaged and ds.get("n_samples") != 0:
         raise FormatError(f"{src}: no {IMU_TOPIC} channel; {_FIX_REWRITE}")
-    if table is None:
-        table = np.empty((0, len(IMU_COLUMNS)))
+    if imu is None:
+        imu = (np.empty(0), np.empty((0, 3)), np.empty((0, 3)))
+    t_s, gyro, accel = imu
     n_declared = ds.get("n_samples")
-    n_kept = int(table.shape[0])
-    t_kept = float(table[-1, 0]) if n_kept else None
+    n_kept = int(t_s.shape[0])
+    t_kept = float(t_s[-1]) if n_kept else None
     if damaged and (not recover or n_kept == 0):
         raise FormatError(_damage_message(src, scan, n_kept, n_declared, t_kept))
     if isinstance(n_declared, int) and (n_declared != n_kept if not damaged
@@ -751,9 +787,9 @@ def read_log(path: str | os.PathLike, *, recover: bool = False) -> ImuLog:
             f"({scan.damage}); {lost}{segs}"), stacklevel=2)
 
     return ImuLog(
-        t_s=np.ascontiguousarray(table[:, 0]),
-        gyro=np.ascontiguousarray(table[:, 1:4]),
-        accel=np.ascontiguousarray(table[:, 4:7]),
+        t_s=t_s,
+        gyro=gyro,
+        accel=accel,
         kind=kind,
         rate_hz=rate_hz,
         latitude_rad=_num(ds, "latitude_deg", src) * DEG,

@@ -192,11 +192,10 @@ def _window_means(x: np.ndarray, w: int) -> np.ndarray:
     return x[:n].reshape(-1, w, x.shape[1]).mean(axis=1)
 
 
-def _check_units(log: ImuLog) -> None:
+def _check_units(log: ImuLog, omega: np.ndarray, f: np.ndarray) -> None:
     src = _src(log)
     dt = 1.0 / float(log.rate_hz)
     n = log.n_samples
-    omega, f = log.rates()
     # Medians of the per-sample norms: robust to rotations and pose changes (less than half of
     # a calibration log), used for the accelerometer and the gross gyro check.
     f_med = float(np.median(np.linalg.norm(f, axis=1)))
@@ -266,9 +265,8 @@ def _longest_run_start(mask: np.ndarray, min_run: int) -> tuple[int, int] | None
     return int(starts[i]), int(lengths[i])
 
 
-def _check_saturation(log: ImuLog) -> None:
+def _check_saturation(log: ImuLog, omega: np.ndarray, f: np.ndarray) -> None:
     src = _src(log)
-    omega, f = log.rates()
     for name, arr, floor, unit in (("accel", f, SATURATION_MIN_ACCEL_M_PER_S2, "m/s^2"),
                                    ("gyro", omega, SATURATION_MIN_GYRO_RAD_PER_S, "rad/s")):
         absv = np.abs(arr)
@@ -298,8 +296,9 @@ def validate_log(log: ImuLog) -> ImuLog:
     _check_time(log)
     _check_segments(log)
     with np.errstate(over="ignore", invalid="ignore"):  # absurd but finite values: no warnings
-        _check_units(log)
-        _check_saturation(log)
+        omega, f = log.rates()  # per-second values, computed once
+        _check_units(log, omega, f)
+        _check_saturation(log, omega, f)
     return log
 
 
