@@ -90,6 +90,17 @@ from ._two_position import calibrate_analytic as calibrate_analytic
 from ._two_position import calibrate_kf as calibrate_kf
 from ._validate import validate_log as validate_log
 
+# robust reading, inspection, static segments and white noise from the data (issue 8, items 5-6)
+from ._errors import KfjaxWarning as KfjaxWarning
+from ._inspect import format_report as format_report
+from ._inspect import inspect_log as inspect_log
+from ._mcap import McapScan as McapScan
+from ._mcap import RecoveryWarning as RecoveryWarning
+from ._mcap import scan_mcap as scan_mcap
+from ._static_detect import StaticSegment as StaticSegment
+from ._static_detect import detect_static_segments as detect_static_segments
+from ._static_detect import white_noise_estimate as white_noise_estimate
+
 try:
     __version__ = version("kfjax")
 except PackageNotFoundError:  # pragma: no cover - running from a source tree

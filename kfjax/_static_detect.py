@@ -62,8 +62,8 @@ class StaticSegment:
 
     ``roll_deg`` / ``pitch_deg`` from the mean specific force; ``heading_deg`` from the mean
     angular rate, or ``None`` when the gyro does not resolve Earth rate (``heading_note`` says
-    why); ``heading_sigma_deg`` its white-noise 1-sigma (bias not included).  ``gyro_mean_rad_per_s``
-    / ``accel_mean_m_per_s2``: the segment means (body axes RFU).
+    why); ``heading_sigma_deg`` its white-noise 1-sigma (bias not included).
+    ``gyro_mean_rad_per_s`` / ``accel_mean_m_per_s2``: the segment means (body axes RFU).
     """
 
     start_s: float

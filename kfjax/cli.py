@@ -50,7 +50,7 @@ def _kfjax_warnings_as_lines():
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from . import _commands, __version__
+    from . import __version__, _commands
 
     parser = argparse.ArgumentParser(
         prog="kfjax",
