@@ -24,7 +24,6 @@ The log given is expected to be validated (``kfjax inspect`` loads it through
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 import numpy as np
@@ -124,8 +123,8 @@ def inspect_log(log: ImuLog, path: str | None = None) -> dict:
         jitter = float(np.std(d)) / dt_nom
         max_dt = float(d.max())
         n_gaps = int(np.count_nonzero(d > GAP_FACTOR * dt_nom))
-    else:
-        est, jitter, max_dt, n_gaps = math.nan, math.nan, math.nan, 0
+    else:  # one sample: nothing to estimate (JSON null)
+        est, jitter, max_dt, n_gaps = None, None, None, 0
     segments = detect_static_segments(log)
     use = segments or None
     native = _noise(log, use, None)
@@ -141,9 +140,10 @@ def inspect_log(log: ImuLog, path: str | None = None) -> dict:
         "end_s": float(t[-1]) if n else None,
         "duration_s": n * dt_nom,
         "rate": {"nominal_hz": float(log.rate_hz), "estimated_hz": est,
-                 "relative_difference": est / float(log.rate_hz) - 1.0,
+                 "relative_difference": None if est is None else est / float(log.rate_hz) - 1.0,
                  "interval_jitter_rel": jitter},
-        "gaps": {"max_interval_s": max_dt, "max_interval_periods": max_dt / dt_nom,
+        "gaps": {"max_interval_s": max_dt,
+                 "max_interval_periods": None if max_dt is None else max_dt / dt_nom,
                  "over_1_5_periods": n_gaps, "threshold_periods": GAP_FACTOR},
         "static_segments": [s.to_dict() for s in segments],
         "units": _units(log, segments),
@@ -165,13 +165,16 @@ def format_report(rep: dict) -> str:
     r = rep["rate"]
     lines.append(f"samples     {rep['samples']} {rep['kind']} samples, {rep['start_s']:.6g} .. "
                  f"{rep['end_s']:.6g} s ({rep['duration_s']:.6g} s)")
-    lines.append(f"rate        nominal {r['nominal_hz']:.8g} Hz, from the stamps "
-                 f"{r['estimated_hz']:.8g} Hz ({r['relative_difference']:+.2e} relative), "
-                 f"interval jitter {r['interval_jitter_rel']:.2e} of a period")
     g = rep["gaps"]
-    lines.append(f"gaps        {g['over_1_5_periods']} over {g['threshold_periods']:g} periods; "
-                 f"largest interval {g['max_interval_s']:.6g} s "
-                 f"({g['max_interval_periods']:.3g} periods)")
+    if r["estimated_hz"] is None:
+        lines.append(f"rate        nominal {r['nominal_hz']:.8g} Hz (one sample: no estimate)")
+    else:
+        lines.append(f"rate        nominal {r['nominal_hz']:.8g} Hz, from the stamps "
+                     f"{r['estimated_hz']:.8g} Hz ({r['relative_difference']:+.2e} relative), "
+                     f"interval jitter {r['interval_jitter_rel']:.2e} of a period")
+        lines.append(f"gaps        {g['over_1_5_periods']} over {g['threshold_periods']:g} "
+                     f"periods; largest interval {g['max_interval_s']:.6g} s "
+                     f"({g['max_interval_periods']:.3g} periods)")
     segs = rep["static_segments"]
     lines.append(f"static      {len(segs)} segment(s) found in the data")
     for k, s in enumerate(segs):
