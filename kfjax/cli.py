@@ -68,10 +68,23 @@ def build_parser() -> argparse.ArgumentParser:
         module.register(sub)
     for name, cmd in sub.choices.items():
         if name not in _NO_INPUT_FILE:
-            cmd.add_argument("--recover", action="store_true",
-                             help="read a truncated or corrupted MCAP input anyway, keeping its "
-                                  "whole chunks before the damage (the loss is reported)")
+            for leaf in _leaf_parsers(cmd):  # `import mcap X --recover`, not `import --recover`
+                leaf.add_argument("--recover", action="store_true",
+                                  help="read a truncated or corrupted MCAP input anyway, keeping "
+                                       "its whole chunks before the damage (the loss is "
+                                       "reported)")
     return parser
+
+
+def _leaf_parsers(parser: argparse.ArgumentParser):
+    """``parser`` itself, or the innermost parsers of its sub-commands (``import mcap``)."""
+    subs = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
+    if not subs:
+        yield parser
+        return
+    for action in subs:
+        for child in dict.fromkeys(action.choices.values()):  # aliases once
+            yield from _leaf_parsers(child)
 
 
 def main(argv: list[str] | None = None) -> int:

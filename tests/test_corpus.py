@@ -108,3 +108,13 @@ def test_corpus_regenerates_identically(tmp_path):
     for p in sorted(CORPUS.glob("*.mcap")):
         assert (tmp_path / p.name).read_bytes() == p.read_bytes(), (
             f"{p.name} differs: regenerate with python tests/corpus/make_corpus.py")
+
+
+def test_import_mcap_recover_writes_a_clean_file(tmp_path, capsys):
+    out = tmp_path / "fixed.mcap"
+    rc, stdout, err = _run(["import", "mcap", str(CORPUS / "truncated_in_chunk_3.mcap"),
+                            "--out", str(out), "--recover"], capsys)
+    assert rc == 0 and err.startswith("kfjax: warning: ")
+    assert err.count("\n") == 1 and "recovered 120 samples" in err
+    rc, stdout, err = _run(["import", "mcap", str(out)], capsys)
+    assert rc == 0 and err == "" and "120 samples" in stdout
