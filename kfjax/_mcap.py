@@ -319,7 +319,8 @@ class McapScan:
     """What one strict pass over an MCAP file found (:func:`scan_mcap`).
 
     ``metadata``: name -> key/value map (first record of each name); ``schemas`` / ``channels``:
-    by id (data section only); ``messages``: ``(channel_id, log_time_ns, data)`` in *file order*,
+    by id (data section only); ``messages``: ``(channel_id, sequence, log_time_ns, data)`` in
+    *file order*,
     only from whole, CRC-checked chunks (or records outside chunks) before any damage;
     ``n_chunks``: chunks kept.  ``damage``: ``None`` for an intact file, else a phrase saying
     what is wrong and where (byte offset, chunk); ``damage_kind`` "truncated" / "corrupted";
@@ -331,7 +332,7 @@ class McapScan:
     metadata: dict[str, dict[str, str]]
     schemas: dict[int, Any]
     channels: dict[int, Any]
-    messages: list[tuple[int, int, bytes]]
+    messages: list[tuple[int, int, int, Any]]
     n_chunks: int = 0
     damage: str | None = None
     damage_kind: str | None = None
@@ -341,7 +342,7 @@ class McapScan:
     def channel_table(self) -> list[dict]:
         """One dict a channel: topic, schema name and encoding, message encoding, messages."""
         counts: dict[int, int] = {}
-        for cid, _lt, _d in self.messages:
+        for cid, _seq, _lt, _d in self.messages:
             counts[cid] = counts.get(cid, 0) + 1
         rows = []
         for cid, ch in sorted(self.channels.items()):
@@ -441,8 +442,8 @@ def _chunk_records(body: bytes, k: int, offset: int):
             if length < _MSG_HEAD.size:
                 raise _Damage("corrupted", offset, f"{where} holds a message shorter than its "
                               "header")
-            cid, _seq, log_time, _pub = _MSG_HEAD.unpack_from(rec)
-            out.append(("m", (cid, log_time, rec[_MSG_HEAD.size:])))
+            cid, seq, log_time, _pub = _MSG_HEAD.unpack_from(rec)
+            out.append(("m", (cid, seq, log_time, rec[_MSG_HEAD.size:])))
         elif op == _OP_SCHEMA:
             out.append(("s", _parse(Schema, rec, "schema", offset)))
         elif op == _OP_CHANNEL:
@@ -544,8 +545,8 @@ def scan_mcap(path: str | os.PathLike) -> McapScan:
                             if length < _MSG_HEAD.size:
                                 raise _Damage("corrupted", pos, f"corrupted: malformed message "
                                               f"at byte {pos}")
-                            cid, _seq, log_time, _pub = _MSG_HEAD.unpack_from(body)
-                            scan.messages.append((cid, log_time, body[_MSG_HEAD.size:]))
+                            cid, seq, log_time, _pub = _MSG_HEAD.unpack_from(body)
+                            scan.messages.append((cid, seq, log_time, body[_MSG_HEAD.size:]))
                         elif op == _OP_FOOTER:
                             raise _Damage("corrupted", pos, f"corrupted: a Footer at byte {pos} "
                                           "before the end of the data section")
@@ -597,8 +598,32 @@ def _channel_blocks(topic, columns, channels, messages, src) -> list[np.ndarray]
                               f"expected {','.join(columns)!r}; {_FIX_REWRITE}")
     return [
         _decode_block(data, len(columns), f"{src}: channel {topic} block {i}")
-        for i, data in enumerate(d for cid, _lt, d in messages if cid in ids)
+        for i, data in enumerate(d for cid, _seq, _lt, d in messages if cid in ids)
     ]
+
+
+def _consecutive_blocks(messages, channels) -> tuple[list, list[str]]:
+    """Recovering: each kfjax channel's blocks only as long as their sequence numbers run
+    0, 1, 2, ... (``write_log`` numbers the blocks), so a block lost to damage that the
+    data-section CRC found but could not place never leaves a hole in the data."""
+    ours = {cid for cid, ch in channels.items() if ch.message_encoding == MESSAGE_ENCODING}
+    seen: dict[int, int] = {}
+    broken: set[int] = set()
+    kept, notes = [], []
+    for m in messages:
+        cid, seq = m[0], m[1]
+        if cid in ours:
+            if cid in broken:
+                continue
+            k = seen.get(cid, 0)
+            if seq != k:
+                broken.add(cid)
+                notes.append(f"{channels[cid].topic} block {k} is missing or out of place: its "
+                             "blocks from there on are dropped")
+                continue
+            seen[cid] = k + 1
+        kept.append(m)
+    return kept, notes
 
 
 def _read_channel(topic, columns, channels, messages, src) -> np.ndarray | None:
@@ -740,6 +765,9 @@ def read_log(path: str | os.PathLike, *, recover: bool = False) -> ImuLog:
                           f"reads up to {FORMAT_VERSION}); upgrade kfjax")
 
     channels, messages = scan.channels, scan.messages
+    seq_notes: list[str] = []
+    if damaged:
+        messages, seq_notes = _consecutive_blocks(messages, channels)
     imu = _read_imu(channels, messages, src)
     if imu is None and not damaged and ds.get("n_samples") != 0:
         raise FormatError(f"{src}: no {IMU_TOPIC} channel; {_FIX_REWRITE}")
@@ -781,9 +809,11 @@ def read_log(path: str | os.PathLike, *, recover: bool = False) -> ImuLog:
                 f"{rate_hz:g} Hz) lost" if isinstance(n_declared, int) and rate_hz > 0
                 else "the rest lost")
         segs = f"; segments {', '.join(changed)}" if changed else ""
+        segs += "".join(f"; {note}" for note in seq_notes)
         warnings.warn(RecoveryWarning(
             f"{src}: recovered {n_kept} samples ({n_kept / rate_hz if rate_hz > 0 else 0:.1f} s, "
-            f"up to t={t_kept:.6g} s) from {scan.n_chunks} whole chunk(s) before the damage "
+            f"up to t={t_kept:.6g} s) from {'the' if seq_notes else scan.n_chunks} whole "
+            "chunk(s) before the damage "
             f"({scan.damage}); {lost}{segs}"), stacklevel=2)
 
     return ImuLog(

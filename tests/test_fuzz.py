@@ -122,3 +122,22 @@ def test_inserted_and_deleted_bytes(original, tmp_path):
         else:
             mutated = data[:pos] + data[pos + k:]
         _check(log, mutated, tmp_path / "i.mcap", must_fail=True)
+
+
+@pytest.mark.timeout(60)
+def test_every_record_framing_field_flipped(original, tmp_path):
+    """A flipped bit in each record's opcode or length (the framing a reader trusts most): e.g.
+    Chunk 0x06 -> MessageIndex 0x07 hides a chunk that only the data-section CRC notices."""
+    from corpus.make_corpus import records
+
+    log, data = original
+    rng = np.random.default_rng(15)
+    outcomes = {}
+    for off, _op, _length in records(data):
+        for field, width in ((0, 1), (1, 8)):
+            b = bytearray(data)
+            b[off + field + int(rng.integers(width if field else 1))] ^= 1 << int(
+                rng.integers(8 if field else 4))
+            r = _check(log, bytes(b), tmp_path / "o.mcap", must_fail=True)
+            outcomes[r] = outcomes.get(r, 0) + 1
+    assert outcomes.get("recovered", 0) > 10, outcomes

@@ -398,3 +398,28 @@ def test_hostile_lengths_do_not_allocate(tmp_path):
         peak = tracemalloc.get_traced_memory()[1]
         tracemalloc.stop()
         assert peak < 50e6, peak
+
+
+def test_a_chunk_hidden_by_a_flipped_opcode_leaves_no_hole(tmp_path):
+    """0x06 (Chunk) -> 0x07 (MessageIndex) is one bit: the chunk is skipped as an index record
+    and only the data-section CRC notices.  Recovery keeps the blocks before it, no hole."""
+    good, data = _chunky(tmp_path, _static(n=5000, kind="rate"))
+    full = read_log(good)
+    from corpus.make_corpus import records  # the MCAP framing, walked independently
+
+    offsets = [off for off, op, _length in records(data) if op == 0x06]
+    assert len(offsets) > 5
+    k = offsets[len(offsets) // 2]
+    d = bytearray(data)
+    d[k] = 0x07
+    bad = tmp_path / "hidden.mcap"
+    bad.write_bytes(bytes(d))
+    _raises_format(bad, "data-section CRC")
+    with pytest.warns(RecoveryWarning, match="block .* is missing or out of place") as rec:
+        back = read_log(bad, recover=True)
+    n = back.n_samples
+    assert 0 < n < 5000 and back.t_s.tobytes() == full.t_s[:n].tobytes()
+    assert f"recovered {n} samples" in str(rec[0].message)
+    assert np.all(np.diff(back.t_s) > 0)
+    with pytest.warns(RecoveryWarning):
+        assert load_log(bad, recover=True).n_samples == n  # and it passes validation
