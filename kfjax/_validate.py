@@ -187,6 +187,11 @@ def _check_time(log: ImuLog) -> None:
                         f"{float(log.rate_hz):g} Hz: fix --rate-hz or the time unit")
 
 
+def _row_norms(x: np.ndarray) -> np.ndarray:
+    """|x_k| of each row of an (N, 3) array (half the time of ``np.linalg.norm(x, axis=1)``)."""
+    return np.sqrt(np.einsum("ij,ij->i", x, x))
+
+
 def _window_means(x: np.ndarray, w: int) -> np.ndarray:
     n = (x.shape[0] // w) * w
     return x[:n].reshape(-1, w, x.shape[1]).mean(axis=1)
@@ -198,8 +203,8 @@ def _check_units(log: ImuLog, omega: np.ndarray, f: np.ndarray) -> None:
     n = log.n_samples
     # Medians of the per-sample norms: robust to rotations and pose changes (less than half of
     # a calibration log), used for the accelerometer and the gross gyro check.
-    f_med = float(np.median(np.linalg.norm(f, axis=1)))
-    om_med = float(np.median(np.linalg.norm(omega, axis=1)))
+    f_med = float(np.median(_row_norms(f)))
+    om_med = float(np.median(_row_norms(omega)))
     g = G0_M_PER_S2
     lab_g = "rad" if log.kind == "increment" else "rad/s"
     kind_fix = "re-import with the other --kind (rate/increment)"
