@@ -39,7 +39,6 @@ from ._errors import ConfigError as ConfigError
 from ._errors import DataError as DataError
 from ._errors import FormatError as FormatError
 from ._errors import KfjaxError as KfjaxError
-from ._errors import KfjaxWarning as KfjaxWarning
 from ._errors import NumericalError as NumericalError
 from ._errors import PrecisionError as PrecisionError
 from ._importers import import_csv as import_csv
@@ -93,6 +92,17 @@ from ._consistency import Consistency as Consistency
 from ._kf_noise import choose_kalman_noise as choose_kalman_noise
 from ._kf_noise import white_noise_at_rate as white_noise_at_rate
 from ._validate import validate_log as validate_log
+
+# robust reading, inspection, static segments and white noise from the data (issue 8, items 5-6)
+from ._errors import KfjaxWarning as KfjaxWarning
+from ._inspect import format_report as format_report
+from ._inspect import inspect_log as inspect_log
+from ._mcap import McapScan as McapScan
+from ._mcap import RecoveryWarning as RecoveryWarning
+from ._mcap import scan_mcap as scan_mcap
+from ._static_detect import StaticSegment as StaticSegment
+from ._static_detect import detect_static_segments as detect_static_segments
+from ._static_detect import white_noise_estimate as white_noise_estimate
 
 try:
     __version__ = version("kfjax")

@@ -1,10 +1,10 @@
 """The calibration filter's noise for a log: from the data's own static segments (the default),
 an Allan fit, a simulated log's truth, or given numbers (shared by the library and every command).
 
-**From the data** (:func:`white_noise_at_rate`): the increments are summed to the KF rate (the
+**From the data** (:func:`white_noise_at_rate`): the samples are averaged to the KF rate (the
 nearest whole decimation) over every static stretch (the logs' static segments, else the KF steps
 whose mean rate stays below 0.5 deg/s), a straight line is removed per axis and stretch, and the
-pooled residual variance ``s^2`` of a KF step of length ``T`` gives the density ``sqrt(s^2 / T)``
+pooled residual variance ``s^2`` of a KF step of length ``T`` gives the density ``s sqrt(T)``
 -- what the filter sees at its rate, whatever the sensor does faster: a dithered ring-laser gyro's
 quantisation, white at the IMU rate, falls off at the KF rate.  The KF's Q is isotropic: the RMS
 over the axes.
@@ -69,58 +69,56 @@ def kalman_noise_for(log=None, *, fit_path=None, arw=None, vrw=None, vel_noise_m
                                   **kw)
 
 
-def _static_stretches(log, d: int, n_kf: int):
-    """(start, stop) KF-step index ranges of the static stretches of ``log``."""
+def _static_stretches_s(log, d: int, n_kf: int):
+    """``(start_s, end_s]`` of the stretches the filter treats as static: the KF steps flagged by
+    :func:`kfjax._cal_data.hold_flags` (the static segments of the metadata, else the steps
+    whose mean rate stays below 0.5 deg/s)."""
     from ._cal_data import hold_flags
 
     hold = hold_flags(log, d, n_kf) > 0.5
     edges = np.flatnonzero(np.diff(np.concatenate([[0], hold.astype(int), [0]])))
-    return list(zip(edges[::2], edges[1::2]))
+    t = np.asarray(log.t_s, np.float64)
+    return [(float(t[a * d] - log.dt_s), float(t[b * d - 1])) for a, b in zip(edges[::2], edges[1::2])
+            if b - a >= MIN_NOISE_STEPS]
 
 
 def white_noise_at_rate(logs, kf_rate_hz: float | None = 10.0) -> dict | None:
     """White-noise densities (per axis) that a KF at ``kf_rate_hz`` sees in the static stretches
-    of ``logs`` (one log or several of one IMU); None when no stretch has :data:`MIN_NOISE_STEPS`
-    KF steps.  Returns ``arw_deg_per_sqrt_h`` (3,), ``vrw_ug_per_sqrt_hz`` (3,), ``kf_rate_hz``
-    (the rate used), ``n_steps`` and ``n_stretches``.  See the module docstring."""
+    of ``logs`` (one log or several of one IMU; the stretches the filter holds static, of at least
+    :data:`MIN_NOISE_STEPS` KF steps; the statistics are
+    :func:`kfjax._static_detect.white_noise_estimate`'s, pooled over the logs by sample count).
+    None when no stretch qualifies.  Returns ``arw_deg_per_sqrt_h`` (3,), ``vrw_ug_per_sqrt_hz``
+    (3,), ``kf_rate_hz`` (the rate used), ``n_steps`` and ``n_stretches``."""
     from ._cal_data import kf_decimation_for, rate_used_hz
     from ._data import ImuLog
+    from ._errors import DataError
+    from ._static_detect import white_noise_estimate
 
     logs = [logs] if isinstance(logs, ImuLog) else list(logs)
     d = kf_decimation_for(logs[0].rate_hz, kf_rate_hz)
-    T = d * logs[0].dt_s
-    ss = np.zeros((2, 3))
-    dof = 0
+    var = np.zeros((2, 3))
     n_steps = n_str = 0
     for lg in logs:
         n_kf = lg.n_samples // d
-        if n_kf < MIN_NOISE_STEPS:
+        stretches = _static_stretches_s(lg, d, n_kf) if n_kf >= MIN_NOISE_STEPS else []
+        if not stretches:
             continue
-        dth, dv = lg.increments()
-        inc = np.stack([np.asarray(dth, np.float64)[: n_kf * d],
-                        np.asarray(dv, np.float64)[: n_kf * d]])
-        steps = inc.reshape(2, n_kf, d, 3).sum(axis=2)
-        for a, b in _static_stretches(lg, d, n_kf):
-            m = b - a
-            if m < MIN_NOISE_STEPS:
-                continue
-            y = steps[:, a:b]
-            if not np.all(np.isfinite(y)):  # left to the filter's own non-finite report
-                continue
-            tt = np.linspace(-1.0, 1.0, m)
-            A = np.stack([np.ones(m), tt], axis=1)
-            coef = np.linalg.lstsq(A, y.transpose(1, 0, 2).reshape(m, 6), rcond=None)[0]
-            r = y.transpose(1, 0, 2).reshape(m, 6) - A @ coef
-            ss += np.sum(r**2, axis=0).reshape(2, 3)
-            dof += m - 2
-            n_steps += m
-            n_str += 1
-    if dof <= 0:
+        try:
+            est = white_noise_estimate(lg, segments=stretches, rate_hz=lg.rate_hz / d)
+        except DataError:
+            continue
+        dens = np.array([est["arw_deg_per_sqrt_h"], est["vrw_ug_per_sqrt_hz"]])
+        if not np.all(np.isfinite(dens)):  # left to the filter's own non-finite report
+            continue
+        var += est["n_samples"] * dens**2
+        n_steps += est["n_samples"]
+        n_str += len(est["segments_used"])
+    if n_steps == 0:
         return None
-    dens = np.sqrt(ss / dof / T)
+    dens = np.sqrt(var / n_steps)
     return {
-        "arw_deg_per_sqrt_h": (dens[0] / DEG_PER_SQRT_H).tolist(),
-        "vrw_ug_per_sqrt_hz": (dens[1] / UG_PER_SQRT_HZ).tolist(),
+        "arw_deg_per_sqrt_h": dens[0].tolist(),
+        "vrw_ug_per_sqrt_hz": dens[1].tolist(),
         "kf_rate_hz": rate_used_hz(logs[0].rate_hz, d),
         "n_steps": int(n_steps),
         "n_stretches": int(n_str),

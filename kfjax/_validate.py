@@ -34,7 +34,14 @@ Checks, in order:
    that axis' largest |value|, where that value is beyond what a calibration log holds (accel
    > 1.5 g, gyro > 0.5 rad/s): the sensor clipped.
 
-"Too short to align" is checked by the alignment code, which knows the window it needs.
+7. segments (with the metadata, before the units): finite ``start_s < end_s``, kind "static" or
+   "rotation", inside the data; a static segment must hold at least ``MIN_STATIC_SEGMENT_S``
+   (1 s) and ``MIN_STATIC_SEGMENT_SAMPLES`` (10) samples, the least the alignment accepts
+   (:data:`kfjax._align.MIN_ALIGN_WINDOW_S`): "too short to align".
+
+The time checks hold on real, jittery stamps: a gap is an interval over 1.5 nominal periods, and
+the rate check compares the *mean* interval, so jitter of a few per cent of a period and
+non-integer rates (64.05 Hz) pass.  The alignment code still checks the window it is given.
 """
 
 from __future__ import annotations
@@ -54,6 +61,9 @@ RATE_TOLERANCE = 0.01
 UNIT_WINDOW_S = 10.0
 GYRO_MAX_MEDIAN_RAD_PER_S = 0.1
 SATURATION_RUN = 10
+#: Shortest static segment (s, samples) accepted: what the alignment needs at least.
+MIN_STATIC_SEGMENT_S = 1.0
+MIN_STATIC_SEGMENT_SAMPLES = 10
 SATURATION_MIN_ACCEL_M_PER_S2 = 1.5 * G0_M_PER_S2
 SATURATION_MIN_GYRO_RAD_PER_S = 0.5
 #: deg/s data read as rad/s are this many times too large.
@@ -177,20 +187,24 @@ def _check_time(log: ImuLog) -> None:
                         f"{float(log.rate_hz):g} Hz: fix --rate-hz or the time unit")
 
 
+def _row_norms(x: np.ndarray) -> np.ndarray:
+    """|x_k| of each row of an (N, 3) array (half the time of ``np.linalg.norm(x, axis=1)``)."""
+    return np.sqrt(np.einsum("ij,ij->i", x, x))
+
+
 def _window_means(x: np.ndarray, w: int) -> np.ndarray:
     n = (x.shape[0] // w) * w
     return x[:n].reshape(-1, w, x.shape[1]).mean(axis=1)
 
 
-def _check_units(log: ImuLog) -> None:
+def _check_units(log: ImuLog, omega: np.ndarray, f: np.ndarray) -> None:
     src = _src(log)
     dt = 1.0 / float(log.rate_hz)
     n = log.n_samples
-    omega, f = log.rates()
     # Medians of the per-sample norms: robust to rotations and pose changes (less than half of
     # a calibration log), used for the accelerometer and the gross gyro check.
-    f_med = float(np.median(np.linalg.norm(f, axis=1)))
-    om_med = float(np.median(np.linalg.norm(omega, axis=1)))
+    f_med = float(np.median(_row_norms(f)))
+    om_med = float(np.median(_row_norms(omega)))
     g = G0_M_PER_S2
     lab_g = "rad" if log.kind == "increment" else "rad/s"
     kind_fix = "re-import with the other --kind (rate/increment)"
@@ -256,9 +270,8 @@ def _longest_run_start(mask: np.ndarray, min_run: int) -> tuple[int, int] | None
     return int(starts[i]), int(lengths[i])
 
 
-def _check_saturation(log: ImuLog) -> None:
+def _check_saturation(log: ImuLog, omega: np.ndarray, f: np.ndarray) -> None:
     src = _src(log)
-    omega, f = log.rates()
     for name, arr, floor, unit in (("accel", f, SATURATION_MIN_ACCEL_M_PER_S2, "m/s^2"),
                                    ("gyro", omega, SATURATION_MIN_GYRO_RAD_PER_S, "rad/s")):
         absv = np.abs(arr)
@@ -287,8 +300,10 @@ def validate_log(log: ImuLog) -> ImuLog:
     _check_finite(log)
     _check_time(log)
     _check_segments(log)
-    _check_units(log)
-    _check_saturation(log)
+    with np.errstate(over="ignore", invalid="ignore"):  # absurd but finite values: no warnings
+        omega, f = log.rates()  # per-second values, computed once
+        _check_units(log, omega, f)
+        _check_saturation(log, omega, f)
     return log
 
 
@@ -311,3 +326,11 @@ def _check_segments(log: ImuLog) -> None:
         if b <= t0 or a >= t1:
             raise FormatError(f"{src}: segment {s.name!r} ({a:g}..{b:g} s) lies outside the data "
                               f"({t0:g}..{t1:g} s): fix the segment times (same clock as t_s)")
+        if s.kind == "static":
+            n_in = int(np.count_nonzero((log.t_s > a) & (log.t_s <= b)))
+            if (b - a) < MIN_STATIC_SEGMENT_S * (1 - 1e-9) or n_in < MIN_STATIC_SEGMENT_SAMPLES:
+                raise DataError(f"{src}: static segment {s.name!r} ({a:g}..{b:g} s) holds "
+                                f"{n_in} samples over {b - a:.6g} s: too short to align (at "
+                                f"least {MIN_STATIC_SEGMENT_S:g} s and "
+                                f"{MIN_STATIC_SEGMENT_SAMPLES} samples); fix the segment times "
+                                "or record a longer static position")

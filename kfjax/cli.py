@@ -11,6 +11,7 @@ exit with status 2; ``--debug`` shows the traceback instead.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import pkgutil
 import sys
@@ -24,6 +25,28 @@ def _enable_x64() -> None:
 
 # sub-commands that read no IMU log file (no --recover option)
 _NO_INPUT_FILE = {"demo", "simulate"}
+
+
+@contextlib.contextmanager
+def _kfjax_warnings_as_lines():
+    """Print each :class:`kfjax.KfjaxWarning` as one line ``kfjax: warning: <message>`` on
+    stderr (always, whatever the warning filters say); other warnings are shown as usual."""
+    import warnings
+
+    from ._errors import KfjaxWarning
+
+    shown = warnings.showwarning
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        if issubclass(category, KfjaxWarning):
+            print(f"kfjax: warning: {' '.join(str(message).split())}", file=sys.stderr)
+        else:
+            shown(message, category, filename, lineno, file, line)
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("always", KfjaxWarning)
+        warnings.showwarning = show
+        yield
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -45,48 +68,34 @@ def build_parser() -> argparse.ArgumentParser:
         module.register(sub)
     for name, cmd in sub.choices.items():
         if name not in _NO_INPUT_FILE:
-            cmd.add_argument("--recover", action="store_true",
-                             help="read a truncated or corrupted MCAP input anyway, keeping its "
-                                  "whole chunks before the damage (the loss is reported)")
+            for leaf in _leaf_parsers(cmd):  # `import mcap X --recover`, not `import --recover`
+                leaf.add_argument("--recover", action="store_true",
+                                  help="read a truncated or corrupted MCAP input anyway, keeping "
+                                       "its whole chunks before the damage (the loss is "
+                                       "reported)")
     return parser
 
 
-def _one_line_warnings():
-    """Show kfjax's own warnings as one line ``kfjax: warning: ...`` on stderr (others as usual)."""
-    import warnings
-
-    from ._errors import KfjaxWarning
-
-    shown = warnings.showwarning
-
-    def show(message, category, filename, lineno, file=None, line=None):
-        if issubclass(category, KfjaxWarning):
-            print(f"kfjax: warning: {' '.join(str(message).split())}", file=sys.stderr)
-        else:
-            shown(message, category, filename, lineno, file, line)
-
-    return show
+def _leaf_parsers(parser: argparse.ArgumentParser):
+    """``parser`` itself, or the innermost parsers of its sub-commands (``import mcap``)."""
+    subs = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
+    if not subs:
+        yield parser
+        return
+    for action in subs:
+        for child in dict.fromkeys(action.choices.values()):  # aliases once
+            yield from _leaf_parsers(child)
 
 
 def main(argv: list[str] | None = None) -> int:
-    import warnings
-
-    from ._errors import KfjaxWarning
+    from ._errors import KfjaxError
 
     parser = build_parser()
     args = parser.parse_args(argv)
     _enable_x64()
-    with warnings.catch_warnings():
-        warnings.simplefilter("always", KfjaxWarning)
-        warnings.showwarning = _one_line_warnings()
-        return _run(args)
-
-
-def _run(args) -> int:
-    from ._errors import KfjaxError
-
     try:
-        status = args.func(args)
+        with _kfjax_warnings_as_lines():
+            status = args.func(args)
     except KfjaxError as exc:
         if args.debug:
             raise
