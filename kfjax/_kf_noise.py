@@ -78,8 +78,8 @@ def _static_stretches_s(log, d: int, n_kf: int):
     hold = hold_flags(log, d, n_kf) > 0.5
     edges = np.flatnonzero(np.diff(np.concatenate([[0], hold.astype(int), [0]])))
     t = np.asarray(log.t_s, np.float64)
-    return [(float(t[a * d] - log.dt_s), float(t[b * d - 1])) for a, b in zip(edges[::2], edges[1::2])
-            if b - a >= MIN_NOISE_STEPS]
+    return [(float(t[a * d] - log.dt_s), float(t[b * d - 1]))
+            for a, b in zip(edges[::2], edges[1::2]) if b - a >= MIN_NOISE_STEPS]
 
 
 def white_noise_at_rate(logs, kf_rate_hz: float | None = 10.0) -> dict | None:
@@ -171,8 +171,8 @@ def choose_kalman_noise(logs=None, *, fit_path=None, arw=None, vrw=None,
     Sources, first that applies: ``arw`` **and** ``vrw`` given (``"options"``); an Allan fit
     ``fit_path`` (``"allan-fit"``, the quantisation rule of the module docstring at the KF rate);
     with ``use_truth`` a simulated log's truth (``"truth"``); the data's static stretches at the KF
-    rate (``"data"``, :func:`white_noise_at_rate`, floored at :data:`DATA_NOISE_FLOOR`); the :meth:`KalmanNoise.from_human` defaults
-    (``"default"``, with a warning, when the data hold no usable static stretch).  A single
+    rate (``"data"``, :func:`white_noise_at_rate`, floored at :data:`DATA_NOISE_FLOOR`); the
+    :meth:`KalmanNoise.from_human` defaults (``"default"``, with a warning, when the data hold no usable static stretch).  A single
     ``arw`` or ``vrw`` overrides that component of the chosen source.  The zero-velocity
     measurement noise is ``vel_noise_m_per_s`` at 100 Hz (density form): it is the tolerance of the
     zero-velocity assumption, not a sensor property, so it does not come from the data.
