@@ -1,6 +1,6 @@
-"""Importers for the IMU formats users have: PSINS ``.imu`` text and CSV.
+"""Importers for the IMU formats users have: PSINS ``.imu`` text, CSV and NumPy ``.npz``.
 
-Both return a validated :class:`ImuLog` (SI units, body axes RFU) and never modify the input file.
+(ROS 2 ``sensor_msgs/msg/Imu`` MCAP is in :mod:`kfjax._ros2`.)  All return a validated :class:`ImuLog` (SI units, body axes RFU) and never modify the input file.
 
 PSINS ``.imu`` (Gongmin Yan's PSINS toolbox, ``imufile.m``): lines starting with ``%`` are
 comments; then three header lines
@@ -22,13 +22,25 @@ rough guess, e.g. yaw -90.6 deg for ``lasergyro.imu``).  Body frame RFU, as PSIN
 CSV: one header row of column names, then numbers (``,`` ``;`` or tab separated).  The caller
 states the columns, the units and the sample kind; nothing is guessed silently except the column
 names when they are the common ``gyr_x``/``gyro_x``/``gx`` ... and ``acc_x``/``accel_x``/``ax``
-(the choice is reported in ``log.extra``).
+(the choice is reported in ``log.extra``).  Lines starting with ``#`` before the header row are
+comments; a comment line ``# kfjax-metadata: {JSON}`` (written by ``kfjax export csv``) supplies
+the site, the sample rate and the segments when the caller does not give them, and the units it
+states must agree with the caller's.
+
+NumPy ``.npz`` (read with ``np.load(allow_pickle=False)``: no pickled objects): arrays ``gyro`` and
+``accel`` of shape (N, 3) (required), ``t_s`` of shape (N,) (optional: without it
+``t_s[k] = (k + 1) / rate_hz``), and optional 0-d (scalar) entries ``rate_hz``, ``kind``
+("rate"/"increment"), ``latitude_deg``, ``longitude_deg``, ``height_m``, ``gyro_unit``,
+``accel_unit``, ``time_unit``, ``body_frame`` (the same names and values as the keyword arguments
+of :func:`import_npz`).  A keyword argument given together with a different file entry is an
+error (never a silent choice); other entries are ignored and listed in ``log.extra``.
 """
 
 from __future__ import annotations
 
 import csv
 import io
+import json
 import math
 import os
 import warnings
@@ -88,7 +100,32 @@ def to_rfu(vectors: np.ndarray, body_frame: str) -> np.ndarray:
     if key not in BODY_FRAME_TO_RFU:
         raise ConfigError(f"unknown body frame {body_frame!r}: use one of "
                           f"{', '.join(BODY_FRAME_TO_RFU)}")
-    return np.asarray(vectors, dtype=np.float64) @ BODY_FRAME_TO_RFU[key].T
+    return _signed_permutation(vectors, BODY_FRAME_TO_RFU[key])
+
+
+def _signed_permutation(vectors: np.ndarray, m: np.ndarray) -> np.ndarray:
+    """``vectors @ m.T`` for a signed permutation matrix ``m``, by indexing: exact, and an Inf
+    in one axis stays in that axis (a matrix product would spread NaN from ``Inf * 0``)."""
+    v = np.asarray(vectors, dtype=np.float64)
+    idx = np.argmax(np.abs(m), axis=1)
+    sign = m[np.arange(3), idx]
+    out = v[..., idx]
+    for axis in range(3):
+        if sign[axis] < 0:
+            out[..., axis] = -out[..., axis]
+    return out
+
+
+def from_rfu(vectors: np.ndarray, body_frame: str) -> np.ndarray:
+    """Rotate (N, 3) RFU body-axis vectors into ``body_frame`` (the inverse of :func:`to_rfu`).
+
+    The rotations are axis permutations with signs, so both directions are exact in float64.
+    """
+    key = str(body_frame).upper()
+    if key not in BODY_FRAME_TO_RFU:
+        raise ConfigError(f"unknown body frame {body_frame!r}: use one of "
+                          f"{', '.join(BODY_FRAME_TO_RFU)}")
+    return _signed_permutation(vectors, BODY_FRAME_TO_RFU[key].T)
 
 
 # ---------------------------------------------------------------------------------- PSINS
@@ -193,6 +230,49 @@ def import_psins(path: str | os.PathLike) -> ImuLog:
 
 # ------------------------------------------------------------------------------------ CSV
 
+#: Comment line prefix that carries kfjax's own metadata (JSON) in an exported CSV.
+CSV_METADATA_PREFIX = "# kfjax-metadata:"
+#: At most this many leading ``#`` lines are read as comments (hostile files are bounded).
+MAX_CSV_COMMENT_LINES = 1000
+_MAX_CSV_METADATA_CHARS = 1 << 20
+
+
+def _csv_file_metadata(comments: list[str], src: str) -> dict:
+    """The JSON object of a ``# kfjax-metadata:`` comment line ({} when there is none)."""
+    for line in comments:
+        if line.startswith(CSV_METADATA_PREFIX):
+            text = line[len(CSV_METADATA_PREFIX):].strip()
+            if len(text) > _MAX_CSV_METADATA_CHARS:
+                raise FormatError(f"{src}: the kfjax-metadata comment is {len(text)} characters "
+                                  f"(limit {_MAX_CSV_METADATA_CHARS}); delete that line")
+            try:
+                obj = json.loads(text)
+            except ValueError as exc:
+                raise FormatError(f"{src}: the kfjax-metadata comment is not valid JSON ({exc}); "
+                                  "delete that line or re-export the file") from None
+            if not isinstance(obj, dict):
+                raise FormatError(f"{src}: the kfjax-metadata comment is not a JSON object; "
+                                  "delete that line or re-export the file")
+            return obj
+    return {}
+
+
+def _meta_float(meta: dict, key: str, src: str, default: float | None = None) -> float:
+    v = meta.get(key, default)
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise FormatError(f"{src}: kfjax-metadata {key!r} = {v!r} is not a number; fix or delete "
+                          "that comment line")
+    return float(v)
+
+
+def _meta_segments(meta: dict, src: str) -> tuple[Segment, ...]:
+    raw = meta.get("segments", [])
+    try:
+        return tuple(Segment.from_dict(d) for d in raw)
+    except (TypeError, AttributeError) as exc:
+        raise FormatError(f"{src}: kfjax-metadata segments are malformed ({exc}); fix or delete "
+                          "that comment line") from None
+
 
 def _parse_columns(columns, names: list[str], src: str) -> tuple[list[str], list[str], str]:
     def pick(spec, what):
@@ -241,8 +321,8 @@ def import_csv(
     sample_kind: str | None = None,
     rate_hz: float | None = None,
     latitude_deg: float | None = None,
-    longitude_deg: float = 0.0,
-    height_m: float = 0.0,
+    longitude_deg: float | None = None,
+    height_m: float | None = None,
     time_column: str | None = None,
     time_unit: str = "s",
     body_frame: str = "RFU",
@@ -260,7 +340,9 @@ def import_csv(
       the units).
     - ``rate_hz``: nominal sample rate (Hz).  Required without a time column; with one it
       defaults to the time column's rate (mean interval over the samples without gaps).
-    - ``latitude_deg`` (required), ``longitude_deg``, ``height_m``: the static site.
+    - ``latitude_deg`` (required), ``longitude_deg``, ``height_m`` (default 0): the static
+      site.  ``None`` takes the value from a ``# kfjax-metadata:`` comment line when the file
+      has one (``kfjax export csv`` writes it), as for ``rate_hz``.
     - ``time_column``/``time_unit`` (``s``, ``ms``, ``us``, ``ns``): time stamps, taken as the end
       of each sample interval.  Without a time column ``t_s[k] = (k + 1) / rate_hz``.
     - ``body_frame``: the file's body axes, ``RFU``, ``FRD`` or ``FLU``; converted to RFU.
@@ -283,9 +365,6 @@ def import_csv(
         raise ConfigError(f"--kind {sample_kind} but the units {gyro_unit!r}/{accel_unit!r} are "
                           f"{g_kind} units: for rates use rad/s|deg/s|deg/h and m/s^2|g, for "
                           "increments rad|deg and m/s")
-    if latitude_deg is None:
-        raise FormatError(f"{src}: latitude is missing: the Earth-rate and gravity models need "
-                          "the site; give --latitude-deg (latitude_deg=...)")
     frame = str(body_frame).upper()
     if frame not in BODY_FRAME_TO_RFU:
         raise ConfigError(f"unknown body frame {body_frame!r}: use one of "
@@ -295,8 +374,13 @@ def import_csv(
 
     with open(path, newline="", encoding="utf-8", errors="replace") as f:
         first = f.readline()
+        comments: list[str] = []
+        while first.startswith("#") and len(comments) < MAX_CSV_COMMENT_LINES:
+            comments.append(first)
+            first = f.readline()
         if not first.strip():
             raise FormatError(f"{src}: CSV file is empty (no header row)")
+        file_meta = _csv_file_metadata(comments, src)
         if delimiter is None:
             counts = {d: first.count(d) for d in (",", ";", "\t")}
             delimiter = max(counts, key=counts.get)
@@ -323,6 +407,30 @@ def import_csv(
     if data.shape[0] == 0:
         raise DataError(f"{src}: CSV has a header but no samples (empty)")
 
+    from_file = []
+    for key, given, stated in (("gyro_unit", gyro_unit, file_meta.get("gyro_unit")),
+                               ("accel_unit", accel_unit, file_meta.get("accel_unit")),
+                               ("sample_kind", sample_kind, file_meta.get("sample_kind"))):
+        if stated is not None and stated != given:
+            raise ConfigError(f"{src}: its kfjax-metadata comment says {key} {stated!r} but "
+                              f"{given!r} was given: state the file's own units and kind")
+    if latitude_deg is None and file_meta.get("latitude_deg") is not None:
+        latitude_deg = _meta_float(file_meta, "latitude_deg", src)
+        from_file.append("latitude_deg")
+    if latitude_deg is None:
+        raise FormatError(f"{src}: latitude is missing: the Earth-rate and gravity models need "
+                          "the site; give --latitude-deg (latitude_deg=...)")
+    if longitude_deg is None:
+        longitude_deg = _meta_float(file_meta, "longitude_deg", src, 0.0)
+        from_file += ["longitude_deg"] if "longitude_deg" in file_meta else []
+    if height_m is None:
+        height_m = _meta_float(file_meta, "height_m", src, 0.0)
+        from_file += ["height_m"] if "height_m" in file_meta else []
+    if rate_hz is None and file_meta.get("rate_hz") is not None:
+        rate_hz = _meta_float(file_meta, "rate_hz", src)
+        from_file.append("rate_hz")
+    segments = _meta_segments(file_meta, src)
+
     gyro = to_rfu(data[:, 0:3] * g_fac, frame)
     accel = to_rfu(data[:, 3:6] * a_fac, frame)
     n = data.shape[0]
@@ -339,12 +447,12 @@ def import_csv(
             rate_hz = 1.0 / float(np.mean(d[ok]))
             rate_from = "time column"
         else:
-            rate_from = "given"
+            rate_from = "file metadata" if "rate_hz" in from_file else "given"
     else:
         if rate_hz is None:
             raise FormatError(f"{src}: no time column and no sample rate: give --rate-hz (or "
                               "--time-column)")
-        rate_from = "given"
+        rate_from = "file metadata" if "rate_hz" in from_file else "given"
     rate_hz = float(rate_hz)
     if not (math.isfinite(rate_hz) and rate_hz > 0):
         raise ConfigError(f"sample rate {rate_hz} Hz must be positive")
@@ -359,7 +467,210 @@ def import_csv(
         "csv_body_frame": frame,
         "rate_from": rate_from,
     }
+    if from_file:
+        extra["from_file_metadata"] = from_file
     log = ImuLog(t_s=t, gyro=gyro, accel=accel, kind=sample_kind, rate_hz=rate_hz,
                  latitude_rad=float(latitude_deg) * DEG, longitude_rad=float(longitude_deg) * DEG,
-                 height_m=float(height_m), source=src, body_frame="RFU", extra=extra)
+                 height_m=float(height_m), segments=segments, source=src, body_frame="RFU",
+                 extra=extra)
+    return validate_log(log)
+
+
+# ------------------------------------------------------------------------------------ NPZ
+
+#: Array entries of a ``.npz`` log and the shapes they need (N samples).
+NPZ_ARRAYS = {"t_s": "(N,)", "gyro": "(N, 3)", "accel": "(N, 3)"}
+#: Scalar (0-d) entries of a ``.npz`` log: name -> "number" or "text".
+NPZ_SCALARS = {"rate_hz": "number", "kind": "text", "latitude_deg": "number",
+               "longitude_deg": "number", "height_m": "number", "gyro_unit": "text",
+               "accel_unit": "text", "time_unit": "text", "body_frame": "text"}
+#: Largest ``.npz`` member a reader accepts (bytes, uncompressed); hostile sizes are bounded.
+MAX_NPZ_MEMBER_BYTES = 8 << 30
+
+
+def _npz_scalar(z, key: str, src: str):
+    a = z[key]
+    if a.shape != ():
+        raise FormatError(f"{src}: entry {key!r} has shape {a.shape}; it must be a scalar (0-d "
+                          f"array), e.g. np.savez(..., {key}=...)")
+    if NPZ_SCALARS[key] == "number":
+        if a.dtype.kind not in "iuf":
+            raise FormatError(f"{src}: entry {key!r} is {a.dtype} {a.item()!r}, not a number")
+        return float(a)
+    if a.dtype.kind not in "US":
+        raise FormatError(f"{src}: entry {key!r} is {a.dtype}, not text (e.g. {key}='...')")
+    v = a.item()
+    return v.decode("utf-8", "replace") if isinstance(v, bytes) else str(v)
+
+
+def import_npz(
+    path: str | os.PathLike,
+    *,
+    gyro_unit: str | None = None,
+    accel_unit: str | None = None,
+    sample_kind: str | None = None,
+    rate_hz: float | None = None,
+    latitude_deg: float | None = None,
+    longitude_deg: float | None = None,
+    height_m: float | None = None,
+    time_unit: str | None = None,
+    body_frame: str | None = None,
+) -> ImuLog:
+    """Read a NumPy ``.npz`` IMU log (entries in the module docstring) into a validated log.
+
+    Each keyword argument may instead be a scalar entry of the file (``kind`` for
+    ``sample_kind``); giving both with different values is a :class:`ConfigError`.
+
+    **Arguments:**
+
+    - ``gyro_unit`` / ``accel_unit`` (required, here or in the file): as :func:`import_csv`
+      (``rad/s``, ``deg/s``, ``deg/h``, ``rad``, ``deg``; ``m/s^2``, ``g``, ``m/s``).
+    - ``sample_kind``: ``"rate"`` or ``"increment"`` (default: from the units).
+    - ``rate_hz``: nominal rate, Hz (required without ``t_s``; with it, default the mean
+      interval of ``t_s`` over the samples without gaps).
+    - ``latitude_deg`` (required), ``longitude_deg``, ``height_m`` (default 0): the static site.
+    - ``time_unit``: unit of ``t_s`` (``s``, ``ms``, ``us``, ``ns``; default ``s``).
+    - ``body_frame``: ``RFU`` (default), ``FRD`` or ``FLU``; converted to RFU.
+
+    The file is read with ``np.load(allow_pickle=False)``: object arrays are refused.
+    """
+    import zipfile
+
+    path = Path(path)
+    src = str(path)
+    if not path.is_file():
+        raise FormatError(f"{src}: no such file")
+    try:
+        z = np.load(path, allow_pickle=False)
+    except (ValueError, OSError, EOFError, zipfile.BadZipFile) as exc:
+        raise FormatError(f"{src}: not a readable NumPy .npz file ({type(exc).__name__}: "
+                          f"{' '.join(str(exc).split())}); write it with np.savez") from None
+    if not isinstance(z, np.lib.npyio.NpzFile):
+        raise FormatError(f"{src}: a single .npy array, not an .npz archive of named arrays; "
+                          "write it with np.savez(path, t_s=..., gyro=..., accel=...)")
+    with z:
+        for info in z.zip.infolist():
+            if info.file_size > MAX_NPZ_MEMBER_BYTES:
+                raise FormatError(f"{src}: member {info.filename!r} is {info.file_size} bytes "
+                                  f"(limit {MAX_NPZ_MEMBER_BYTES}); the file is hostile or "
+                                  "corrupted")
+        keys = set(z.files)
+        missing = [k for k in ("gyro", "accel") if k not in keys]
+        if missing:
+            raise FormatError(f"{src}: .npz lacks {' and '.join(map(repr, missing))} (it has "
+                              f"{sorted(keys)}); save gyro=(N, 3) and accel=(N, 3) arrays "
+                              "[+ t_s=(N,)]")
+        try:
+            arrays = {k: z[k] for k in NPZ_ARRAYS if k in keys}
+            stated = {k: _npz_scalar(z, k, src) for k in NPZ_SCALARS if k in keys}
+        except ValueError as exc:  # object arrays with allow_pickle=False, bad headers
+            raise FormatError(f"{src}: an entry cannot be read without pickle ({exc}); store "
+                              "plain numeric arrays and scalars (no object arrays)") from None
+        except (OSError, EOFError, zipfile.BadZipFile) as exc:
+            raise FormatError(f"{src}: .npz archive is corrupted ({type(exc).__name__}: "
+                              f"{' '.join(str(exc).split())})") from None
+    ignored = sorted(keys - set(NPZ_ARRAYS) - set(NPZ_SCALARS))
+
+    def choose(name: str, entry: str, given):
+        if entry in stated:
+            if given is not None and given != stated[entry]:
+                raise ConfigError(f"{src}: {name}={given!r} was given but the file's entry "
+                                  f"{entry!r} is {stated[entry]!r}: drop the option or fix the "
+                                  "file")
+            return stated[entry]
+        return given
+
+    gyro_unit = choose("gyro_unit", "gyro_unit", gyro_unit)
+    accel_unit = choose("accel_unit", "accel_unit", accel_unit)
+    sample_kind = choose("sample_kind", "kind", sample_kind)
+    rate_hz = choose("rate_hz", "rate_hz", None if rate_hz is None else float(rate_hz))
+    latitude_deg = choose("latitude_deg", "latitude_deg",
+                          None if latitude_deg is None else float(latitude_deg))
+    longitude_deg = choose("longitude_deg", "longitude_deg",
+                           None if longitude_deg is None else float(longitude_deg))
+    height_m = choose("height_m", "height_m", None if height_m is None else float(height_m))
+    time_unit = choose("time_unit", "time_unit", time_unit) or "s"
+    body_frame = choose("body_frame", "body_frame", body_frame) or "RFU"
+    if gyro_unit is None or accel_unit is None:
+        raise ConfigError(f"{src}: the units are not stated: give --gyro-unit and --accel-unit "
+                          "(or store gyro_unit='rad/s', accel_unit='m/s^2' entries)")
+    g_fac, g_kind = _unit(GYRO_UNITS, gyro_unit, "gyro")
+    a_fac, a_kind = _unit(ACCEL_UNITS, accel_unit, "accel")
+    if g_kind != a_kind:
+        raise ConfigError(f"gyro unit {gyro_unit!r} is a {g_kind} unit but accel unit "
+                          f"{accel_unit!r} is a {a_kind} unit: give matching units")
+    sample_kind = sample_kind or g_kind
+    if sample_kind not in ("rate", "increment"):
+        raise ConfigError(f"{src}: sample kind {sample_kind!r}: use 'rate' or 'increment'")
+    if sample_kind != g_kind:
+        raise ConfigError(f"{src}: kind {sample_kind} but the units {gyro_unit!r}/{accel_unit!r} "
+                          f"are {g_kind} units")
+    if latitude_deg is None:
+        raise FormatError(f"{src}: latitude is missing: the Earth-rate and gravity models need "
+                          "the site; give --latitude-deg (or a latitude_deg entry)")
+    if time_unit not in TIME_UNITS:
+        raise ConfigError(f"unknown time unit {time_unit!r}: use one of {', '.join(TIME_UNITS)}")
+    frame = str(body_frame).upper()
+    if frame not in BODY_FRAME_TO_RFU:
+        raise ConfigError(f"unknown body frame {body_frame!r}: use one of "
+                          f"{', '.join(BODY_FRAME_TO_RFU)}")
+
+    for k, a in arrays.items():
+        if a.dtype.kind not in "iuf":
+            raise FormatError(f"{src}: entry {k!r} is {a.dtype}, not numbers; store float64")
+    gyro, accel = arrays["gyro"], arrays["accel"]
+    n = gyro.shape[0] if gyro.ndim == 2 else -1
+    for k in ("gyro", "accel"):
+        if arrays[k].ndim != 2 or arrays[k].shape[1] != 3:
+            raise FormatError(f"{src}: entry {k!r} has shape {arrays[k].shape}, expected (N, 3) "
+                              "(one row per sample, axes x, y, z)")
+    if accel.shape[0] != n:
+        raise FormatError(f"{src}: gyro has {n} rows but accel has {accel.shape[0]}; both need "
+                          "one row per sample")
+    if n == 0:
+        raise DataError(f"{src}: .npz log has no samples (empty gyro and accel)")
+    if "t_s" in arrays:
+        t = arrays["t_s"]
+        if t.shape != (n,):
+            raise FormatError(f"{src}: entry 't_s' has shape {t.shape}, expected ({n},) to match "
+                              "gyro and accel")
+        t = t.astype(np.float64) * TIME_UNITS[time_unit]
+        if rate_hz is None:
+            d = np.diff(t)
+            good = np.isfinite(d) & (d > 0)
+            if n < 2 or not good.any():
+                raise FormatError(f"{src}: cannot infer the sample rate from t_s: give --rate-hz")
+            med = float(np.median(d[good]))
+            rate_hz = 1.0 / float(np.mean(d[good & (d < 1.5 * med)]))
+            rate_from = "t_s"
+        else:
+            rate_from = "file entry" if "rate_hz" in stated else "given"
+    else:
+        if rate_hz is None:
+            raise FormatError(f"{src}: no t_s entry and no sample rate: give --rate-hz (or store "
+                              "t_s or rate_hz)")
+        rate_from = "file entry" if "rate_hz" in stated else "given"
+    rate_hz = float(rate_hz)
+    if not (math.isfinite(rate_hz) and rate_hz > 0):
+        raise ConfigError(f"sample rate {rate_hz} Hz must be positive")
+    if "t_s" not in arrays:
+        t = np.arange(1, n + 1, dtype=np.float64) / rate_hz
+    extra = {
+        "importer": "npz",
+        "source_file": path.name,
+        "npz_units": {"gyro": gyro_unit, "accel": accel_unit, "time": time_unit},
+        "npz_body_frame": frame,
+        "npz_entries_used": sorted(set(arrays) | set(stated)),
+        "rate_from": rate_from,
+    }
+    if ignored:
+        extra["npz_entries_ignored"] = ignored
+    gyro = gyro.astype(np.float64) * g_fac if g_fac != 1.0 else gyro.astype(np.float64)
+    accel = accel.astype(np.float64) * a_fac if a_fac != 1.0 else accel.astype(np.float64)
+    log = ImuLog(t_s=np.ascontiguousarray(t, dtype=np.float64),
+                 gyro=np.ascontiguousarray(to_rfu(gyro, frame)),
+                 accel=np.ascontiguousarray(to_rfu(accel, frame)), kind=sample_kind,
+                 rate_hz=rate_hz, latitude_rad=float(latitude_deg) * DEG,
+                 longitude_rad=float(longitude_deg or 0.0) * DEG, height_m=float(height_m or 0.0),
+                 source=src, body_frame="RFU", extra=extra)
     return validate_log(log)

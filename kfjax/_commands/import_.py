@@ -1,11 +1,15 @@
-"""``kfjax import``: convert PSINS ``.imu`` or CSV logs into native kfjax MCAP, or check one.
+"""``kfjax import``: convert PSINS ``.imu``, CSV, NumPy ``.npz`` or ROS 2 Imu MCAP logs into
+native kfjax MCAP, or check a native file.
 
 ::
 
     kfjax import psins IN.imu --out OUT.mcap
     kfjax import csv IN.csv --out OUT.mcap --gyro-columns gx,gy,gz --accel-columns ax,ay,az \\
         --gyro-unit deg/s --accel-unit m/s^2 --kind rate --rate-hz 100 --latitude-deg 34.2
+    kfjax import npz IN.npz --out OUT.mcap [--gyro-unit rad/s --accel-unit m/s^2 ...]
+    kfjax import ros2 IN.mcap --out OUT.mcap --body-frame FLU --latitude-deg 34.2 [--topic /imu]
     kfjax import mcap IN.mcap [--out OUT.mcap]     # validate (and rewrite) a native file
+    kfjax import imucal ...                        # see kfjax/_commands/_import_imucal.py
 
 Every input goes through the one validation (:func:`kfjax._validate.validate_log`); the output is
 written atomically and a one-line summary is printed.
@@ -85,6 +89,38 @@ def run_csv(args) -> int:
     return _write(args, log, out)
 
 
+def run_npz(args) -> int:
+    from .._importers import import_npz
+
+    out = _out_path(args.out)
+    log = import_npz(
+        args.input, gyro_unit=args.gyro_unit, accel_unit=args.accel_unit, sample_kind=args.kind,
+        rate_hz=args.rate_hz, latitude_deg=args.latitude_deg, longitude_deg=args.longitude_deg,
+        height_m=args.height_m, time_unit=args.time_unit, body_frame=args.body_frame,
+    )
+    return _write(args, log, out)
+
+
+def run_ros2(args) -> int:
+    from .._ros2 import import_ros2
+
+    out = _out_path(args.out)
+    log = import_ros2(
+        args.input, body_frame=args.body_frame, topic=args.topic, latitude_deg=args.latitude_deg,
+        longitude_deg=args.longitude_deg, height_m=args.height_m, rate_hz=args.rate_hz,
+        time_source=args.time_source,
+    )
+    return _write(args, log, out)
+
+
+def _site_options(p: argparse.ArgumentParser, latitude_help: str) -> None:
+    p.add_argument("--latitude-deg", type=float, metavar="L", help=latitude_help)
+    p.add_argument("--longitude-deg", type=float, default=None, metavar="L",
+                   help="site longitude, deg (default: from the file, else 0)")
+    p.add_argument("--height-m", type=float, default=None, metavar="H",
+                   help="site height above the ellipsoid, m (default: from the file, else 0)")
+
+
 def run_mcap(args) -> int:
     from ._common import load_input
 
@@ -102,7 +138,8 @@ def _common(p: argparse.ArgumentParser, out_required: bool = True) -> None:
 def register(subparsers) -> None:
     p = subparsers.add_parser(
         "import",
-        help="convert PSINS .imu or CSV logs to native kfjax MCAP (or check an MCAP file)",
+        help="convert PSINS .imu, CSV, .npz or ROS 2 Imu MCAP logs to native kfjax MCAP (or "
+        "check a native MCAP file)",
         description="Convert an IMU log into a native kfjax MCAP file (float64 sample blocks plus "
         "dataset metadata), validating it on the way.",
         epilog=_EPILOG,
@@ -141,15 +178,68 @@ def register(subparsers) -> None:
                     help="unit of the time column (default s)")
     cs.add_argument("--rate-hz", type=float, metavar="R",
                     help="nominal sample rate, Hz (required without --time-column)")
-    cs.add_argument("--latitude-deg", type=float, metavar="L", help="site latitude, deg "
-                    "(required)")
-    cs.add_argument("--longitude-deg", type=float, default=0.0, metavar="L",
-                    help="site longitude, deg (default 0)")
-    cs.add_argument("--height-m", type=float, default=0.0, metavar="H",
-                    help="site height above the ellipsoid, m (default 0)")
+    _site_options(cs, "site latitude, deg (required unless the file's '# kfjax-metadata:' "
+                  "comment line, written by `kfjax export csv`, has it)")
     cs.add_argument("--body-frame", choices=list(BODY_FRAME_TO_RFU), default="RFU",
                     help="the file's body axes; converted to RFU (default RFU)")
     cs.set_defaults(func=run_csv)
+
+    nz = sub.add_parser(
+        "npz", help="NumPy .npz with gyro, accel (N, 3) [+ t_s (N,)] arrays",
+        description="Import a NumPy .npz archive (np.load with allow_pickle=False): arrays "
+        "'gyro' and 'accel' of shape (N, 3), optional 't_s' (N,); optional scalar entries "
+        "rate_hz, kind, latitude_deg, longitude_deg, height_m, gyro_unit, accel_unit, "
+        "time_unit, body_frame stand in for the options of the same meaning (an option that "
+        "contradicts an entry is an error).", epilog=_EPILOG)
+    nz.add_argument("input", metavar="IN.npz", help=".npz file")
+    _common(nz)
+    nz.add_argument("--gyro-unit", choices=list(GYRO_UNITS), default=None,
+                    help="rad/s, deg/s, deg/h (rates) or rad, deg (increments); required unless "
+                    "the file has a gyro_unit entry")
+    nz.add_argument("--accel-unit", choices=list(ACCEL_UNITS), default=None,
+                    help=f"m/s^2, g (rates; g = {G0_M_PER_S2} m/s^2) or m/s (increments); "
+                    "required unless the file has an accel_unit entry")
+    nz.add_argument("--kind", choices=["rate", "increment"], default=None,
+                    help="sample kind (default: the 'kind' entry, else from the units)")
+    nz.add_argument("--time-unit", choices=list(TIME_UNITS), default=None,
+                    help="unit of t_s (default: the 'time_unit' entry, else s)")
+    nz.add_argument("--rate-hz", type=float, metavar="R",
+                    help="nominal sample rate, Hz (required without t_s or a rate_hz entry)")
+    _site_options(nz, "site latitude, deg (required unless the file has a latitude_deg entry)")
+    nz.add_argument("--body-frame", choices=list(BODY_FRAME_TO_RFU), default=None,
+                    help="the arrays' body axes; converted to RFU (default: the 'body_frame' "
+                    "entry, else RFU)")
+    nz.set_defaults(func=run_npz)
+
+    rs = sub.add_parser(
+        "ros2", help="ROS 2 sensor_msgs/msg/Imu MCAP (CDR) from other tools",
+        description="Import sensor_msgs/msg/Imu messages (ros2msg schema, CDR) from a ROS 2 MCAP "
+        "file (rosbag2, Foxglove, `kfjax export ros2`).  Time is header.stamp (or the MCAP log "
+        "time with --time-source log_time); the rate is the median stamp interval unless "
+        "--rate-hz is given; orientation is ignored; a message whose angular_velocity or "
+        "linear_acceleration covariance[0] is -1 (field absent) is refused.", epilog=_EPILOG)
+    rs.add_argument("input", metavar="IN.mcap", help="ROS 2 MCAP file")
+    _common(rs)
+    rs.add_argument("--topic", metavar="T",
+                    help="the sensor_msgs/msg/Imu topic to read (default: the only one; an "
+                    "error lists them when there are several)")
+    rs.add_argument("--body-frame", required=True, choices=list(BODY_FRAME_TO_RFU),
+                    help="the messages' body axes, converted to kfjax's RFU (required: ROS "
+                    "REP-103 is FLU = x forward, y left, z up, but many drivers publish FRD or "
+                    "chip axes; `kfjax export ros2` writes FLU unless told otherwise)")
+    rs.add_argument("--time-source", choices=["header", "log_time"], default="header",
+                    help="sample time: header.stamp (default) or the MCAP log time (for "
+                    "publishers that leave the stamp unset)")
+    rs.add_argument("--rate-hz", type=float, metavar="R",
+                    help="nominal sample rate, Hz (default: 1 / median stamp interval, or the "
+                    "rate a kfjax export recorded)")
+    _site_options(rs, "site latitude, deg (required: Imu messages carry no site; a file "
+                  "written by `kfjax export ros2` carries it)")
+    rs.set_defaults(func=run_ros2)
+
+    from . import _import_imucal
+
+    _import_imucal.register(sub)
 
     mc = sub.add_parser(
         "mcap", help="check a native kfjax MCAP file (and optionally rewrite it)",
