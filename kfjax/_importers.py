@@ -1,6 +1,7 @@
 """Importers for the IMU formats users have: PSINS ``.imu`` text, CSV and NumPy ``.npz``.
 
-(ROS 2 ``sensor_msgs/msg/Imu`` MCAP is in :mod:`kfjax._ros2`.)  All return a validated :class:`ImuLog` (SI units, body axes RFU) and never modify the input file.
+(ROS 2 ``sensor_msgs/msg/Imu`` MCAP is in :mod:`kfjax._ros2`.)  All return a validated
+:class:`ImuLog` (SI units, body axes RFU) and never modify the input file.
 
 PSINS ``.imu`` (Gongmin Yan's PSINS toolbox, ``imufile.m``): lines starting with ``%`` are
 comments; then three header lines
@@ -503,6 +504,32 @@ def _npz_scalar(z, key: str, src: str):
     return v.decode("utf-8", "replace") if isinstance(v, bytes) else str(v)
 
 
+def _npz_read(z, src: str):
+    """(arrays, scalar entries, all names) of an open :class:`NpzFile`, sizes bounded."""
+    import zipfile
+
+    for info in z.zip.infolist():
+        if info.file_size > MAX_NPZ_MEMBER_BYTES:
+            raise FormatError(f"{src}: member {info.filename!r} is {info.file_size} bytes "
+                              f"(limit {MAX_NPZ_MEMBER_BYTES}); the file is hostile or corrupted")
+    keys = set(z.files)
+    missing = [k for k in ("gyro", "accel") if k not in keys]
+    if missing:
+        raise FormatError(f"{src}: .npz lacks {' and '.join(map(repr, missing))} (it has "
+                          f"{sorted(keys)}); save gyro=(N, 3) and accel=(N, 3) arrays "
+                          "[+ t_s=(N,)]")
+    try:
+        arrays = {k: z[k] for k in NPZ_ARRAYS if k in keys}
+        stated = {k: _npz_scalar(z, k, src) for k in NPZ_SCALARS if k in keys}
+    except ValueError as exc:  # object arrays with allow_pickle=False, bad headers
+        raise FormatError(f"{src}: an entry cannot be read without pickle ({exc}); store "
+                          "plain numeric arrays and scalars (no object arrays)") from None
+    except (OSError, EOFError, zipfile.BadZipFile) as exc:
+        raise FormatError(f"{src}: .npz archive is corrupted ({type(exc).__name__}: "
+                          f"{' '.join(str(exc).split())})") from None
+    return arrays, stated, keys
+
+
 def import_npz(
     path: str | os.PathLike,
     *,
@@ -540,35 +567,18 @@ def import_npz(
     src = str(path)
     if not path.is_file():
         raise FormatError(f"{src}: no such file")
-    try:
-        z = np.load(path, allow_pickle=False)
-    except (ValueError, OSError, EOFError, zipfile.BadZipFile) as exc:
-        raise FormatError(f"{src}: not a readable NumPy .npz file ({type(exc).__name__}: "
-                          f"{' '.join(str(exc).split())}); write it with np.savez") from None
-    if not isinstance(z, np.lib.npyio.NpzFile):
-        raise FormatError(f"{src}: a single .npy array, not an .npz archive of named arrays; "
-                          "write it with np.savez(path, t_s=..., gyro=..., accel=...)")
-    with z:
-        for info in z.zip.infolist():
-            if info.file_size > MAX_NPZ_MEMBER_BYTES:
-                raise FormatError(f"{src}: member {info.filename!r} is {info.file_size} bytes "
-                                  f"(limit {MAX_NPZ_MEMBER_BYTES}); the file is hostile or "
-                                  "corrupted")
-        keys = set(z.files)
-        missing = [k for k in ("gyro", "accel") if k not in keys]
-        if missing:
-            raise FormatError(f"{src}: .npz lacks {' and '.join(map(repr, missing))} (it has "
-                              f"{sorted(keys)}); save gyro=(N, 3) and accel=(N, 3) arrays "
-                              "[+ t_s=(N,)]")
+    with open(path, "rb") as fh:  # np.load leaks its own handle on a broken archive
         try:
-            arrays = {k: z[k] for k in NPZ_ARRAYS if k in keys}
-            stated = {k: _npz_scalar(z, k, src) for k in NPZ_SCALARS if k in keys}
-        except ValueError as exc:  # object arrays with allow_pickle=False, bad headers
-            raise FormatError(f"{src}: an entry cannot be read without pickle ({exc}); store "
-                              "plain numeric arrays and scalars (no object arrays)") from None
-        except (OSError, EOFError, zipfile.BadZipFile) as exc:
-            raise FormatError(f"{src}: .npz archive is corrupted ({type(exc).__name__}: "
-                              f"{' '.join(str(exc).split())})") from None
+            z = np.load(fh, allow_pickle=False)
+        except (ValueError, OSError, EOFError, zipfile.BadZipFile) as exc:
+            raise FormatError(f"{src}: not a readable NumPy .npz file ({type(exc).__name__}: "
+                              f"{' '.join(str(exc).split())}); write it with np.savez") from None
+        if not isinstance(z, np.lib.npyio.NpzFile):
+            raise FormatError(f"{src}: a single .npy array, not an .npz archive of named "
+                              "arrays; write it with np.savez(path, t_s=..., gyro=..., "
+                              "accel=...)")
+        with z:
+            arrays, stated, keys = _npz_read(z, src)
     ignored = sorted(keys - set(NPZ_ARRAYS) - set(NPZ_SCALARS))
 
     def choose(name: str, entry: str, given):

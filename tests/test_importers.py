@@ -317,3 +317,80 @@ def test_cli_help(capsys):
             cli.main(argv)
         assert info.value.code == 0
         assert "usage: kfjax import" in capsys.readouterr().out
+
+
+# --------------------------------------------------------------------------------- NPZ
+
+
+def test_npz_entries_units_frames_and_options(tmp_path):
+    from kfjax._importers import import_npz
+
+    t, g, a = _static_rfu()
+    frd = lambda x: np.column_stack([x[:, 1], x[:, 0], -x[:, 2]])  # noqa: E731
+    p = tmp_path / "x.npz"
+    np.savez(p, t_ms=t * 1e3, gyro=frd(g) * 180.0 / math.pi, accel=frd(a), rate_hz=100.0,
+             kind="rate", latitude_deg=34.0, body_frame="FRD", gyro_unit="deg/s",
+             accel_unit="m/s^2", notes="ignored")
+    # no t_s entry ('t_ms' is not a documented name): stamps from the rate, (k + 1) / rate
+    log = import_npz(p)
+    np.testing.assert_allclose(log.gyro, g, rtol=1e-15)
+    assert np.array_equal(log.accel, a) and log.accel[:, 2].mean() > 9.7
+    assert np.array_equal(log.t_s, np.arange(1, 3001) / 100.0)
+    assert log.extra["npz_entries_ignored"] == ["notes", "t_ms"]
+    assert log.extra["rate_from"] == "file entry"
+    # options stand in for missing entries; t_s in ms; rate from t_s
+    q = tmp_path / "y.npz"
+    np.savez(q, t_s=t * 1e3, gyro=g, accel=a)
+    log = import_npz(q, gyro_unit="rad/s", accel_unit="m/s^2", latitude_deg=34.0, time_unit="ms")
+    np.testing.assert_allclose(log.t_s, t, rtol=1e-15)
+    assert log.rate_hz == pytest.approx(100.0, rel=1e-9) and log.extra["rate_from"] == "t_s"
+    # an option that contradicts an entry is an error, an agreeing one is fine
+    with pytest.raises(ConfigError, match="latitude_deg=35.0 was given but the file's entry"):
+        import_npz(p, latitude_deg=35.0)
+    assert import_npz(p, latitude_deg=34.0, body_frame="FRD").n_samples == 3000
+
+
+def test_npz_bad_files(tmp_path, capsys):
+    from kfjax._importers import import_npz
+
+    t, g, a = _static_rfu(n=500)
+    opts = dict(gyro_unit="rad/s", accel_unit="m/s^2", latitude_deg=34.0, rate_hz=100.0)
+    p = tmp_path / "b.npz"
+    np.savez(p, gyro=g)
+    with pytest.raises(FormatError, match="lacks 'accel'"):
+        import_npz(p, **opts)
+    np.savez(p, gyro=g[:, :2], accel=a)
+    with pytest.raises(FormatError, match=r"'gyro' has shape \(500, 2\), expected \(N, 3\)"):
+        import_npz(p, **opts)
+    np.savez(p, gyro=g, accel=a[:-1])
+    with pytest.raises(FormatError, match="gyro has 500 rows but accel has 499"):
+        import_npz(p, **opts)
+    np.savez(p, gyro=g, accel=a, t_s=t[:10])
+    with pytest.raises(FormatError, match=r"'t_s' has shape \(10,\), expected \(500,\)"):
+        import_npz(p, **opts)
+    np.savez(p, gyro=g, accel=a, rate_hz=np.array([100.0, 200.0]))
+    with pytest.raises(FormatError, match="must be a scalar"):
+        import_npz(p, gyro_unit="rad/s", accel_unit="m/s^2", latitude_deg=34.0)
+    np.savez(p, gyro=np.array([[object()] * 3] * 5, dtype=object), accel=a)
+    with pytest.raises(FormatError, match="without pickle"):
+        import_npz(p, **opts)
+    np.savez(p, gyro=g, accel=a)
+    with pytest.raises(ConfigError, match="--gyro-unit and --accel-unit"):
+        import_npz(p, latitude_deg=34.0, rate_hz=100.0)
+    with pytest.raises(FormatError, match="latitude is missing"):
+        import_npz(p, gyro_unit="rad/s", accel_unit="m/s^2", rate_hz=100.0)
+    g2 = g.copy()
+    g2[7, 1] = np.nan
+    np.savez(p, gyro=g2, accel=a)
+    with pytest.raises(DataError, match="gyro sample 7"):
+        import_npz(p, **opts)
+    np.save(tmp_path / "single.npy", g)
+    (tmp_path / "single.npz").write_bytes((tmp_path / "single.npy").read_bytes())
+    with pytest.raises(FormatError, match="not an .npz archive"):
+        import_npz(tmp_path / "single.npz", **opts)
+    junk = tmp_path / "junk.npz"
+    junk.write_bytes(b"PK\x03\x04 broken zip")
+    _cli_error(capsys, ["import", "npz", str(junk), "--out", str(tmp_path / "o.mcap"),
+                        "--gyro-unit", "rad/s", "--accel-unit", "m/s^2", "--latitude-deg", "34",
+                        "--rate-hz", "100"], "junk.npz", "not a readable NumPy .npz")
+    assert not (tmp_path / "o.mcap").exists()
