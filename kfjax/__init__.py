@@ -94,6 +94,13 @@ from ._kf_noise import choose_kalman_noise as choose_kalman_noise
 from ._kf_noise import white_noise_at_rate as white_noise_at_rate
 from ._validate import validate_log as validate_log
 
+# importers and exporters for other tools (CSV, NumPy .npz, ROS 2 sensor_msgs/msg/Imu MCAP)
+from ._exporters import export_csv as export_csv
+from ._exporters import export_npz as export_npz
+from ._importers import import_npz as import_npz
+from ._ros2 import export_ros2 as export_ros2
+from ._ros2 import import_ros2 as import_ros2
+
 try:
     __version__ = version("kfjax")
 except PackageNotFoundError:  # pragma: no cover - running from a source tree

@@ -312,8 +312,13 @@ def import_ros2(
         raise DataError(f"{src}: topic {topic} has no messages (empty)")
 
     factory = DecoderFactory()
-    decoders = {cid: factory.decoder_for(MESSAGE_ENCODING, schemas[channels[cid].schema_id])
-                for cid in ids}
+    try:
+        decoders = {cid: factory.decoder_for(MESSAGE_ENCODING, schemas[channels[cid].schema_id])
+                    for cid in ids}
+    except Exception as exc:  # noqa: BLE001  (the ros2msg parser raises several kinds)
+        raise FormatError(f"{src}: topic {topic}: its {IMU_TYPE} schema text cannot be parsed "
+                          f"as a ros2msg definition ({_one_line(exc)}); the file is corrupted "
+                          "or was written with a broken definition") from None
     stamp_ns = [0] * n
     log_ns = [0] * n
     gyro = np.empty((n, 3), dtype=np.float64)

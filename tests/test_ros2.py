@@ -352,3 +352,52 @@ def test_help_mentions_rep103(capsys):
             cli.main(argv)
         assert info.value.code == 0
         assert "usage: kfjax" in capsys.readouterr().out
+
+
+def test_corrupted_export_is_refused(tmp_path, capsys):
+    out = tmp_path / "r.mcap"
+    export_ros2(out, _rfu_log(n=400))
+    data = bytearray(out.read_bytes())
+    for offset in (len(data) // 3, len(data) // 2):
+        bad = bytearray(data)
+        bad[offset] ^= 0x10
+        p = tmp_path / f"flip{offset}.mcap"
+        p.write_bytes(bytes(bad))
+        with pytest.raises(FormatError, match="corrupted|truncated"):
+            import_ros2(p, body_frame="FLU")
+    assert cli.main(["import", "ros2", str(out), "--out", str(tmp_path / "ok.mcap"),
+                     "--body-frame", "FLU"]) == 0
+    capsys.readouterr()
+
+
+def test_undecodable_message_is_a_format_error(tmp_path, capsys):
+    from mcap.writer import Writer as McapWriter
+
+    good = TS.serialize_cdr(_imu_msg(1, 0, [0.0, 0.0, 0.0], [0.0, 0.0, 9.8]), IMU_TYPE)
+    p = tmp_path / "short.mcap"
+    with open(p, "wb") as f:
+        w = McapWriter(f)
+        w.start(profile="ros2", library="test")
+        sid = w.register_schema(IMU_TYPE, "ros2msg", IMU_MSGDEF.encode())
+        cid = w.register_channel("/imu", "cdr", sid)
+        w.add_message(cid, log_time=1, publish_time=1, data=good)
+        w.add_message(cid, log_time=2, publish_time=2, data=good[:40])  # cut short
+        w.finish()
+    _cli_error(capsys, ["import", "ros2", str(p), "--out", str(tmp_path / "o.mcap"),
+                        "--body-frame", "FLU", "--latitude-deg", "34"], "message 1",
+               "cannot decode it as sensor_msgs/msg/Imu")
+
+
+def test_broken_schema_text_is_a_format_error(tmp_path):
+    from mcap.writer import Writer as McapWriter
+
+    p = tmp_path / "schema.mcap"
+    with open(p, "wb") as f:
+        w = McapWriter(f)
+        w.start(profile="ros2", library="test")
+        sid = w.register_schema(IMU_TYPE, "ros2msg", b"this is not ~ a message definition\n")
+        cid = w.register_channel("/imu", "cdr", sid)
+        w.add_message(cid, log_time=1, publish_time=1, data=b"\x00\x01\x00\x00" + bytes(40))
+        w.finish()
+    with pytest.raises(FormatError, match="schema text cannot be parsed"):
+        import_ros2(p, body_frame="FLU", latitude_deg=34.0)
