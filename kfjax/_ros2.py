@@ -48,6 +48,7 @@ import json
 import math
 import os
 import struct
+import warnings
 from fractions import Fraction
 from pathlib import Path
 from typing import Any
@@ -130,8 +131,11 @@ def _frame(body_frame: str | None, what: str) -> str:
 # ------------------------------------------------------------------------------------ reading
 
 
-def _scan(path: Path, src: str):
-    """One CRC-validated pass in file order: (schemas, channels, messages by channel, metadata)."""
+def _scan(path: Path, src: str, recover: bool = False):
+    """One CRC-validated pass in file order: (schemas, channels, messages by channel, metadata,
+    damage).  ``damage`` is None, or (with ``recover``) what stopped the pass: the messages kept
+    are those of the whole chunks before it (a chunk's records are handled only after its CRC
+    check)."""
     import zstandard
     from mcap.exceptions import McapError
     from mcap.records import Channel, Chunk, Footer, Message, Metadata, Schema
@@ -145,6 +149,7 @@ def _scan(path: Path, src: str):
     messages: dict[int, list] = {}
     metadata: dict[str, Any] = {}
     footer = False
+    damage = None
     with open(path, "rb") as f:
         head = f.read(MAGIC_SIZE)
         if head != b"\x89MCAP0\r\n":
@@ -189,12 +194,19 @@ def _scan(path: Path, src: str):
                 zstandard.ZstdError) as exc:
             what = "corrupted (CRC check failed)" if "crc" in str(exc).lower() else \
                 "truncated or corrupted"
-            raise FormatError(f"{src}: MCAP file is {what} ({_one_line(exc)}); the data cannot "
-                              "be trusted: export it again from the original recording") from None
-    if not footer:
-        raise FormatError(f"{src}: MCAP file is truncated (no footer); export it again from the "
-                          "original recording")
-    return schemas, channels, messages, metadata
+            if not recover:
+                raise FormatError(f"{src}: MCAP file is {what} ({_one_line(exc)}); the data "
+                                  "cannot be trusted: export it again from the original "
+                                  "recording, or give --recover to keep the whole chunks before "
+                                  "the damage") from None
+            damage = f"MCAP file is {what} ({_one_line(exc)})"
+    if not footer and damage is None:
+        if not recover:
+            raise FormatError(f"{src}: MCAP file is truncated (no footer); export it again from "
+                              "the original recording, or give --recover to keep the whole "
+                              "chunks before the damage")
+        damage = "MCAP file is truncated (no footer)"
+    return schemas, channels, messages, metadata, damage
 
 
 def _export_record(metadata: dict, src: str) -> dict:
@@ -268,6 +280,7 @@ def import_ros2(
     height_m: float | None = None,
     rate_hz: float | None = None,
     time_source: str = "header",
+    recover: bool = False,
 ) -> ImuLog:
     """Read ``sensor_msgs/msg/Imu`` messages from a ROS 2 MCAP file into a validated rate log.
 
@@ -283,6 +296,8 @@ def import_ros2(
       ``1 / median(diff(t_s))``).
     - ``time_source``: ``"header"`` (``header.stamp``, default) or ``"log_time"`` (MCAP log
       time).
+    - ``recover``: read a truncated or corrupted file anyway, keeping the messages of its whole
+      chunks before the damage (a warning says what was lost); otherwise such a file is refused.
 
     Raises :class:`FormatError` (not MCAP, truncated, corrupted, no Imu channel, undecodable or
     absent data), :class:`ConfigError` (topic, options) or :class:`DataError` (validation).
@@ -296,7 +311,7 @@ def import_ros2(
     frame = _frame(body_frame, src)
     if time_source not in TIME_SOURCES:
         raise ConfigError(f"time source {time_source!r}: use one of {', '.join(TIME_SOURCES)}")
-    schemas, channels, messages, metadata = _scan(path, src)
+    schemas, channels, messages, metadata, damage = _scan(path, src, recover)
     ids = _choose_topic(schemas, channels, messages, topic, src)
     topic = channels[ids[0]].topic
     rec = _export_record(metadata, src)
@@ -309,7 +324,11 @@ def import_ros2(
     msgs = _merge(messages, ids)
     n = len(msgs)
     if n == 0:
-        raise DataError(f"{src}: topic {topic} has no messages (empty)")
+        raise DataError(f"{src}: topic {topic} has no messages (empty)"
+                        + (f"; {damage} before any whole chunk" if damage else ""))
+    if damage is not None:
+        warnings.warn(f"{src}: {damage}; --recover kept the {n} messages of topic {topic} in "
+                      "the whole chunks before the damage (the rest is lost)", stacklevel=2)
 
     factory = DecoderFactory()
     try:
@@ -319,7 +338,7 @@ def import_ros2(
         raise FormatError(f"{src}: topic {topic}: its {IMU_TYPE} schema text cannot be parsed "
                           f"as a ros2msg definition ({_one_line(exc)}); the file is corrupted "
                           "or was written with a broken definition") from None
-    stamp_ns = [0] * n
+    header_ns = [0] * n
     log_ns = [0] * n
     gyro = np.empty((n, 3), dtype=np.float64)
     accel = np.empty((n, 3), dtype=np.float64)
@@ -346,16 +365,16 @@ def import_ros2(
         if not 0 <= nsec < NS_PER_S:
             raise FormatError(f"{src}: topic {topic} message {k}: header.stamp.nanosec = {nsec} "
                               "is outside [0, 1e9); the stamp is malformed")
-        stamp_ns[k] = sec * NS_PER_S + nsec
+        header_ns[k] = sec * NS_PER_S + nsec
         log_ns[k] = m.log_time
         if first is None:
             first = d
     if time_source == "header":
-        if not any(stamp_ns):
+        if not any(header_ns):
             raise FormatError(f"{src}: topic {topic}: header.stamp is zero in every message (the "
                               "publisher did not stamp them); use --time-source log_time to take "
                               "the MCAP log times instead")
-        ns = stamp_ns
+        ns = header_ns
     else:
         ns = log_ns
     t = np.array([v / NS_PER_S for v in ns], dtype=np.float64)  # exact, correctly rounded
@@ -410,6 +429,8 @@ def import_ros2(
     }
     if site_from:
         extra["from_file_metadata"] = site_from
+    if damage is not None:
+        extra["recovered"] = {"damage": damage, "messages_kept": n}
     log = ImuLog(t_s=t, gyro=to_rfu(gyro, frame), accel=to_rfu(accel, frame), kind="rate",
                  rate_hz=rate_hz, latitude_rad=float(latitude_deg) * DEG,
                  longitude_rad=float(longitude_deg) * DEG, height_m=float(height_m),

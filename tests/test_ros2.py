@@ -401,3 +401,20 @@ def test_broken_schema_text_is_a_format_error(tmp_path):
         w.finish()
     with pytest.raises(FormatError, match="schema text cannot be parsed"):
         import_ros2(p, body_frame="FLU", latitude_deg=34.0)
+
+
+def test_recover_keeps_the_whole_chunks_before_the_damage(tmp_path, capsys):
+    log = _rfu_log(n=6000)
+    out = tmp_path / "r.mcap"
+    export_ros2(out, log)  # ~2.6 MB: three 1 MiB chunks
+    data = out.read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[: len(data) // 2])
+    _cli_error(capsys, ["import", "ros2", str(cut), "--out", str(tmp_path / "o.mcap"),
+                        "--body-frame", "FLU"], "truncated", "--recover")
+    with pytest.warns(UserWarning, match="--recover kept the .* messages of topic /imu"):
+        part = import_ros2(cut, body_frame="FLU", recover=True)
+    assert 0 < part.n_samples < log.n_samples
+    assert part.extra["recovered"]["messages_kept"] == part.n_samples
+    k = part.n_samples
+    assert np.array_equal(part.gyro, log.gyro[:k]) and np.array_equal(part.t_s, log.t_s[:k])

@@ -108,7 +108,7 @@ def run_ros2(args) -> int:
     log = import_ros2(
         args.input, body_frame=args.body_frame, topic=args.topic, latitude_deg=args.latitude_deg,
         longitude_deg=args.longitude_deg, height_m=args.height_m, rate_hz=args.rate_hz,
-        time_source=args.time_source,
+        time_source=args.time_source, recover=bool(getattr(args, "recover", False)),
     )
     return _write(args, log, out)
 
