@@ -24,9 +24,10 @@ CSV: one header row of column names, then numbers (``,`` ``;`` or tab separated)
 states the columns, the units and the sample kind; nothing is guessed silently except the column
 names when they are the common ``gyr_x``/``gyro_x``/``gx`` ... and ``acc_x``/``accel_x``/``ax``
 (the choice is reported in ``log.extra``).  Lines starting with ``#`` before the header row are
-comments; a comment line ``# kfjax-metadata: {JSON}`` (written by ``kfjax export csv``) supplies
-the site, the sample rate and the segments when the caller does not give them, and the units it
-states must agree with the caller's.
+comments (when the line after them is numbers, the last of them is the header row, as
+``numpy.savetxt(header=...)`` writes it); a comment line ``# kfjax-metadata: {JSON}`` (written by
+``kfjax export csv``) supplies the site, the sample rate and the segments when the caller does not
+give them, and the units and body frame it states must agree with the caller's.
 
 NumPy ``.npz`` (read with ``np.load(allow_pickle=False)``: no pickled objects): arrays ``gyro`` and
 ``accel`` of shape (N, 3) (required), ``t_s`` of shape (N,) (optional: without it
@@ -41,9 +42,11 @@ from __future__ import annotations
 
 import csv
 import io
+import itertools
 import json
 import math
 import os
+import re
 import warnings
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -238,6 +241,16 @@ MAX_CSV_COMMENT_LINES = 1000
 _MAX_CSV_METADATA_CHARS = 1 << 20
 
 
+def _is_numeric_row(line: str) -> bool:
+    """True when ``line`` is separated numbers only (a data row, not a header row)."""
+    parts = [v for v in re.split(r"[,;\t ]+", line.strip()) if v]
+    try:
+        [float(v) for v in parts]
+    except ValueError:
+        return False
+    return bool(parts)
+
+
 def _csv_file_metadata(comments: list[str], src: str) -> dict:
     """The JSON object of a ``# kfjax-metadata:`` comment line ({} when there is none)."""
     for line in comments:
@@ -379,9 +392,17 @@ def import_csv(
         while first.startswith("#") and len(comments) < MAX_CSV_COMMENT_LINES:
             comments.append(first)
             first = f.readline()
-        if not first.strip():
+        if not first.strip() and not comments:
             raise FormatError(f"{src}: CSV file is empty (no header row)")
         file_meta = _csv_file_metadata(comments, src)
+        body_lines = f
+        if comments and _is_numeric_row(first) and not comments[-1].startswith(
+                CSV_METADATA_PREFIX):
+            # numpy.savetxt(header=...) style: the header row is the last '#' line
+            body_lines = itertools.chain([first], f)
+            first = comments[-1].lstrip("#").strip()
+        if not first.strip():
+            raise FormatError(f"{src}: CSV file is empty (no header row)")
         if delimiter is None:
             counts = {d: first.count(d) for d in (",", ";", "\t")}
             delimiter = max(counts, key=counts.get)
@@ -398,8 +419,8 @@ def import_csv(
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")  # empty body warning; handled below
-                data = np.loadtxt(f, dtype=np.float64, delimiter=delimiter, usecols=idx,
-                                  ndmin=2)
+                data = np.loadtxt(body_lines, dtype=np.float64, delimiter=delimiter,
+                                  usecols=idx, ndmin=2)
         except ValueError as exc:
             msg = " ".join(str(exc).split())
             raise FormatError(f"{src}: CSV values are not all numbers ({msg}; rows count from "
@@ -415,6 +436,10 @@ def import_csv(
         if stated is not None and stated != given:
             raise ConfigError(f"{src}: its kfjax-metadata comment says {key} {stated!r} but "
                               f"{given!r} was given: state the file's own units and kind")
+    if file_meta.get("body_frame") not in (None, frame):
+        raise ConfigError(f"{src}: its kfjax-metadata comment says body frame "
+                          f"{file_meta['body_frame']!r} but --body-frame {frame} was given: use "
+                          f"--body-frame {file_meta['body_frame']}")
     if latitude_deg is None and file_meta.get("latitude_deg") is not None:
         latitude_deg = _meta_float(file_meta, "latitude_deg", src)
         from_file.append("latitude_deg")

@@ -99,6 +99,9 @@ def test_export_csv_then_import_csv_is_bit_exact(tmp_path, capsys):
     _cli_error(capsys, ["import", "csv", str(csv), "--out", str(tmp_path / "y.mcap"),
                         "--gyro-unit", "deg/s", "--accel-unit", "m/s^2", "--time-column", "t_s"],
                "gyro_unit 'rad/s'", "'deg/s' was given")
+    _cli_error(capsys, ["import", "csv", str(csv), "--out", str(tmp_path / "y.mcap"),
+                        "--gyro-unit", "rad/s", "--accel-unit", "m/s^2", "--time-column", "t_s",
+                        "--body-frame", "FRD"], "body frame 'RFU'", "--body-frame RFU")
 
 
 def test_import_csv_then_export_csv_reproduces_the_file(tmp_path):

@@ -394,3 +394,21 @@ def test_npz_bad_files(tmp_path, capsys):
                         "--gyro-unit", "rad/s", "--accel-unit", "m/s^2", "--latitude-deg", "34",
                         "--rate-hz", "100"], "junk.npz", "not a readable NumPy .npz")
     assert not (tmp_path / "o.mcap").exists()
+
+
+def test_csv_numpy_savetxt_header_and_comment_lines(tmp_path):
+    t, g, a = _static_rfu(n=400)
+    p = tmp_path / "savetxt.csv"
+    np.savetxt(p, np.column_stack([t, g, a]), delimiter=",", fmt="%.17g",
+               header="made by numpy\nt,gx,gy,gz,ax,ay,az")
+    assert p.read_text().startswith("# made by numpy\n# t,gx,gy,gz,ax,ay,az\n")
+    log = import_csv(p, gyro_unit="rad/s", accel_unit="m/s^2", time_column="t",
+                     latitude_deg=34.0)
+    assert np.array_equal(log.gyro, g) and np.array_equal(log.t_s, t)
+    q = tmp_path / "comments.csv"
+    q.write_text("# a note\n# another\nt,gx,gy,gz,ax,ay,az\n"
+                 + "".join(",".join(repr(float(v)) for v in r) + "\n"
+                           for r in np.column_stack([t, g, a])))
+    log = import_csv(q, gyro_unit="rad/s", accel_unit="m/s^2", time_column="t",
+                     latitude_deg=34.0)
+    assert np.array_equal(log.accel, a) and log.n_samples == 400
