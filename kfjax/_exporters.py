@@ -27,7 +27,10 @@ CSV layout (``export_csv``)::
 ``.npz`` layout (``export_npz``): the entries :func:`kfjax._importers.import_npz` reads: arrays
 ``t_s`` (N,), ``gyro`` and ``accel`` (N, 3) as stored (SI, RFU), and the scalars ``rate_hz``,
 ``kind``, ``latitude_deg``, ``longitude_deg``, ``height_m``, ``gyro_unit``, ``accel_unit``,
-``time_unit`` = "s", ``body_frame`` = "RFU".
+``time_unit`` = "s", ``body_frame`` = "RFU" and ``segments_json`` (the segments as JSON text).
+
+Exports carry the samples and the dataset metadata; a simulated log's truth stays in its native
+file.
 """
 
 from __future__ import annotations
@@ -120,5 +123,6 @@ def export_npz(path: str | os.PathLike, log: ImuLog) -> int:
         np.savez(f, t_s=np.asarray(log.t_s, np.float64), gyro=gyro, accel=accel,
                  kind=np.array(kind), gyro_unit=np.array(gu), accel_unit=np.array(au),
                  time_unit=np.array("s"), body_frame=np.array("RFU"),
+                 segments_json=np.array(json.dumps([sg.to_dict() for sg in log.segments])),
                  **{k: np.array(v, dtype=np.float64) for k, v in _site(log).items()})
     return int(np.asarray(log.t_s).shape[0])

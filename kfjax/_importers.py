@@ -34,8 +34,9 @@ NumPy ``.npz`` (read with ``np.load(allow_pickle=False)``: no pickled objects): 
 ``t_s[k] = (k + 1) / rate_hz``), and optional 0-d (scalar) entries ``rate_hz``, ``kind``
 ("rate"/"increment"), ``latitude_deg``, ``longitude_deg``, ``height_m``, ``gyro_unit``,
 ``accel_unit``, ``time_unit``, ``body_frame`` (the same names and values as the keyword arguments
-of :func:`import_npz`).  A keyword argument given together with a different file entry is an
-error (never a silent choice); other entries are ignored and listed in ``log.extra``.
+of :func:`import_npz`) and ``segments_json`` (JSON text: a list of :class:`Segment` dicts).  A
+keyword argument given together with a different file entry is an error (never a silent choice);
+other entries are ignored and listed in ``log.extra``.
 """
 
 from __future__ import annotations
@@ -509,7 +510,8 @@ NPZ_ARRAYS = {"t_s": "(N,)", "gyro": "(N, 3)", "accel": "(N, 3)"}
 #: Scalar (0-d) entries of a ``.npz`` log: name -> "number" or "text".
 NPZ_SCALARS = {"rate_hz": "number", "kind": "text", "latitude_deg": "number",
                "longitude_deg": "number", "height_m": "number", "gyro_unit": "text",
-               "accel_unit": "text", "time_unit": "text", "body_frame": "text"}
+               "accel_unit": "text", "time_unit": "text", "body_frame": "text",
+               "segments_json": "text"}
 #: Largest ``.npz`` member a reader accepts (bytes, uncompressed); hostile sizes are bounded.
 MAX_NPZ_MEMBER_BYTES = 8 << 30
 
@@ -700,6 +702,17 @@ def import_npz(
     }
     if ignored:
         extra["npz_entries_ignored"] = ignored
+    segments: tuple[Segment, ...] = ()
+    if "segments_json" in stated:
+        text = stated["segments_json"]
+        try:
+            raw = json.loads(text) if len(text) <= _MAX_CSV_METADATA_CHARS else None
+        except ValueError:
+            raw = None
+        if not isinstance(raw, list):
+            raise FormatError(f"{src}: entry 'segments_json' is not a JSON list of segments "
+                              "(too long or malformed); fix or drop it")
+        segments = _meta_segments({"segments": raw}, src)
     gyro = gyro.astype(np.float64) * g_fac if g_fac != 1.0 else gyro.astype(np.float64)
     accel = accel.astype(np.float64) * a_fac if a_fac != 1.0 else accel.astype(np.float64)
     log = ImuLog(t_s=np.ascontiguousarray(t, dtype=np.float64),
@@ -707,5 +720,5 @@ def import_npz(
                  accel=np.ascontiguousarray(to_rfu(accel, frame)), kind=sample_kind,
                  rate_hz=rate_hz, latitude_rad=float(latitude_deg) * DEG,
                  longitude_rad=float(longitude_deg or 0.0) * DEG, height_m=float(height_m or 0.0),
-                 source=src, body_frame="RFU", extra=extra)
+                 segments=segments, source=src, body_frame="RFU", extra=extra)
     return validate_log(log)

@@ -156,6 +156,7 @@ def test_export_npz_then_import_npz_is_bit_exact(tmp_path, capsys):
         _same(orig, back)
         assert back.kind == kind and back.rate_hz == orig.rate_hz
         assert back.latitude_rad == orig.latitude_rad and back.height_m == orig.height_m
+        assert back.segments == orig.segments and len(back.segments) == 1
         direct = import_npz(npz)
         _same(orig, direct)
 

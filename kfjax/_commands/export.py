@@ -120,7 +120,8 @@ def register(subparsers) -> None:
         "npz", help="NumPy .npz with t_s, gyro, accel and scalar metadata entries",
         description="Write a NumPy .npz with arrays t_s (N,), gyro and accel (N, 3) as stored "
         "(SI, RFU) and scalar entries rate_hz, kind, latitude_deg, longitude_deg, height_m, "
-        "gyro_unit, accel_unit, time_unit, body_frame: what `kfjax import npz` reads.",
+        "gyro_unit, accel_unit, time_unit, body_frame, segments_json (JSON text): what `kfjax "
+        "import npz` reads.",
         epilog=_EPILOG)
     nz.add_argument("input", metavar="IN.mcap", help="log to export")
     nz.add_argument("--out", required=True, metavar="OUT.npz", help=".npz file to write")

@@ -190,7 +190,8 @@ def register(subparsers) -> None:
         "'gyro' and 'accel' of shape (N, 3), optional 't_s' (N,); optional scalar entries "
         "rate_hz, kind, latitude_deg, longitude_deg, height_m, gyro_unit, accel_unit, "
         "time_unit, body_frame stand in for the options of the same meaning (an option that "
-        "contradicts an entry is an error).", epilog=_EPILOG)
+        "contradicts an entry is an error); segments_json (JSON text) gives the segments.",
+        epilog=_EPILOG)
     nz.add_argument("input", metavar="IN.npz", help=".npz file")
     _common(nz)
     nz.add_argument("--gyro-unit", choices=list(GYRO_UNITS), default=None,
