@@ -174,3 +174,23 @@ def test_export_errors(tmp_path, capsys):
     _cli_error(capsys, ["export", "ros2", str(native), "--out", str(tmp_path / "r.mcap"),
                         "--topic", "imu"], "starts with '/'")
     assert not (tmp_path / "r.mcap").exists() and not (tmp_path / "x.csv").exists()
+
+
+def test_bench_io_runs_at_a_tiny_size(tmp_path, capsys):
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / "bench_io.py"
+    spec = importlib.util.spec_from_file_location("bench_io", path)
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    out = tmp_path / "b.json"
+    assert bench.main(["--samples", "20000", "--text-samples", "2000", "--ros2-samples", "200",
+                       "--repeat", "1", "--json", str(out)]) == 0
+    res = json.loads(out.read_text())
+    names = {r["name"] for r in res["results"]}
+    assert {"native_read", "load_log", "native_write", "import_csv", "import_psins",
+            "import_npz", "import_ros2", "export_csv", "export_ros2"} <= names
+    assert all(r["samples_per_s"] > 0 for r in res["results"])
+    assert {"platform", "cpu_count", "python", "numpy"} <= set(res["machine"]) and res["date"]
+    assert "native read" in capsys.readouterr().out
