@@ -4,7 +4,8 @@ Data: a synthetic static RFU rate log (100 Hz, navigation-grade noise).  Sizes (
 ``--samples`` 3,000,000 for the native MCAP and ``.npz`` paths, ``--text-samples`` 200,000 for
 CSV and PSINS text, ``--ros2-samples`` 20,000 for ROS 2 (one CDR message per sample, encoded and
 decoded in Python by ``mcap-ros2-support``).  Each timing is the median of ``--repeat`` runs
-(files in a temporary folder; the OS file cache is warm after the first run).
+(files in a temporary folder; the OS file cache is warm after the first run); the best run is
+recorded too (``best_s``, ``samples_per_s_best``), the better guide on a shared, loaded machine.
 
 Measured:
 
@@ -91,8 +92,9 @@ def _median_time(fn, repeat: int):
 
 def _row(name: str, n: int, repeat: int, fn, note: str = "") -> dict:
     med, times, _ = _median_time(fn, repeat)
-    return {"name": name, "samples": n, "time_s": med, "times_s": times,
-            "samples_per_s": n / med, "note": note}
+    best = min(times)
+    return {"name": name, "samples": n, "time_s": med, "times_s": times, "best_s": best,
+            "samples_per_s": n / med, "samples_per_s_best": n / best, "note": note}
 
 
 def _profile_read(path: Path, n: int) -> dict:
@@ -272,6 +274,7 @@ def run(samples: int, text_samples: int, ros2_samples: int, repeat: int) -> dict
                    "ros2_samples": ros2_samples, "repeat": repeat, "rate_hz": 100.0},
         "target_native_read_samples_per_s": TARGET_READ_SAMPLES_PER_S,
         "native_read_meets_target": read["samples_per_s"] >= TARGET_READ_SAMPLES_PER_S,
+        "load_average": [round(v, 2) for v in os.getloadavg()],
         "results": results,
         "native_read_profile": profile,
         "native_read_what_ifs": what_ifs,
@@ -300,13 +303,15 @@ def _table(res: dict) -> str:
     lines = [f"kfjax I/O benchmark, {res['date']}, {res['machine']['platform']}, "
              f"{res['machine']['cpu_count']} CPUs, Python {res['machine']['python']}, "
              f"NumPy {res['machine']['numpy']}",
-             f"{'path':<22} {'samples':>10} {'time s':>9} {'samples/s':>12}  note"]
+             f"{'path':<22} {'samples':>10} {'median s':>9} {'samples/s':>10} "
+             f"{'best/s':>10}  note"]
     for r in res["results"]:
         lines.append(f"{r['name']:<22} {r['samples']:>10d} {r['time_s']:>9.3f} "
-                     f"{r['samples_per_s']:>12.3g}  {r['note']}")
+                     f"{r['samples_per_s']:>10.3g} {r['samples_per_s_best']:>10.3g}  {r['note']}")
     p = res["native_read_profile"]
     verdict = "meets" if res["native_read_meets_target"] else "is BELOW"
-    lines.append(f"native read {verdict} the {TARGET_READ_SAMPLES_PER_S:.0e} samples/s target.")
+    lines.append(f"native read (median) {verdict} the {TARGET_READ_SAMPLES_PER_S:.0e} samples/s "
+                 f"target (1-min load average at the end: {res['load_average'][0]}).")
     scan = "n/a" if p["scan_records_s"] is None else f"{p['scan_records_s']:.3f} s"
     lines.append(f"read_log profile ({p['samples']} samples, {p['file_bytes'] / 1e6:.0f} MB, "
                  f"{p['bytes_per_sample']:.1f} B/sample of 56 raw): file read "
