@@ -56,7 +56,7 @@ from typing import Any
 import numpy as np
 
 from ._data import ImuLog, Segment
-from ._errors import ConfigError, DataError, FormatError
+from ._errors import ConfigError, DataError, FormatError, KfjaxWarning
 from ._files import atomic_output, jsonable
 from ._importers import BODY_FRAME_TO_RFU, from_rfu, to_rfu
 from ._units import DEG
@@ -328,7 +328,8 @@ def import_ros2(
                         + (f"; {damage} before any whole chunk" if damage else ""))
     if damage is not None:
         warnings.warn(f"{src}: {damage}; --recover kept the {n} messages of topic {topic} in "
-                      "the whole chunks before the damage (the rest is lost)", stacklevel=2)
+                      "the whole chunks before the damage (the rest is lost)", KfjaxWarning,
+                      stacklevel=2)
 
     factory = DecoderFactory()
     try:

@@ -13,7 +13,7 @@ import pytest
 
 from kfjax import cli
 from kfjax._data import ImuLog, Segment
-from kfjax._errors import ConfigError, DataError, FormatError
+from kfjax._errors import ConfigError, DataError, FormatError, KfjaxWarning
 from kfjax._mcap import read_log, write_log
 from kfjax._ros2 import IMU_MSGDEF, IMU_TYPE, export_ros2, import_ros2, stamp_ns
 
@@ -412,9 +412,16 @@ def test_recover_keeps_the_whole_chunks_before_the_damage(tmp_path, capsys):
     cut.write_bytes(data[: len(data) // 2])
     _cli_error(capsys, ["import", "ros2", str(cut), "--out", str(tmp_path / "o.mcap"),
                         "--body-frame", "FLU"], "truncated", "--recover")
-    with pytest.warns(UserWarning, match="--recover kept the .* messages of topic /imu"):
+    with pytest.warns(KfjaxWarning, match="--recover kept the .* messages of topic /imu"):
         part = import_ros2(cut, body_frame="FLU", recover=True)
     assert 0 < part.n_samples < log.n_samples
     assert part.extra["recovered"]["messages_kept"] == part.n_samples
     k = part.n_samples
     assert np.array_equal(part.gyro, log.gyro[:k]) and np.array_equal(part.t_s, log.t_s[:k])
+    # the CLI prints the warning as one line and writes the part it kept
+    kept = tmp_path / "kept.mcap"
+    assert cli.main(["import", "ros2", str(cut), "--out", str(kept), "--body-frame", "FLU",
+                     "--recover"]) == 0
+    err = capsys.readouterr().err
+    assert err.startswith("kfjax: warning: ") and err.count("\n") == 1, err
+    assert read_log(kept).n_samples == k

@@ -73,6 +73,8 @@ def run_npz(args) -> int:
 
 
 def register(subparsers) -> None:
+    from .import_ import recover_option
+
     p = subparsers.add_parser(
         "export",
         help="write a log as CSV, ROS 2 sensor_msgs/msg/Imu MCAP or .npz for other tools",
@@ -92,6 +94,7 @@ def register(subparsers) -> None:
         "log is written as increments (rad, m/s per sample; exact) unless --rates.",
         epilog=_EPILOG)
     cs.add_argument("input", metavar="IN.mcap", help="log to export")
+    recover_option(cs)
     cs.add_argument("--out", required=True, metavar="OUT.csv", help="CSV file to write")
     cs.add_argument("--rates", action="store_true",
                     help="write an increment log as rates (rad/s, m/s^2: increments divided by "
@@ -107,6 +110,7 @@ def register(subparsers) -> None:
         "(orientation_covariance[0] = -1).  Site, rate and segments go in a "
         "'kfjax.ros2_export' metadata record.", epilog=_EPILOG)
     rs.add_argument("input", metavar="IN.mcap", help="log to export")
+    recover_option(rs)
     rs.add_argument("--out", required=True, metavar="OUT.mcap", help="ROS 2 MCAP file to write")
     rs.add_argument("--topic", default="/imu", metavar="T", help="topic name (default /imu)")
     rs.add_argument("--frame-id", default="imu", metavar="ID",
@@ -124,5 +128,6 @@ def register(subparsers) -> None:
         "import npz` reads.",
         epilog=_EPILOG)
     nz.add_argument("input", metavar="IN.mcap", help="log to export")
+    recover_option(nz)
     nz.add_argument("--out", required=True, metavar="OUT.npz", help=".npz file to write")
     nz.set_defaults(func=run_npz)

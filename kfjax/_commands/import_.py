@@ -128,7 +128,17 @@ def run_mcap(args) -> int:
     return _write(args, log, None if args.out is None else _out_path(args.out))
 
 
+def recover_option(p: argparse.ArgumentParser) -> None:
+    """``--recover`` after the format too (``kfjax import ros2 IN --recover``): the CLI adds it
+    to the command's own parser, where it must come before FORMAT.  ``SUPPRESS`` keeps the
+    sub-parser from overwriting a value given there."""
+    p.add_argument("--recover", action="store_true", default=argparse.SUPPRESS,
+                   help="read a truncated or corrupted MCAP input anyway, keeping its whole "
+                   "chunks before the damage (the loss is reported)")
+
+
 def _common(p: argparse.ArgumentParser, out_required: bool = True) -> None:
+    recover_option(p)
     p.add_argument("--out", required=out_required, metavar="OUT.mcap",
                    help="native kfjax MCAP file to write (atomically)")
     p.add_argument("--samples-per-message", type=int, default=1000, metavar="N",
