@@ -104,6 +104,13 @@ from ._static_detect import StaticSegment as StaticSegment
 from ._static_detect import detect_static_segments as detect_static_segments
 from ._static_detect import white_noise_estimate as white_noise_estimate
 
+# importers and exporters for other tools (CSV, NumPy .npz, ROS 2 sensor_msgs/msg/Imu MCAP)
+from ._exporters import export_csv as export_csv
+from ._exporters import export_npz as export_npz
+from ._importers import import_npz as import_npz
+from ._ros2 import export_ros2 as export_ros2
+from ._ros2 import import_ros2 as import_ros2
+
 try:
     __version__ = version("kfjax")
 except PackageNotFoundError:  # pragma: no cover - running from a source tree
