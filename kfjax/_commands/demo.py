@@ -46,11 +46,12 @@ def run(args) -> int:
     import numpy as np
 
     from .._io import load_log, save_log
+    from .._kf_noise import choose_kalman_noise, describe_noise
     from .._loss import build_loss_data, evaluate
     from .._navigation import BiasCompensation, navigate_log, plot_navigation
     from .._simulate import simulate_paper
     from .._two_position import calibrate_analytic, calibrate_kf
-    from ._calib_common import kalman_noise_for, truth_dict
+    from ._calib_common import truth_dict
     from ._common import save_figure, write_json
 
     out = Path(args.out)
@@ -77,7 +78,8 @@ def run(args) -> int:
           f"({nav.duration_s / 60:.1f} min static), {nav.rate_hz:g} Hz")
 
     # 2. calibration: analytic baseline and the paper's KF
-    noise = kalman_noise_for(cal)
+    noise, noise_info = choose_kalman_noise(cal, kf_rate_hz=args.kf_rate_hz)  # a user's default
+    print(f"{stamp()} {describe_noise(noise_info)}")
     analytic = calibrate_analytic([cal])
     kf = calibrate_kf([cal], init="truth", noise=noise, kf_rate_hz=args.kf_rate_hz)
     print(f"{stamp()} calibrated (KF at {args.kf_rate_hz:g} Hz, {kf.wall_time_s:.1f} s)\n")
@@ -90,6 +92,7 @@ def run(args) -> int:
     print(f"  {'KF 1-sigma':<22} {_fmt(kf.gyro_bias_sigma_deg_per_h, 4):<34} "
           f"{_fmt(kf.accel_bias_sigma_ug, 1):<28}")
     print("  (eps_z, the up gyro, is unobservable in a turn about the vertical: it keeps its prior)")
+    print(f"  {kf.consistency.message}")
 
     # 3. the KF-based loss F and its gradient
     data, cfg = build_loss_data(cal, nav, init="truth", kf_rate_hz=args.kf_rate_hz,
@@ -138,7 +141,8 @@ def run(args) -> int:
     summary = {
         "seed": args.seed, "quick": bool(args.quick), "kf_rate_hz": args.kf_rate_hz,
         "truth": truth,
-        "calibration": {"two-position-analytic": analytic.to_dict(), "kf": kf.to_dict()},
+        "calibration": {"two-position-analytic": analytic.to_dict(),
+                        "kf": {**kf.to_dict(), "noise": noise_info}},
         "loss": {"F_at_zero_m": F0, "F_at_kf_estimate_m": F_kf, "F_at_truth_m": F_true,
                  "gradient_at_zero": list(map(float, grad0)), "gradient_time_s": t_grad},
         "navigation": results,
