@@ -1,6 +1,7 @@
 """The single loading path: :func:`load_log` (every command uses it) and :func:`save_log`.
 
-``.mcap`` -> :func:`kfjax._mcap.read_log`; ``.imu`` -> :func:`kfjax._importers.import_psins`;
+``.mcap`` -> :func:`kfjax._mcap.read_log`; ``.imu`` (or gzip-compressed ``.imu.gz``) ->
+:func:`kfjax._importers.import_psins`;
 ``.csv`` -> :func:`kfjax._importers.import_csv` only when CSV options are given (otherwise an error
 tells the user to convert it once with ``kfjax import csv``).  A file with another suffix is read
 as MCAP when it starts with the MCAP magic.  Every path ends in
@@ -61,12 +62,42 @@ def load_log(path: str | os.PathLike, *, recover: bool = False, **csv_options) -
         return validate_log(read_log(path, recover=recover))
     if suffix == ".imu":
         return validate_log(import_psins(path))
+    if path.name.lower().endswith(".imu.gz"):
+        return validate_log(_import_psins_gz(path))
     with open(path, "rb") as f:
         head = f.read(len(_MCAP_MAGIC))
     if head == _MCAP_MAGIC:
         return validate_log(read_log(path, recover=recover))
     raise FormatError(f"{src}: unknown file type {suffix or '(no suffix)'!r}: kfjax reads native "
                       ".mcap and PSINS .imu; convert CSV with `kfjax import csv ... --out X.mcap`")
+
+
+def _import_psins_gz(path: Path) -> ImuLog:
+    """A gzip-compressed PSINS ``.imu`` file (how kfjax ships ``psins-lasergyro``).
+
+    Added for the shipped data sets: the text is decompressed into a temporary ``.imu`` file that
+    :func:`import_psins` reads; the log (and any error message) names the ``.gz`` file.
+    """
+    import dataclasses
+    import gzip
+    import tempfile
+
+    from ._errors import KfjaxError
+
+    src = str(path)
+    try:
+        text = gzip.decompress(path.read_bytes())
+    except (OSError, EOFError) as exc:
+        raise FormatError(f"{src}: damaged gzip file ({exc}); get a fresh copy") from None
+    with tempfile.TemporaryDirectory(prefix="kfjax-psins-") as tmp:
+        inner = Path(tmp) / path.name[: -len(".gz")]
+        inner.write_bytes(text)
+        try:
+            log = import_psins(inner)
+        except KfjaxError as exc:
+            raise type(exc)(str(exc).replace(str(inner), src)) from None
+    extra = {**log.extra, "source_file": path.name}
+    return dataclasses.replace(log, source=src, extra=extra)
 
 
 def save_log(path: str | os.PathLike, log: ImuLog, *, samples_per_message: int = 1000) -> None:
