@@ -235,6 +235,13 @@ def import_imucal(
                 raise FormatError(f"{src}: section {name!r} ends at sample {e}, after the last "
                                   f"sample {last}: wrong section list for this session?")
 
+    if accel_counts_per_m_s2 is None:
+        f_med = float(np.median(np.linalg.norm(data[:, 3:6], axis=1)))
+        if f_med > 100.0:  # |f| ~ 2000: raw counts (imucal's "a.u."), not m/s^2
+            raise ConfigError(f"{src}: accel: median |acc| {f_med:.6g} is not m/s^2: the columns "
+                              "look like raw counts; give their nominal scales "
+                              "(--accel-counts-per-m-s2, e.g. 208.766 for 2048 counts/g, and "
+                              "--gyro-counts-per-deg-s)")
     gyro = data[:, 0:3] / (1.0 if gyro_counts_per_deg_s is None else float(gyro_counts_per_deg_s))
     accel = data[:, 3:6] / (1.0 if accel_counts_per_m_s2 is None else float(accel_counts_per_m_s2))
     t = (n + 1.0) / rate_hz

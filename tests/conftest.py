@@ -1,16 +1,42 @@
-"""Test-suite set-up: float64 everywhere, shared data paths."""
+"""Test-suite set-up: float64 everywhere; the real data come from the package (kfjax.datasets),
+never from a path outside the repository."""
 
 from __future__ import annotations
 
+import gzip
 import os
 from pathlib import Path
 
 import jax
+import pytest
 
 jax.config.update("jax_enable_x64", True)
 
 REPO = Path(__file__).resolve().parents[1]
-SHARED_DATA = REPO.parent / "shared" / "data"
+SNAPSHOTS = REPO / "tests" / "snapshots"
 
 # Notebooks run in quick mode inside the test suite.
 os.environ.setdefault("KFJAX_QUICK", "1")
+
+
+def _gunzip_shipped(tmp_path_factory, relative: str) -> Path:
+    """The shipped ``kfjax/datasets/<relative>.gz`` decompressed into a temporary file (for the
+    tests of readers that take the original, uncompressed format)."""
+    from kfjax.datasets import HERE
+
+    src = HERE / f"{relative}.gz"
+    out = tmp_path_factory.mktemp("datasets") / Path(relative).name
+    out.write_bytes(gzip.decompress(src.read_bytes()))
+    return out
+
+
+@pytest.fixture(scope="session")
+def psins_lasergyro_imu(tmp_path_factory) -> Path:
+    """The original PSINS ``lasergyro.imu`` text file (decompressed from the package)."""
+    return _gunzip_shipped(tmp_path_factory, "psins_lasergyro/lasergyro.imu")
+
+
+@pytest.fixture(scope="session")
+def imucal_example_csv(tmp_path_factory) -> Path:
+    """imucal's original ``example_ferraris_session.csv`` (decompressed from the package)."""
+    return _gunzip_shipped(tmp_path_factory, "imucal_ferraris/example_ferraris_session.csv")

@@ -14,14 +14,13 @@ import math
 import allantools
 import numpy as np
 import pytest
-from conftest import SHARED_DATA
 
 from kfjax import DataError
 from kfjax import _allan as A
 from kfjax._data import ImuLog
 from kfjax._units import DEG_PER_H, UG
 
-PSINS_IMU = SHARED_DATA / "psins_lasergyro" / "lasergyro.imu"
+PSINS_IMU = "psins-lasergyro"  # the shipped data set, by name (kfjax.datasets)
 
 # NBS14 10-point set (frequency data, 9 points) and its deviations at tau = 1, 2 (allantools
 # tests/nbs14/test_nbs14_10point.py, from Riley / NIST SP1065 p. 107, Stable32 values).

@@ -108,11 +108,8 @@ def test_navigate_real_psins_log_defaults_to_fine_alignment(tmp_path):
     # The real laser-gyro log has no truth: navigate aligns (fine, first 300 s) and navigates the
     # rest.  A navigation-grade IMU with ~0.03 deg/h gyros drifts a few km in 25 min; the coarse
     # gyrocompass under the vehicle's vibration is tens of km off (measured 43 km).
-    from conftest import SHARED_DATA
-
-    log = SHARED_DATA / "psins_lasergyro" / "lasergyro.imu"
     out = tmp_path / "nav.json"
-    assert main(["navigate", str(log), "--json", str(out)]) == 0
+    assert main(["navigate", "psins-lasergyro", "--json", str(out)]) == 0  # shipped, by name
     res = json.loads(out.read_text())
     assert res["init"] == "fine" and res["nav_start_s"] == 300.0
     assert 500.0 < res["horizontal_max_m"] < 5000.0

@@ -6,7 +6,6 @@ import math
 
 import numpy as np
 import pytest
-from conftest import SHARED_DATA
 
 from kfjax import cli
 from kfjax._errors import ConfigError, DataError, FormatError
@@ -14,21 +13,14 @@ from kfjax._importers import import_csv, import_psins, to_rfu
 from kfjax._io import load_log
 from kfjax._mcap import read_log
 
-PSINS_LOG = SHARED_DATA / "psins_lasergyro" / "lasergyro.imu"
-FERRARIS = SHARED_DATA / "imucal_ferraris" / "example_data" / "example_ferraris_session.csv"
 W_IE = 7.2921151467e-5  # rad/s
 G_PSINS0 = 9.7803267715  # PSINS glv.g0, m/s^2
-
-needs_psins = pytest.mark.skipif(not PSINS_LOG.exists(), reason="shared PSINS data not present")
-needs_ferraris = pytest.mark.skipif(not FERRARIS.exists(), reason="shared imucal data missing")
-
 
 # --------------------------------------------------------------------------------- PSINS
 
 
-@needs_psins
-def test_psins_real_log_matches_provenance_parse_check():
-    log = import_psins(PSINS_LOG)
+def test_psins_real_log_matches_provenance_parse_check(psins_lasergyro_imu):
+    log = import_psins(psins_lasergyro_imu)
     assert log.n_samples == 184_718 and log.rate_hz == pytest.approx(100.0)
     assert log.kind == "increment" and log.body_frame == "RFU"
     assert log.t_s[0] == pytest.approx(0.01) and log.duration_s == pytest.approx(1847.18)
@@ -101,9 +93,8 @@ def test_psins_bad_files(tmp_path):
 # ----------------------------------------------------------------------------------- CSV
 
 
-@needs_ferraris
-def test_csv_imucal_example_units_by_hand():
-    log = import_csv(FERRARIS, columns={"gyro": "gyr_x,gyr_y,gyr_z",
+def test_csv_imucal_example_units_by_hand(imucal_example_csv):
+    log = import_csv(imucal_example_csv, columns={"gyro": "gyr_x,gyr_y,gyr_z",
                                         "accel": ["acc_x", "acc_y", "acc_z"]},
                      gyro_unit="deg/s", accel_unit="m/s^2", sample_kind="rate", rate_hz=102.4,
                      latitude_deg=49.57)
@@ -118,7 +109,7 @@ def test_csv_imucal_example_units_by_hand():
                                                       0.06103515625]) * d2r, rtol=1e-15)
     assert log.t_s[0] == pytest.approx(1 / 102.4)
     # the same with automatic column names
-    auto = import_csv(FERRARIS, gyro_unit="deg/s", accel_unit="m/s^2", rate_hz=102.4,
+    auto = import_csv(imucal_example_csv, gyro_unit="deg/s", accel_unit="m/s^2", rate_hz=102.4,
                       latitude_deg=49.57)
     assert np.array_equal(auto.gyro, log.gyro) and auto.extra["csv_columns"]["chosen"] == "auto"
 
@@ -297,13 +288,12 @@ def test_cli_bad_inputs_exit_2_with_one_line(tmp_path, capsys):
     assert "checked" in capsys.readouterr().out
 
 
-@needs_psins
-def test_cli_import_psins(tmp_path, capsys):
+def test_cli_import_psins(tmp_path, capsys, psins_lasergyro_imu):
     out = tmp_path / "lg.mcap"
-    assert cli.main(["import", "psins", str(PSINS_LOG), "--out", str(out)]) == 0
+    assert cli.main(["import", "psins", str(psins_lasergyro_imu), "--out", str(out)]) == 0
     line = capsys.readouterr().out
     assert "184718 samples" in line and "100 Hz" in line and "1847.2 s" in line
-    direct = import_psins(PSINS_LOG)
+    direct = import_psins(psins_lasergyro_imu)
     back = load_log(out)
     assert np.array_equal(back.gyro, direct.gyro) and np.array_equal(back.t_s, direct.t_s)
     assert back.metadata() == direct.metadata()

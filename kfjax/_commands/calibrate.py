@@ -11,7 +11,9 @@ from .._errors import ConfigError
 HELP = """Estimate the six IMU biases from two-position calibration data: one continuous log with a
 rotation between two static positions, or several static logs (the relative rotation from their
 metadata or --rotation). --method kf runs the paper's 12-state Kalman filter (closed loop, zero
-velocity updates) and reports 1-sigma; two-position-analytic is the classical baseline. The other
+velocity updates) and reports 1-sigma; two-position-analytic is the classical baseline;
+multi-position calibrates accelerometer bias, scale and cross-axis matrix and the gyro bias from
+>= 6 static poses with nominal attitudes in the segments (imucal's Ferraris layout). The other
 methods minimise F over the biases (they need --nav): adagrad-fd is the paper's Algorithm 1
 (AdaGrad on forward differences, eta 0.005, from x = 0), adagrad the same on the autodiff gradient,
 gd fixed-step gradient descent, line-search steepest descent with an Armijo line search, bfgs,
@@ -37,7 +39,7 @@ def register(sub) -> None:
                    help="initial attitude of the calibration and navigation passes (default truth "
                         "for simulated data, else coarse)")
     p.add_argument("--method", required=True, metavar="METHOD",
-                   help="kf | two-position-analytic | " + " | ".join(METHODS))
+                   help="kf | two-position-analytic | multi-position | " + " | ".join(METHODS))
     p.add_argument("--max-steps", type=int, default=None, metavar="N",
                    help="iteration limit of an optimiser (default 5000 first-order, 100 others)")
     p.add_argument("--fd", choices=("vmap", "sequential"), default="vmap",
@@ -69,9 +71,13 @@ def run(args) -> int:
     from ._common import load_input, write_json
 
     t0 = time.perf_counter()
+    if args.method == "multi-position":  # static poses with nominal attitudes (>= 6)
+        from ._multi_position_run import run_multi_position
+
+        return run_multi_position(args, t0)
     if args.method not in ("kf", "two-position-analytic", *METHODS):
         raise ConfigError(f"unknown --method {args.method!r}; expected kf, two-position-analytic, "
-                          + ", ".join(METHODS))
+                          "multi-position, " + ", ".join(METHODS))
     if args.method not in ("kf", "two-position-analytic"):
         from ._optimise_run import run_optimiser
 

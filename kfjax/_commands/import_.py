@@ -159,3 +159,7 @@ def register(subparsers) -> None:
     mc.add_argument("input", metavar="IN.mcap", help="native kfjax MCAP file")
     _common(mc, out_required=False)
     mc.set_defaults(func=run_mcap)
+
+    from . import _import_imucal
+
+    _import_imucal.register(sub)
