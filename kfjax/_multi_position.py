@@ -167,9 +167,9 @@ def static_poses(logs, *, trim_s: float = 0.0) -> list[Pose]:
     for lg in _as_logs(logs):
         for s in lg.static_segments():
             if s.roll_deg is None or s.pitch_deg is None:
-                raise DataError(f"{lg.source}: static segment {s.name!r} has no nominal roll/pitch: "
-                                "multi-position calibration needs each pose's attitude in the "
-                                "segment metadata")
+                raise DataError(f"{lg.source}: static segment {s.name!r} has no nominal "
+                                "roll/pitch: multi-position calibration needs each pose's "
+                                "attitude in the segment metadata")
             sl = lg.slice_time(s.start_s + trim_s, s.end_s - trim_s)
             if sl.n_samples < MIN_POSE_SAMPLES:
                 raise DataError(f"{lg.source}: pose {s.name!r} ({s.start_s:g}..{s.end_s:g} s) "

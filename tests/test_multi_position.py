@@ -1,4 +1,5 @@
-"""Multi-position analytic calibration (kfjax._multi_position, ``calibrate --method multi-position``).
+"""Multi-position analytic calibration (kfjax._multi_position, ``calibrate --method
+multi-position``).
 
 External facts: imucal's published Ferraris calibration of its annotated session
 (tests/snapshots/example_cal.json, MIT, mad-lab-fau/imucal) and a simulated six-position log
@@ -16,8 +17,7 @@ import pytest
 from conftest import SNAPSHOTS
 
 import kfjax
-from kfjax import cli
-from kfjax import DataError
+from kfjax import DataError, cli
 from kfjax._multi_position import calibrate_multi_position
 from kfjax._units import DEG_PER_H, DEG_PER_S
 from kfjax.datasets import (

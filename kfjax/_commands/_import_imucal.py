@@ -2,7 +2,8 @@
 
 ::
 
-    kfjax import imucal example_ferraris_session.csv --session-list example_ferraris_session_list.json \\
+    kfjax import imucal example_ferraris_session.csv \\
+        --session-list example_ferraris_session_list.json \\
         --rate-hz 102.4 --latitude-deg 49.58 --out session.mcap
     kfjax import imucal annotated_session.csv --rate-hz 204.8 --latitude-deg 49.58 \\
         --accel-counts-per-m-s2 208.766 --gyro-counts-per-deg-s -16.4 --out annotated.mcap

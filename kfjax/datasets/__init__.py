@@ -127,7 +127,8 @@ def imucal_ferraris(session: str = "example", *, from_csv: bool = False):
     ``session="example"``: imucal's ``example_ferraris_session.csv`` (deg/s, m/s^2, 102.4 Hz,
     sections from ``example_ferraris_session_list.json``).  ``session="annotated"``: imucal's
     ``annotated_session.csv`` (raw counts, 204.8 Hz) scaled by the nominal
-    :data:`IMUCAL_ANNOTATED_ACCEL_COUNTS_PER_M_S2` and :data:`IMUCAL_ANNOTATED_GYRO_COUNTS_PER_DEG_S`.
+    :data:`IMUCAL_ANNOTATED_ACCEL_COUNTS_PER_M_S2` and
+    :data:`IMUCAL_ANNOTATED_GYRO_COUNTS_PER_DEG_S`.
     ``from_csv=True`` imports the shipped CSV afresh instead of reading the shipped MCAP (the two
     are equal, tested).  Site: :data:`IMUCAL_SITE` (assumed).
     """
