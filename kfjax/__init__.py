@@ -93,13 +93,12 @@ from ._validate import validate_log as validate_log
 # Real data: the shipped data sets (kfjax.datasets), imucal's Ferraris sessions, multi-position
 # calibration from static poses, and the Allan helpers the notebooks use.
 from . import datasets as datasets
-from ._allan import fit_imu_noise as fit_imu_noise
 from ._allan import format_fit_table as format_fit_table
-from ._allan import imu_allan as imu_allan
 from ._allan import plot_allan as plot_allan
 from ._imucal import import_imucal as import_imucal
 from ._multi_position import MultiPositionResult as MultiPositionResult
 from ._multi_position import calibrate_multi_position as calibrate_multi_position
+from ._simulate import paper_error_model as paper_error_model
 
 try:
     __version__ = version("kfjax")

@@ -34,6 +34,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="AdaGrad iterations of the optimiser comparison (default 200, 20 with "
                         "--quick; the paper ran 5000, see benchmarks/bench_optimisers.py)")
     p.add_argument("--no-plot", action="store_true", help="skip the PNGs")
+    p.add_argument("--data", metavar="NAME", default=None,
+                   help="instead: the real-data steps on a shipped data set (psins-lasergyro: "
+                        "alignment, Allan, static navigation; imucal-ferraris: multi-position "
+                        "calibration) or any log file; writes OUT/demo_data.json")
     p.set_defaults(func=run)
 
 
@@ -53,6 +57,10 @@ def run(args) -> int:
     from ._calib_common import kalman_noise_for, truth_dict
     from ._common import save_figure, write_json
 
+    if getattr(args, "data", None):  # `kfjax demo --data NAME`: real data (see _demo_data.py)
+        from ._demo_data import run_data_demo
+
+        return run_data_demo(args)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     t_start = time.perf_counter()
