@@ -212,3 +212,31 @@ def test_cli_import_imucal(tmp_path, capsys):
     err = capsys.readouterr().err
     assert err.startswith("kfjax: ") and err.count("\n") == 1 and "raw counts" in err
     json.loads(json.dumps(back.metadata()))  # the segments are JSON-able
+
+
+# ------------------------------------------------------------------------ kfjax demo --data
+
+
+def test_demo_data_psins(tmp_path, capsys):
+    out = tmp_path / "demo"
+    assert cli.main(["demo", "--data", "psins-lasergyro", "--out", str(out), "--no-plot"]) == 0
+    text = capsys.readouterr().out
+    assert "fine   alignment over 300..1847.18 s" in text
+    d = json.loads((out / "demo_data.json").read_text())
+    assert d["metadata_heading_deg"] == pytest.approx(90.6)
+    assert abs(d["alignment"]["fine"]["heading_deg"] - 90.6) < 1.5
+    assert d["navigation"]["nav_start_s"] == 300.0
+    assert 500.0 < d["navigation"]["horizontal_max_m"] < 5000.0  # ~0.03 deg/h gyros: km in 25 min
+    assert len(d["allan_fit"]["arw_deg_per_sqrt_h"]) == 3
+
+
+def test_demo_data_imucal_is_multi_position(tmp_path, capsys):
+    out = tmp_path / "demo"
+    assert cli.main(["demo", "--data", "imucal-ferraris-annotated", "--out", str(out),
+                     "--no-plot"]) == 0
+    d = json.loads((out / "demo_data.json").read_text())
+    mp = d["multi_position"]
+    assert mp["method"] == "multi-position" and len(mp["poses"]) == 6
+    assert "navigation" not in d
+    assert cli.main(["demo", "--data", "no-such-data", "--out", str(out)]) == 2
+    assert capsys.readouterr().err.startswith("kfjax: no-such-data: no such file")
