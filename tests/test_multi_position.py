@@ -183,5 +183,8 @@ def test_cli_calibrate_multi_position(tmp_path, capsys):
     lib = calibrate_multi_position(kfjax.datasets.imucal_ferraris(session="annotated"))
     np.testing.assert_allclose(d["accel_bias_m_per_s2"], lib.accel_bias_m_per_s2, rtol=1e-12)
     np.testing.assert_allclose(d["accel_scale_factor"], lib.accel_scale_factor, rtol=1e-12)
+    assert cli.main(["calibrate", "imucal-ferraris", "--method", "multi-position", "--nav",
+                     "psins-lasergyro"]) == 2
+    assert "--nav do not apply" in capsys.readouterr().err
     # navigate --biases reads these keys
     assert len(d["gyro_bias_deg_per_h"]) == 3 and len(d["accel_bias_ug"]) == 3

@@ -18,6 +18,12 @@ def run_multi_position(args, t0: float | None = None) -> int:
     from ._common import load_input, write_json
 
     t0 = time.perf_counter() if t0 is None else t0
+    unused = [o for o in ("nav", "holdout", "rotation", "plot") if getattr(args, o, None)]
+    if unused:
+        from .._errors import ConfigError
+
+        raise ConfigError(f"--method multi-position takes the static poses from the logs' "
+                          f"segments; --{', --'.join(unused)} do not apply to it")
     logs = [load_input(p, args) for p in args.cal]
     res = calibrate_multi_position(logs)
     out = res.to_dict()
