@@ -33,7 +33,10 @@ def run(args) -> int:
 
 
 def register(import_subparsers) -> None:
-    """Add ``imucal`` to the format sub-parsers of ``kfjax import``."""
+    """Add ``imucal`` to the format sub-parsers of ``kfjax import`` (once: a second call, e.g.
+    from two merged call sites, adds nothing)."""
+    if "imucal" in getattr(import_subparsers, "choices", {}):
+        return
     p = import_subparsers.add_parser(
         "imucal", help="imucal Ferraris session CSV (6 static poses + 3 turns, MEMS)",
         description="Import an imucal Ferraris calibration session: the session CSV with its "
