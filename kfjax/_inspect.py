@@ -42,8 +42,12 @@ KF_RATE_HZ = 10.0
 def _format_of(path: Path | None) -> str:
     if path is None:
         return "memory"
-    suffix = path.suffix.lower()
-    return {".mcap": "kfjax-mcap", ".imu": "psins-imu", ".csv": "csv"}.get(suffix, "kfjax-mcap")
+    name = path.name.lower()
+    for end, fmt in ((".imu.gz", "psins-imu (gzip)"), (".mcap", "kfjax-mcap"),
+                     (".imu", "psins-imu"), (".csv", "csv")):
+        if name.endswith(end):
+            return fmt
+    return "kfjax-mcap"
 
 
 def _channels(path: Path | None) -> list[dict]:

@@ -99,6 +99,8 @@ def white_noise_at_rate(logs, kf_rate_hz: float | None = 10.0) -> dict | None:
     var = np.zeros((2, 3))
     n_steps = n_str = 0
     for lg in logs:
+        if not (np.all(np.isfinite(lg.gyro)) and np.all(np.isfinite(lg.accel))):
+            continue  # left to the filter's own non-finite report
         n_kf = lg.n_samples // d
         stretches = _static_stretches_s(lg, d, n_kf) if n_kf >= MIN_NOISE_STEPS else []
         if not stretches:
@@ -108,8 +110,6 @@ def white_noise_at_rate(logs, kf_rate_hz: float | None = 10.0) -> dict | None:
         except DataError:
             continue
         dens = np.array([est["arw_deg_per_sqrt_h"], est["vrw_ug_per_sqrt_hz"]])
-        if not np.all(np.isfinite(dens)):  # left to the filter's own non-finite report
-            continue
         var += est["n_samples"] * dens**2
         n_steps += est["n_samples"]
         n_str += len(est["segments_used"])
@@ -218,7 +218,9 @@ def choose_kalman_noise(logs=None, *, fit_path=None, arw=None, vrw=None,
                         n_steps=est["n_steps"], n_stretches=est["n_stretches"])
         else:
             info["source"] = "default"
-            if logs:
+            finite = all(np.all(np.isfinite(lg.gyro)) and np.all(np.isfinite(lg.accel))
+                         for lg in logs)
+            if logs and finite:  # (non-finite samples are the filter's to report)
                 import warnings
 
                 warnings.warn(KfjaxWarning(

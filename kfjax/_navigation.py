@@ -163,7 +163,8 @@ def navigate_log(
         statics = log.static_segments()
         if statics:
             window = min(window, statics[0].end_s - (float(log.t_s[0]) - log.dt_s))
-        C0 = initial_C_bn(log, init, window_s=window)
+        # align on the data as they will be navigated: compensated by the biases given
+        C0 = initial_C_bn(_compensated(log, biases), init, window_s=window)
         start_s = window
         k = int(np.count_nonzero(log.t_s <= float(log.t_s[0]) - log.dt_s + window))
     dth, dv = log.increments()
@@ -177,6 +178,19 @@ def navigate_log(
     _, hist = navigate_jit(jnp.asarray(dth), jnp.asarray(dv), log.dt_s, s0,
                            jnp.asarray(bg), jnp.asarray(ba), config, prev)
     return hist, summarise(hist, log.dt_s * config.decimation, start_s)
+
+
+def _compensated(log: ImuLog, biases: BiasCompensation | None) -> ImuLog:
+    """``log`` with the bias compensation subtracted from its samples (rates, or increments
+    over one sample interval)."""
+    if biases is None:
+        return log
+    bg, ba = biases.si()
+    if not (np.any(bg) or np.any(ba)):
+        return log
+    f = log.dt_s if log.kind == "increment" else 1.0
+    return dataclasses.replace(log, gyro=np.asarray(log.gyro) - bg * f,
+                               accel=np.asarray(log.accel) - ba * f)
 
 
 def summarise(hist: NavHistory, nav_dt_s: float, nav_start_s: float = 0.0) -> NavigationSummary:

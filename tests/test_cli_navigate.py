@@ -60,6 +60,12 @@ def test_navigate_with_biases_file(bias_only_log, tmp_path):
     assert main(["navigate", str(bias_only_log), "--biases", str(cal), "--json", str(out)]) == 0
     res = json.loads(out.read_text())
     assert res["horizontal_max_m"] < 1e-3  # compensated exactly: an error-free IMU again
+    # aligned on the data as they are navigated (compensated): aligning on the raw data would
+    # take the 100 micro-g for a 1e-4 rad tilt and drift ~40 m in the 300 s after the window
+    assert main(["navigate", str(bias_only_log), "--biases", str(cal), "--init", "fine",
+                 "--json", str(out)]) == 0
+    res = json.loads(out.read_text())
+    assert res["nav_start_s"] == pytest.approx(300.0) and res["horizontal_max_m"] < 0.1
 
 
 def test_navigate_bad_biases_file(bias_only_log, tmp_path, capsys):
