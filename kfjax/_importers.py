@@ -99,6 +99,19 @@ _AUTO_ACCEL = (("acc_x", "acc_y", "acc_z"), ("accel_x", "accel_y", "accel_z"),
                ("ax", "ay", "az"), ("fx", "fy", "fz"))
 
 
+def rate_from_stamps(t: np.ndarray, what: str) -> float:
+    """Sample rate (Hz) from time stamps (s): one over the mean of the positive intervals below
+    1.5 times their median (gaps left out; jitter averaged).  ``what`` names the stamps in the
+    error raised when there are fewer than two usable stamps."""
+    d = np.diff(np.asarray(t, np.float64))
+    good = np.isfinite(d) & (d > 0)
+    if not good.any():
+        raise FormatError(f"{what}: cannot infer the sample rate from the time stamps: give "
+                          "--rate-hz")
+    med = float(np.median(d[good]))
+    return 1.0 / float(np.mean(d[good & (d < 1.5 * med)]))
+
+
 def to_rfu(vectors: np.ndarray, body_frame: str) -> np.ndarray:
     """Rotate (N, 3) body-axis vectors from ``body_frame`` ("RFU", "FRD", "FLU") to RFU."""
     key = str(body_frame).upper()
@@ -464,14 +477,7 @@ def import_csv(
     if time_column is not None:
         t = data[:, 6] * TIME_UNITS[time_unit]
         if rate_hz is None:
-            d = np.diff(t)
-            good = np.isfinite(d) & (d > 0)
-            if n < 2 or not good.any():
-                raise FormatError(f"{src}: cannot infer the sample rate from time column "
-                                  f"{time_column!r}: give --rate-hz")
-            med = float(np.median(d[good]))
-            ok = good & (d < 1.5 * med)
-            rate_hz = 1.0 / float(np.mean(d[ok]))
+            rate_hz = rate_from_stamps(t, f"{src}: time column {time_column!r}")
             rate_from = "time column"
         else:
             rate_from = "file metadata" if "rate_hz" in from_file else "given"
@@ -673,12 +679,7 @@ def import_npz(
                               "gyro and accel")
         t = t.astype(np.float64) * TIME_UNITS[time_unit]
         if rate_hz is None:
-            d = np.diff(t)
-            good = np.isfinite(d) & (d > 0)
-            if n < 2 or not good.any():
-                raise FormatError(f"{src}: cannot infer the sample rate from t_s: give --rate-hz")
-            med = float(np.median(d[good]))
-            rate_hz = 1.0 / float(np.mean(d[good & (d < 1.5 * med)]))
+            rate_hz = rate_from_stamps(t, f"{src}: t_s")
             rate_from = "t_s"
         else:
             rate_from = "file entry" if "rate_hz" in stated else "given"

@@ -32,9 +32,10 @@ Conventions
   an increment log is exported as rates (increments divided by the nominal period, as
   :meth:`ImuLog.rates`).
 * **Rate.** ``rate_hz`` given, else the rate in the file's ``kfjax.ros2_export`` record (files
-  kfjax wrote), else ``1 / median(diff(t_s))`` of the stamps.  Site (latitude, longitude,
-  height) likewise: given, else from that record; a ROS Imu message has no site, so the
-  latitude is required otherwise.
+  kfjax wrote), else one over the mean stamp interval (gaps left out,
+  :func:`kfjax._importers.rate_from_stamps`).  Site (latitude, longitude, height) likewise:
+  given, else from that record; a ROS Imu message has no site, so the latitude is required
+  otherwise.
 
 The ``kfjax.ros2_export`` metadata record holds ``{"json": ...}`` with ``format`` =
 "kfjax-ros2-export", ``topic``, ``body_frame``, ``frame_id``, ``latitude_deg``,
@@ -58,7 +59,7 @@ import numpy as np
 from ._data import ImuLog, Segment
 from ._errors import ConfigError, DataError, FormatError, KfjaxWarning
 from ._files import atomic_output, jsonable
-from ._importers import BODY_FRAME_TO_RFU, from_rfu, to_rfu
+from ._importers import BODY_FRAME_TO_RFU, from_rfu, rate_from_stamps, to_rfu
 from ._units import DEG
 from ._validate import validate_log
 
@@ -293,7 +294,7 @@ def import_ros2(
     - ``latitude_deg``, ``longitude_deg``, ``height_m``: the static site (deg, deg, m);
       ``None`` takes it from a kfjax export record, else latitude is an error and the others 0.
     - ``rate_hz``: nominal sample rate, Hz (default: the export record's, else
-      ``1 / median(diff(t_s))``).
+      one over the mean stamp interval (gaps left out, :func:`kfjax._importers.rate_from_stamps`)).
     - ``time_source``: ``"header"`` (``header.stamp``, default) or ``"log_time"`` (MCAP log
       time).
     - ``recover``: read a truncated or corrupted file anyway, keeping the messages of its whole
@@ -384,12 +385,8 @@ def import_ros2(
     if rate_hz is None and rec.get("rate_hz") is not None:
         rate_hz, rate_from = _rec_float(rec, "rate_hz", src), f"{EXPORT_METADATA} record"
     if rate_hz is None:
-        d = np.diff(t)
-        good = d[np.isfinite(d) & (d > 0)]
-        if good.size == 0:
-            raise FormatError(f"{src}: topic {topic}: cannot estimate the sample rate from "
-                              f"{n} stamp(s): give --rate-hz")
-        rate_hz, rate_from = 1.0 / float(np.median(good)), "median stamp interval"
+        rate_hz = rate_from_stamps(t, f"{src}: topic {topic} ({n} stamp(s))")
+        rate_from = "mean stamp interval"
     rate_hz = float(rate_hz)
     if not (math.isfinite(rate_hz) and rate_hz > 0):
         raise ConfigError(f"sample rate {rate_hz} Hz must be positive")

@@ -232,8 +232,8 @@ def test_foreign_bag_in_flu_or_frd_imports_as_the_rfu_original(tmp_path, capsys,
     assert np.array_equal(back.gyro, log.gyro) and np.array_equal(back.accel, log.accel)
     # Unix-epoch stamps: float64 seconds are as exact as the double allows (~0.24 us there)
     np.testing.assert_allclose(back.t_s - 1.7e9, log.t_s, rtol=0, atol=3e-7)
-    assert back.rate_hz == pytest.approx(100.0, rel=1e-6)  # median stamp interval
-    assert back.extra["rate_from"] == "median stamp interval"
+    assert back.rate_hz == pytest.approx(100.0, rel=1e-6)  # mean stamp interval
+    assert back.extra["rate_from"] == "mean stamp interval"
     assert back.extra["ros2_frame_id"] == "imu_link"
     assert math.degrees(back.latitude_rad) == pytest.approx(34.0) and back.segments == ()
     # --rate-hz wins

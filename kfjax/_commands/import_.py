@@ -216,7 +216,7 @@ def register(subparsers) -> None:
         "ros2", help="ROS 2 sensor_msgs/msg/Imu MCAP (CDR) from other tools",
         description="Import sensor_msgs/msg/Imu messages (ros2msg schema, CDR) from a ROS 2 MCAP "
         "file (rosbag2, Foxglove, `kfjax export ros2`).  Time is header.stamp (or the MCAP log "
-        "time with --time-source log_time); the rate is the median stamp interval unless "
+        "time with --time-source log_time); the rate is one over the mean stamp interval unless "
         "--rate-hz is given; orientation is ignored; a message whose angular_velocity or "
         "linear_acceleration covariance[0] is -1 (field absent) is refused.", epilog=_EPILOG)
     rs.add_argument("input", metavar="IN.mcap", help="ROS 2 MCAP file")
@@ -232,7 +232,7 @@ def register(subparsers) -> None:
                     help="sample time: header.stamp (default) or the MCAP log time (for "
                     "publishers that leave the stamp unset)")
     rs.add_argument("--rate-hz", type=float, metavar="R",
-                    help="nominal sample rate, Hz (default: 1 / median stamp interval, or the "
+                    help="nominal sample rate, Hz (default: 1 / mean stamp interval, or the "
                     "rate a kfjax export recorded)")
     _site_options(rs, "site latitude, deg (required: Imu messages carry no site; a file "
                   "written by `kfjax export ros2` carries it)")
