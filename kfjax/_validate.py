@@ -247,7 +247,12 @@ def _check_units(log: ImuLog, omega: np.ndarray, f: np.ndarray) -> None:
         if ok.any():
             cosang = np.sum(om_w[ok] * f_w[ok], axis=1) / (om_norm[ok] * f_norm[ok])
             c_med = float(np.median(cosang))
-            if abs(c_med - math.sin(float(log.latitude_rad))) < 0.15:
+            # Earth rate keeps its angle to gravity in every pose; a body-fixed (MEMS) bias of
+            # the same size does not: with poses more than 30 deg apart, the angle must hold
+            up = f_w[ok] / f_norm[ok, None]
+            multi_pose = float(np.min(up @ np.median(up, axis=0))) < math.cos(math.radians(30))
+            body_fixed = multi_pose and float(np.std(cosang)) > 0.1
+            if abs(c_med - math.sin(float(log.latitude_rad))) < 0.15 and not body_fixed:
                 raise DataError(f"{src}: gyro: median angular rate {om_win_med:.4g} rad/s "
                                 f"({UNIT_WINDOW_S:g} s means) is {ratio:.3g} x Earth rate and "
                                 "points like Earth rate: the data look like deg/s labelled "

@@ -145,6 +145,27 @@ def test_gyro_in_deg_per_s_mems():
             "implausible")
 
 
+def test_mems_bias_like_earth_rate_in_one_pose_passes_on_a_multi_pose_log():
+    # Six poses (x, y, z up and down). The body-fixed gyro bias is 57 x Earth rate and, in the
+    # first pose, points like Earth rate against gravity: one pose alone reads as deg/s labelled
+    # rad/s, but across poses its angle to gravity changes, which Earth rate's never does.
+    poses = [(0.0, 0.0, 30.0), (180.0, 0.0, 30.0), (90.0, 0.0, 30.0), (-90.0, 0.0, 30.0),
+             (0.0, 90.0, 30.0), (0.0, -90.0, 30.0)]
+    first = static_log(n=3000, att=poses[0])
+    bias = first.gyro.mean(axis=0) * 57.0  # earth rate direction of pose 1, 57 x its size
+    parts = [static_log(n=3000, att=a, seed=k) for k, a in enumerate(poses)]
+    gyro = np.concatenate([p.gyro for p in parts]) + bias
+    accel = np.concatenate([p.accel for p in parts])
+    t = np.arange(1, gyro.shape[0] + 1) / 100.0
+    log = dataclasses.replace(first, t_s=t, gyro=gyro, accel=accel)
+    _raises(DataError, dataclasses.replace(log, t_s=t[:3000], gyro=gyro[:3000],
+                                           accel=accel[:3000]), "in deg/s?")
+    validate_log(log)  # accepted
+    # while true deg/s labelled rad/s keeps its angle to gravity in every pose: still refused
+    true_deg = dataclasses.replace(log, gyro=np.concatenate([p.gyro for p in parts]) / DEG_PER_S)
+    _raises(DataError, true_deg, "in deg/s?")
+
+
 def test_short_turntable_rotation_and_mems_bias_pass():
     # 180 deg about z at 9 deg/s for 20 s inside a 300 s log (rad/s): must not look like deg/s
     log = static_log()
