@@ -70,27 +70,24 @@ SCRIPT = textwrap.dedent("""
                                    noise=noise) for c, n in logs]
     data, cfg = built[0]
     xs, _ = bias_grid(np.zeros(6), {0: (-0.05, 0.05), 4: (-100, 100)}, (3, 2))  # 6 points
-    one = [jax.devices()[0]]
     f4 = sweep_loss(xs, data, cfg, chunk=4)          # 2 chunks over 4 devices, 2 padded rows
-    f1 = sweep_loss(xs, data, cfg, chunk=4, devices=one)
-    ref = np.array([float(kfjax.loss(jax.numpy.asarray(x), data, cfg)) for x in xs])
-    out["sharded_vs_unsharded"] = float(np.max(np.abs(f4 - f1)))
-    out["unsharded_vs_loop"] = float(np.max(np.abs(f1 - ref)))
+    loss = jax.jit(lambda x, d: kfjax.loss(x, d, cfg))  # the plain F, one point at a time
+    ref = np.array([float(loss(x, data)) for x in xs])
+    out["sharded_vs_unsharded"] = float(np.max(np.abs(f4 - ref)))
     out["spread"] = float(np.ptp(ref))
     stacked = stack_loss_data([d for d, _ in built])
     x = np.array([0.01, 0, 0, 0, 50.0, 0])
     g4 = sweep_loss(x, stacked, cfg, data_batched=True)
-    g1 = sweep_loss(x, stacked, cfg, data_batched=True, devices=one)
-    gref = np.array([float(kfjax.loss(jax.numpy.asarray(x), d, cfg)) for d, _ in built])
-    out["data_sharded_vs_unsharded"] = float(np.max(np.abs(g4 - g1)))
-    out["data_vs_loop"] = float(np.max(np.abs(g1 - gref)))
+    gref = np.array([float(loss(x, d)) for d, _ in built])
+    out["data_vs_loop"] = float(np.max(np.abs(g4 - gref)))
+    out["data_spread"] = float(np.ptp(gref))
     d = sys.argv[1]
     kfjax.save_log(os.path.join(d, "cal.mcap"), logs[0][0])
     kfjax.save_log(os.path.join(d, "nav.mcap"), logs[0][1])
     rc = main(["sweep", os.path.join(d, "cal.mcap"), os.path.join(d, "nav.mcap"), "--axis", "0",
                "--span=-0.05,0.05", "--n", "3", "--axis2", "4", "--span2=-100,100", "--n2", "2",
-               "--kf-rate-hz", "5", "--nav-rate-hz", "5", "--init", "truth", "--arw", "0.002",
-               "--vrw", "5", "--json", os.path.join(d, "s.json"), "--plot",
+               "--kf-rate-hz", "5", "--nav-rate-hz", "5", "--init", "truth", "--arw", "1e-4",
+               "--vrw", "1", "--json", os.path.join(d, "s.json"), "--plot",
                os.path.join(d, "s.png")])
     out["rc"] = rc
     out["cli_f"] = ref.tolist()
@@ -109,9 +106,7 @@ def test_sharded_sweep_equals_unsharded_and_cli(tmp_path):
     r = json.loads(line[len("RESULT"):])
     assert r["spread"] > 1e-4  # the six points differ: the comparisons below can fail
     assert r["sharded_vs_unsharded"] <= 1e-12
-    assert r["unsharded_vs_loop"] <= 1e-12
-    assert r["data_sharded_vs_unsharded"] <= 1e-12
-    assert r["data_vs_loop"] <= 1e-12
+    assert r["data_spread"] > 1e-4 and r["data_vs_loop"] <= 1e-12
     assert r["rc"] == 0
     s = json.loads((tmp_path / "s.json").read_text())
     assert [a["index"] for a in s["axes"]] == [0, 4] and s["n_devices"] == 4
@@ -119,6 +114,8 @@ def test_sharded_sweep_equals_unsharded_and_cli(tmp_path):
     np.testing.assert_allclose(s["axes"][1]["values"], [-100, 100])
     assert (tmp_path / "s.png").stat().st_size > 1000
     assert s["min_loss_m"] == pytest.approx(float(np.min(s["loss_m"])))
+    # the same grid, noise and data as the library sweep above: the same F
+    np.testing.assert_allclose(np.ravel(s["loss_m"]), r["cli_f"], rtol=0, atol=1e-12)
 
 
 def test_cli_rejects_bad_spans(tmp_path, capsys):
