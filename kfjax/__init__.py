@@ -121,6 +121,15 @@ from ._multi_position import MultiPositionResult as MultiPositionResult
 from ._multi_position import calibrate_multi_position as calibrate_multi_position
 from ._simulate import paper_error_model as paper_error_model
 
+# Sweeps of F (vmap in chunks, sharded over a 1-D device mesh) and the KF Monte-Carlo (issue 9.4)
+from ._montecarlo import MonteCarloResult as MonteCarloResult
+from ._montecarlo import montecarlo_kf as montecarlo_kf
+from ._sweep import batched_map as batched_map
+from ._sweep import bias_grid as bias_grid
+from ._sweep import stack_loss_data as stack_loss_data
+from ._sweep import stack_trees as stack_trees
+from ._sweep import sweep_loss as sweep_loss
+
 try:
     __version__ = version("kfjax")
 except PackageNotFoundError:  # pragma: no cover - running from a source tree

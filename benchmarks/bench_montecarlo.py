@@ -1,0 +1,93 @@
+"""Monte-Carlo of the two-position KF (:func:`kfjax.montecarlo_kf`): 1000 PSINS seeds by default.
+
+Each seed: :func:`kfjax.simulate_psins_two_position` (100 Hz, 140 s static, a 180 deg turn about
+z in 20 s, 140 s static; biases drawn per seed), the 12-state KF at 10 Hz with the truth's white
+noise and initial attitude, batched with ``jax.vmap`` over ``--chunk`` seeds (sharded over all
+devices).  Reported under the issue's names: ``montecarlo_within_3sigma`` (target >= 0.99),
+``montecarlo_nonfinite`` (target 0), ``montecarlo_non_psd`` (target 0), the NEES mean with its
+95 % chi-square bounds, the per-component error spread against the mean sigma, and the time taken
+(simulation and KF separately; the first chunk's KF time includes compilation).
+
+Also measured: the simulator's time per log (generation is ~15 ms a log, so the logs are made by
+the simulator itself, seed by seed, one chunk at a time).
+
+Usage: ``python benchmarks/bench_montecarlo.py [--seeds N] [--chunk C] [--json PATH]`` (default
+``benchmarks/results/bench_montecarlo.json``); about 2 minutes on 2 cores for 1000 seeds.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seeds", type=int, default=1000)
+    ap.add_argument("--chunk", type=int, default=100)
+    ap.add_argument("--json", default=str(HERE / "results" / "bench_montecarlo.json"))
+    args = ap.parse_args(argv)
+
+    import jax
+
+    jax.config.update("jax_enable_x64", True)
+    import kfjax
+    from _machine import machine_info
+
+    t = time.perf_counter()
+    for s in range(10):
+        kfjax.simulate_psins_two_position(10_000 + s)
+    sim_per_log = (time.perf_counter() - t) / 10
+
+    t0 = time.perf_counter()
+    r = kfjax.montecarlo_kf(args.seeds, "psins", chunk=args.chunk)
+    wall = time.perf_counter() - t0
+    d = r.to_dict()
+    out = {
+        "benchmark": "montecarlo",
+        "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+        "machine": machine_info(),
+        "load_average": list(os.getloadavg()),
+        "config": {"seeds": args.seeds, "chunk": args.chunk, "scenario": "psins",
+                   "kf_rate_hz": d["kf_rate_hz"]},
+        "montecarlo_within_3sigma": d["within_3sigma"],
+        "montecarlo_nonfinite": d["nonfinite"],
+        "montecarlo_non_psd": d["non_psd"],
+        "montecarlo_nees_mean": d["nees_mean"],
+        "montecarlo_nees_dof": d["nees_dof"],
+        "montecarlo_nees_bounds_95": d["nees_bounds_95"],
+        "targets_met": {"within_3sigma>=0.99": d["within_3sigma"] >= 0.99,
+                        "nonfinite==0": d["nonfinite"] == 0, "non_psd==0": d["non_psd"] == 0},
+        "per_component": d["per_component"],
+        "noise": d["noise"],
+        "simulate_s_per_log": sim_per_log,
+        "timing_s": dict(d["timing_s"], wall=wall),
+        "seeds_per_s": args.seeds / wall,
+    }
+    print(f"{args.seeds} seeds in {wall:.1f} s (simulate {d['timing_s']['simulate']:.1f} s, "
+          f"KF {d['timing_s']['kf']:.1f} s; {sim_per_log * 1e3:.1f} ms per simulated log)")
+    print(f"within 3 sigma {d['within_3sigma']:.4f}  NEES {d['nees_mean']:.3f} "
+          f"(dof {d['nees_dof']}, 95% bounds {d['nees_bounds_95'][0]:.3f}-"
+          f"{d['nees_bounds_95'][1]:.3f})  nonfinite {d['nonfinite']}  non-PSD {d['non_psd']}")
+    print(f"{'component':10s} {'obs':>4s} {'err mean':>11s} {'err std':>11s} {'mean sigma':>11s} "
+          f"{'std/sigma':>9s}")
+    for k, v in d["per_component"].items():
+        print(f"{k:10s} {str(v['observable'])[0]:>4s} {v['error_mean']:11.3g} "
+              f"{v['error_std']:11.3g} {v['sigma_mean']:11.3g} {v['std_over_sigma']:9.3f} "
+              f"{v['unit']}")
+    from kfjax._files import atomic_write_bytes
+
+    atomic_write_bytes(args.json, (json.dumps(out, indent=2) + "\n").encode())
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
