@@ -87,7 +87,7 @@ SCRIPT = textwrap.dedent("""
     rc = main(["sweep", os.path.join(d, "cal.mcap"), os.path.join(d, "nav.mcap"), "--axis", "0",
                "--span=-0.05,0.05", "--n", "3", "--axis2", "4", "--span2=-100,100", "--n2", "2",
                "--kf-rate-hz", "5", "--nav-rate-hz", "5", "--init", "truth", "--arw", "1e-4",
-               "--vrw", "1", "--json", os.path.join(d, "s.json"), "--plot",
+               "--vrw", "1", "--chunk", "4", "--json", os.path.join(d, "s.json"), "--plot",
                os.path.join(d, "s.png")])
     out["rc"] = rc
     out["cli_f"] = ref.tolist()
