@@ -39,8 +39,9 @@ def main(argv=None) -> int:
     import jax
 
     jax.config.update("jax_enable_x64", True)
-    import kfjax
     from _machine import machine_info
+
+    import kfjax
 
     t = time.perf_counter()
     for s in range(10):
@@ -53,7 +54,7 @@ def main(argv=None) -> int:
     d = r.to_dict()
     out = {
         "benchmark": "montecarlo",
-        "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+        "date": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
         "machine": machine_info(),
         "load_average": list(os.getloadavg()),
         "config": {"seeds": args.seeds, "chunk": args.chunk, "scenario": "psins",

@@ -1,4 +1,4 @@
-"""Monte-Carlo of the two-position calibration KF against simulated truth (a filter-consistency check).
+"""Monte-Carlo of the two-position calibration KF against simulated truth (a consistency check).
 
 :func:`montecarlo_kf` simulates ``n_seeds`` logs with kfjax's simulator (each seed draws its own
 biases and noise), runs :func:`kfjax.kalman_filter` on all of them batched with ``jax.vmap``

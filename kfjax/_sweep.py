@@ -151,7 +151,9 @@ def _loss_fn_cached(cfg, grad: bool, order: str):
 def _loss_fn_uncached(cfg, grad: bool, order: str):
     from ._loss import loss
 
-    f = (lambda x, d: loss(x, d, cfg))
+    def f(x, d):
+        return loss(x, d, cfg)
+
     if grad:
         f = jax.value_and_grad(f)
     if order == "data":  # batched data first
