@@ -63,7 +63,9 @@ class Truth:
     dict).  ``initial_roll_pitch_heading_deg``: attitude at ``t_s[0] - dt``.
     ``series_t_s`` / ``series_quat_bn`` / ``series_gyro_bias_rad_per_s`` /
     ``series_accel_bias_m_per_s2``: optional decimated truth series (attitude quaternion
-    scalar-first b->n, total bias including drift).
+    scalar-first b->n, total bias including drift).  Moving (trajectory) logs also carry
+    ``series_position_llh`` (N, 3: latitude rad, longitude rad, height m) and
+    ``series_vel_enu_m_per_s`` (N, 3): the reference trajectory at ``series_t_s``.
     """
 
     gyro_bias_rad_per_s: np.ndarray
@@ -74,6 +76,8 @@ class Truth:
     series_quat_bn: np.ndarray | None = None
     series_gyro_bias_rad_per_s: np.ndarray | None = None
     series_accel_bias_m_per_s2: np.ndarray | None = None
+    series_position_llh: np.ndarray | None = None
+    series_vel_enu_m_per_s: np.ndarray | None = None
 
 
 @dataclasses.dataclass(frozen=True)

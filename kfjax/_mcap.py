@@ -18,7 +18,9 @@ Layout of a native file (format ``kfjax-imu``, ``FORMAT_VERSION`` 1)
   ``initial_roll_pitch_heading_deg`` and ``series_columns``; the optional truth series go in
   channel ``"/truth"`` (schema ``"kfjax.TruthBlock"``), blocks as above whose columns are
   ``t_s`` then, when present, ``q0 q1 q2 q3`` (scalar-first b->n), ``gyro_bias_x,y,z`` (rad/s),
-  ``accel_bias_x,y,z`` (m/s^2), as listed in ``series_columns`` and the channel metadata.
+  ``accel_bias_x,y,z`` (m/s^2), for moving logs ``lat_rad lon_rad height_m`` and
+  ``vel_e vel_n vel_u`` (m/s, the reference trajectory), as listed in ``series_columns`` and the
+  channel metadata (older files without them read as before).
 * Chunks are zstd-compressed (lossless: the float64 bits come back unchanged); chunk CRCs, the
   data-section CRC and the summary CRC are written, and each metadata record also carries
   ``"json_crc32"`` (CRC-32 of its JSON text, 8 hex digits; optional on reading).  The metadata
@@ -141,6 +143,8 @@ def _truth_series(truth: Truth) -> tuple[list[str], np.ndarray | None]:
          truth.series_gyro_bias_rad_per_s, 3),
         ("accel_bias", ("accel_bias_x", "accel_bias_y", "accel_bias_z"),
          truth.series_accel_bias_m_per_s2, 3),
+        ("position_llh", ("lat_rad", "lon_rad", "height_m"), truth.series_position_llh, 3),
+        ("vel_enu", ("vel_e", "vel_n", "vel_u"), truth.series_vel_enu_m_per_s, 3),
     ]
     present = [p for p in parts if p[2] is not None]
     if truth.series_t_s is None:
@@ -876,5 +880,7 @@ def _read_truth(md, channels, messages, src, damaged: bool = False) -> Truth:
                                                      "gyro_bias_z"))
         series["series_accel_bias_m_per_s2"] = grab(("accel_bias_x", "accel_bias_y",
                                                      "accel_bias_z"))
+        series["series_position_llh"] = grab(("lat_rad", "lon_rad", "height_m"))
+        series["series_vel_enu_m_per_s"] = grab(("vel_e", "vel_n", "vel_u"))
     return Truth(gyro_bias_rad_per_s=gb, accel_bias_m_per_s2=ab, noise=noise,
                  initial_roll_pitch_heading_deg=att, **series)
