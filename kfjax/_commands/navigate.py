@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+import numpy as np
+
 from .._navigation import (
     DEFAULT_ALIGN_WINDOW_S,
     INIT_CHOICES,
@@ -19,7 +21,15 @@ HELP = """Navigate a static IMU log pure-inertially from rest at its site and re
 position error (the site is the truth: the IMU did not move). The vertical channel is held.
 JSON keys: horizontal_rmse_m, horizontal_max_m, final_position_error_m [east, north],
 max_velocity_error_m_per_s, duration_s, nav_rate_hz, nav_start_s, init, biases; with --series also
-series {t_s, east_m, north_m} at >= 1 Hz."""
+series {t_s, east_m, north_m} at >= 1 Hz.
+
+With --reference truth|REF.mcap (a moving log, e.g. 'kfjax simulate field-straight'): the errors
+against the reference trajectory (the log's own truth series, or REF.mcap's) at the reference
+times, per axis [east, north]: rms_velocity_error_m_per_s, max_velocity_error_m_per_s,
+rms_position_error_m, max_position_error_m (max = the signed value of largest magnitude, as in the
+paper's Tables 6 and 8). max_velocity_error_m_per_s is then this [east, north] pair instead of the
+static scalar; horizontal_rmse_m/horizontal_max_m/final_position_error_m are then against the
+reference too. Align from the static lead-in with --init coarse|fine --align-s S."""
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -48,7 +58,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--json", metavar="OUT.json", help="write the result as JSON")
     p.add_argument("--series", action="store_true",
                    help="include the east/north error series (>= 1 Hz) in the JSON")
-    p.add_argument("--plot", metavar="OUT.png", help="plot the error, ground track and speed")
+    p.add_argument("--reference", metavar="truth|REF.mcap",
+                   help="navigate a moving log against a reference trajectory: 'truth' (the "
+                        "log's truth series) or a native MCAP file whose truth holds it")
+    p.add_argument("--plot", metavar="OUT.png",
+                   help="plot the error, ground track and speed (with --reference: east/north "
+                        "velocity and position errors against time)")
     p.set_defaults(func=run)
 
 
@@ -70,19 +85,49 @@ def run(args) -> int:
               "biases": {"gyro_bias_deg_per_h": list(biases.gyro_bias_deg_per_h),
                          "accel_bias_ug": list(biases.accel_bias_ug),
                          "withheld": list(biases.withheld)}}
+    ref_res = None
+    if args.reference:
+        from .._reference import load_reference, reference_errors
+
+        ref = load_reference(args.reference, log, args)
+        ref_res = reference_errors(log, hist, summary.nav_start_s, ref)
+        dp = np.stack([ref_res["series"]["dp_e"], ref_res["series"]["dp_n"]], 1)
+        horiz = np.linalg.norm(dp, axis=1)
+        result.update({k: v for k, v in ref_res.items() if k != "series"})
+        result.update({"reference": str(args.reference),
+                       "horizontal_rmse_m": float(np.sqrt(np.mean(horiz**2))),
+                       "horizontal_max_m": float(horiz.max()),
+                       "final_position_error_m": dp[-1].tolist()})
     if args.series:
         result["series"] = series_at(hist)
     start = f" from t = {summary.nav_start_s:g} s" if summary.nav_start_s else ""
     print(f"{args.nav}: {summary.duration_s / 60:.1f} min at {summary.nav_rate_hz:g} Hz{start}, "
           f"init {init}")
-    print(f"  horizontal RMSE   {summary.horizontal_rmse_m:12.3f} m")
-    print(f"  horizontal max    {summary.horizontal_max_m:12.3f} m")
-    e, n = summary.final_position_error_m
-    print(f"  final error E, N  {e:12.3f} {n:12.3f} m")
-    print(f"  max speed error   {summary.max_velocity_error_m_per_s:12.5f} m/s")
+    if ref_res is None:
+        print(f"  horizontal RMSE   {summary.horizontal_rmse_m:12.3f} m")
+        print(f"  horizontal max    {summary.horizontal_max_m:12.3f} m")
+        e, n = summary.final_position_error_m
+        print(f"  final error E, N  {e:12.3f} {n:12.3f} m")
+        print(f"  max speed error   {summary.max_velocity_error_m_per_s:12.5f} m/s")
+    else:
+        print(f"  against reference {args.reference} ({ref_res['n_reference_samples']} samples)"
+              "            east        north")
+        for key, label, unit, fmt in (
+                ("rms_velocity_error_m_per_s", "RMS velocity error", "m/s", ".6f"),
+                ("max_velocity_error_m_per_s", "max velocity error", "m/s", ".6f"),
+                ("rms_position_error_m", "RMS position error", "m", ".4f"),
+                ("max_position_error_m", "max position error", "m", ".4f")):
+            e, n = ref_res[key]
+            print(f"  {label:22s} {e:14{fmt}} {n:14{fmt}} {unit}")
     if args.json:
         write_json(args.json, result)
-    if args.plot:
+    if args.plot and ref_res is not None:
+        from .._reference import plot_reference_errors
+
+        fig = plot_reference_errors({"navigation": ref_res},
+                                    f"{args.nav} against {args.reference} (init {init})")
+        save_figure(fig, args.plot)
+    elif args.plot:
         fig = plot_navigation({"navigation": hist}, f"{args.nav} (init {init})")
         save_figure(fig, args.plot)
     return 0

@@ -60,7 +60,17 @@ _SCENARIO_KEYS = {
     },
     "psins-two-position": {**_TWO_POSITION_KEYS, **_COMMON_KEYS},
 }
+#: Field drives (paper Table 4): keys of kfjax._simulate.simulate_field.
+_FIELD_KEYS = {
+    "rate_hz": ("Hz", "sample rate (default 100)"),
+    "scale": ("", "shorten durations and distances by this factor in (0, 1] (speeds kept)"),
+    "sample_kind": ("", "increment (default) or rate"),
+    "truth_rate_hz": ("Hz", "rate of the stored reference trajectory, default 10"),
+}
+for _name in ("field-straight", "field-turns", "field-long"):
+    _SCENARIO_KEYS[_name] = dict(_FIELD_KEYS)
 _STRING_KEYS = {"sample_kind", "rotation_axis"}
+_FIELD_SCENARIOS = ("field-straight", "field-turns", "field-long")
 
 #: Error-model keys: (number of values accepted, unit, help).
 _ERROR_KEYS = {
@@ -96,6 +106,9 @@ _DEFAULT_MODEL_TEXT = {
     "paper": "as static",
     "psins-two-position": "PSINS: biases drawn from N(0, 0.01 deg/h), N(0, 100 micro-g); "
                           "ARW 1e-4 deg/sqrt(h), VRW 1 micro-g/sqrt(Hz)",
+    "field-straight": "as paper (the navigation-log noise stream of the seed)",
+    "field-turns": "as paper",
+    "field-long": "as paper",
 }
 _DEFAULTS_TEXT = {
     "static": "600 s, 100 Hz, 34 N 116 E 480 m, level, heading 0",
@@ -105,6 +118,11 @@ _DEFAULTS_TEXT = {
              "navigation: 3600 s static; 200 Hz; Xi'an 34.25 N 108.95 E 400 m",
     "psins-two-position": "PSINS test_align_two_position: 140 s / 20 s 180 deg yaw / 140 s, "
                           "100 Hz, 34 N 116 E 480 m",
+    "field-straight": "paper Table 4 test 1: 300 s static + 651 s straight drive, 3560.52 m, "
+                      "max 14.72 m/s; 100 Hz; Xi'an",
+    "field-turns": "test 2: 300 s static + 768 s with four 90 deg turns and a sharp 150 deg "
+                   "turn, 5870.08 m, max 16.65 m/s",
+    "field-long": "test 3: 900 s static + 8 h drive, 267.98 km, max 30.65 m/s (2.97 M samples)",
 }
 
 
@@ -120,7 +138,7 @@ def _epilog() -> str:
         for k in keys:
             seen.setdefault(k, []).append(scen)
     all_keys = {**_COMMON_KEYS, **_TWO_POSITION_KEYS, **_SCENARIO_KEYS["static"],
-                **_SCENARIO_KEYS["paper"]}
+                **_SCENARIO_KEYS["paper"], **_FIELD_KEYS}
     for k, (unit, text) in all_keys.items():
         scen = seen[k]
         where = "" if len(scen) == len(_SCENARIO_KEYS) else f"  [{', '.join(scen)}]"
@@ -143,7 +161,8 @@ def _epilog() -> str:
 def register(subparsers) -> None:
     p = subparsers.add_parser(
         "simulate",
-        help="simulate IMU logs (static, two-position, paper, psins-two-position) as MCAP",
+        help="simulate IMU logs (static, two-position, paper, psins-two-position, field-straight, "
+             "field-turns, field-long) as MCAP",
         description="Simulate an IMU log (NumPy float64, reproducible by --seed) and write it as "
         "native kfjax MCAP. 'paper' writes OUT/calibration.mcap and OUT/navigation.mcap (OUT is a "
         "folder); the other scenarios write one .mcap file.",
@@ -189,7 +208,7 @@ def _default_model(scenario: str, seed: int):
 
     if scenario == "psins-two-position":
         return sim.psins_error_model(seed)
-    if scenario == "paper":
+    if scenario == "paper" or scenario in _FIELD_SCENARIOS:
         return sim.paper_error_model(seed)
     return sim.navigation_grade_error_model(seed)
 
@@ -296,6 +315,8 @@ def simulate_from_cli(scenario: str, seed: int, params: dict, errors):
         return [(None, sim.simulate_two_position(errors=errors, seed=seed, **params))]
     if scenario == "psins-two-position":
         return [(None, sim.simulate_psins_two_position(seed, errors=errors, **params))]
+    if scenario in _FIELD_SCENARIOS:
+        return [(None, sim.simulate_field(scenario, errors=errors, seed=seed, **params))]
     cal, nav = sim.simulate_paper(seed, errors=errors, **params)
     return [("calibration.mcap", cal), ("navigation.mcap", nav)]
 

@@ -65,6 +65,22 @@ from ._static import (  # noqa: F401
     simulate_two_position,
     smooth_rotation_angle,
 )
+from ._field import (  # noqa: F401
+    FIELD_SCENARIOS,
+    PAPER_TABLE4,
+    Leg,
+    field_profile,
+    schedule_profile,
+    simulate_field,
+)
+from ._trajectory import (  # noqa: F401
+    MotionProfile,
+    MotionSegment,
+    TrueTrajectory,
+    imu_log_from_trajectory,
+    inverse_strapdown,
+    trajectory_from_profile,
+)
 
 __all__ = [
     "ImuErrorModel",
@@ -80,4 +96,14 @@ __all__ = [
     "simulate_psins_two_position",
     "smooth_rotation_angle",
     "quantum_from_quantization",
+    "MotionProfile",
+    "MotionSegment",
+    "TrueTrajectory",
+    "trajectory_from_profile",
+    "inverse_strapdown",
+    "imu_log_from_trajectory",
+    "field_profile",
+    "simulate_field",
+    "FIELD_SCENARIOS",
+    "PAPER_TABLE4",
 ]
