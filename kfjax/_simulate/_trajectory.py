@@ -353,12 +353,26 @@ def inverse_strapdown(traj: TrueTrajectory) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _quat_from_dcm_batch(c):
+    """Scalar-first b->n quaternions of DCMs (..., 3, 3), Shepperd's method (any angle)."""
+    c = np.asarray(c)
     tr = np.trace(c, axis1=-2, axis2=-1)
-    q0 = 0.5 * np.sqrt(np.maximum(1.0 + tr, 0.0))
-    q = np.stack([q0, c[..., 2, 1] - c[..., 1, 2], c[..., 0, 2] - c[..., 2, 0],
-                  c[..., 1, 0] - c[..., 0, 1]], -1)
-    q[..., 1:] /= (4.0 * q0)[..., None]
-    return q
+    d = np.stack([tr, c[..., 0, 0], c[..., 1, 1], c[..., 2, 2]], -1)
+    i = np.argmax(d, axis=-1)
+    q = np.empty(c.shape[:-2] + (4,))
+    w = {0: (1.0 + tr), 1: (1.0 + 2 * c[..., 0, 0] - tr), 2: (1.0 + 2 * c[..., 1, 1] - tr),
+         3: (1.0 + 2 * c[..., 2, 2] - tr)}
+    a, b_, e = c[..., 2, 1] - c[..., 1, 2], c[..., 0, 2] - c[..., 2, 0], c[..., 1, 0] - c[..., 0, 1]
+    f, g, h = c[..., 0, 1] + c[..., 1, 0], c[..., 0, 2] + c[..., 2, 0], c[..., 1, 2] + c[..., 2, 1]
+    for j in range(4):
+        m = i == j
+        r = np.sqrt(np.maximum(w[j][m], 1e-300))
+        s = 0.5 / r
+        rows = {0: (0.5 * r, a[m] * s, b_[m] * s, e[m] * s),
+                1: (a[m] * s, 0.5 * r, f[m] * s, g[m] * s),
+                2: (b_[m] * s, f[m] * s, 0.5 * r, h[m] * s),
+                3: (e[m] * s, g[m] * s, h[m] * s, 0.5 * r)}[j]
+        q[m] = np.stack(rows, -1)
+    return q * np.where(q[..., :1] < 0, -1.0, 1.0)
 
 
 def imu_log_from_trajectory(traj: TrueTrajectory, errors: ImuErrorModel, ss, *,
