@@ -28,7 +28,7 @@ def _nav(log, biases=None, init="truth"):
 def test_cli_navigate_reference_keys_and_plot(tmp_path, capsys):
     log = tmp_path / "turns.mcap"
     assert main(["simulate", "field-turns", "--out", str(log), "--seed", "2",
-                 "--set", "scale=0.3", "--set", "rate_hz=50"]) == 0
+                 "--set", "scale=0.3", "--set", "rate_hz=20"]) == 0
     out, png = tmp_path / "r.json", tmp_path / "r.png"
     assert main(["navigate", str(log), "--reference", "truth", "--init", "coarse", "--align-s", "60",
                  "--json", str(out), "--plot", str(png)]) == 0
