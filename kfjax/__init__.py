@@ -121,6 +121,21 @@ from ._multi_position import MultiPositionResult as MultiPositionResult
 from ._multi_position import calibrate_multi_position as calibrate_multi_position
 from ._simulate import paper_error_model as paper_error_model
 
+# Moving-vehicle validation (issue 10): trajectories, the paper's field drives (Table 4), navigation
+# against a reference, the field study (Tables 5-9)
+from ._field_study import PAPER_TABLES as PAPER_FIELD_TABLES
+from ._field_study import field_study as field_study
+from ._reference import Reference as Reference
+from ._reference import reference_errors as reference_errors
+from ._reference import reference_from_log as reference_from_log
+from ._simulate import MotionProfile as MotionProfile
+from ._simulate import MotionSegment as MotionSegment
+from ._simulate import field_profile as field_profile
+from ._simulate import imu_log_from_trajectory as imu_log_from_trajectory
+from ._simulate import inverse_strapdown as inverse_strapdown
+from ._simulate import simulate_field as simulate_field
+from ._simulate import trajectory_from_profile as trajectory_from_profile
+
 try:
     __version__ = version("kfjax")
 except PackageNotFoundError:  # pragma: no cover - running from a source tree

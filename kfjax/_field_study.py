@@ -6,9 +6,11 @@ calibration problem of :func:`kfjax.simulate_study_data` (two-position calibrati
 navigation log at ``scale``); each method's bias estimate (``kf``: the two-position calibration KF
 alone, the paper's "Two-Position"; ``line-search``; ``adagrad-fd``, the paper's "KF-based
 AdaGrad"; the autodiff solvers; ``map``; plus ``none`` (no compensation) and ``true`` (the true
-biases: what the noise alone gives)); then the field drives of :func:`kfjax._simulate.simulate_field`
+biases: what the noise alone gives)); then the field drives of
+:func:`kfjax._simulate.simulate_field`
 with the same biases and independent noise, aligned (``init="fine"``) over their static lead-in on
-the compensated data, navigated, and compared with the reference (:func:`kfjax._reference.reference_errors`).
+the compensated data, navigated, and compared with the reference
+(:func:`kfjax._reference.reference_errors`).
 
 The tables report, per scenario and method, the mean over seeds of the RMS and of the absolute
 signed maximum of [east, north] velocity (m/s) and position (m) errors.

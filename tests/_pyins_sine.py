@@ -1,5 +1,5 @@
-"""pyins' sine-velocity case (pyins.sim.generate_sine_velocity_motion, its test_strapdown thresholds)
-navigated by kfjax; shared by tests/test_trajectory.py and benchmarks/bench_field.py.
+"""pyins' sine-velocity case (pyins.sim.generate_sine_velocity_motion, the thresholds of its
+test_strapdown) navigated by kfjax; used by tests/test_trajectory.py, benchmarks/bench_field.py.
 
 pyins generates its IMU by its own inverse (splines, exact integrals); only the Earth model is
 made the same on both sides: pyins' normal gravity (linear in height) and Earth rate
@@ -11,8 +11,12 @@ import numpy as np
 P = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])  # NED<->ENU and FRD<->RFU
 
 def run(total_s, sensor_type, dt=1e-2, coning_sculling=True):
-    import jax, jax.numpy as jnp
-    import pyins.earth, pyins.sim, pyins.transform
+    import jax
+    import jax.numpy as jnp
+    import pyins.earth
+    import pyins.sim
+    import pyins.transform
+
     from kfjax import _earth
     from kfjax._data import increments_from_rates
     from kfjax._strapdown import StrapdownConfig, navigate_jit, static_state
@@ -46,7 +50,8 @@ def run(total_s, sensor_type, dt=1e-2, coning_sculling=True):
         s0 = static_state(c_bn, lat0, lon0, h0, v0)
         cfg = StrapdownConfig(vertical_channel="free", coning_sculling=coning_sculling)
         _, hist = navigate_jit(jnp.asarray(dth), jnp.asarray(dv), dt, s0, None, None, cfg)
-        pos = np.asarray(hist.pos_en_m); vel = np.asarray(hist.vel_enu_m_per_s)
+        pos = np.asarray(hist.pos_en_m)
+        vel = np.asarray(hist.vel_enu_m_per_s)
         r_m, r_n = (float(x) for x in _earth.radii(lat0))
     # heights by the forward rule, then undo offset_en_m (which uses the current height)
     vu = np.concatenate([[v0[2]], vel[:, 2]])
@@ -57,7 +62,8 @@ def run(total_s, sensor_type, dt=1e-2, coning_sculling=True):
     rlat, rlon = np.deg2rad(rr.lat.to_numpy()), np.deg2rad(rr.lon.to_numpy())
     north = (lat - rlat) * (r_m + h)
     east = (lon - rlon) * (r_n + h) * np.cos(rlat)
-    ve = vel[:, 0] - rr.VE.to_numpy(); vn = vel[:, 1] - rr.VN.to_numpy()
+    ve = vel[:, 0] - rr.VE.to_numpy()
+    vn = vel[:, 1] - rr.VN.to_numpy()
     return {"max_east_m": float(np.abs(east).max()), "max_north_m": float(np.abs(north).max()),
             "max_height_m": float(np.abs(h - rr.alt.to_numpy()).max()),
             "max_ve_m_per_s": float(np.abs(ve).max()), "max_vn_m_per_s": float(np.abs(vn).max())}

@@ -30,8 +30,8 @@ def test_cli_navigate_reference_keys_and_plot(tmp_path, capsys):
     assert main(["simulate", "field-turns", "--out", str(log), "--seed", "2",
                  "--set", "scale=0.3", "--set", "rate_hz=20"]) == 0
     out, png = tmp_path / "r.json", tmp_path / "r.png"
-    assert main(["navigate", str(log), "--reference", "truth", "--init", "coarse", "--align-s", "60",
-                 "--json", str(out), "--plot", str(png)]) == 0
+    assert main(["navigate", str(log), "--reference", "truth", "--init", "coarse",
+                 "--align-s", "60", "--json", str(out), "--plot", str(png)]) == 0
     r = json.loads(out.read_text())
     for k in KEYS:
         assert len(r[k]) == 2 and all(np.isfinite(r[k])), (k, r[k])
@@ -41,8 +41,8 @@ def test_cli_navigate_reference_keys_and_plot(tmp_path, capsys):
     assert png.stat().st_size > 10_000
     # a separate REF.mcap (here the same file) gives the same numbers
     out2 = tmp_path / "r2.json"
-    assert main(["navigate", str(log), "--reference", str(log), "--init", "coarse", "--align-s", "60",
-                 "--json", str(out2)]) == 0
+    assert main(["navigate", str(log), "--reference", str(log), "--init", "coarse",
+                 "--align-s", "60", "--json", str(out2)]) == 0
     assert json.loads(out2.read_text())["rms_position_error_m"] == r["rms_position_error_m"]
     # a static log has no reference trajectory: one-line error, exit 2
     st = tmp_path / "s.mcap"

@@ -11,8 +11,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from kfjax._mcap import write_log
 from kfjax._io import load_log
+from kfjax._mcap import write_log
 from kfjax._rotation import dcm_from_euler_np
 from kfjax._simulate import (
     PAPER_TABLE4,

@@ -27,6 +27,14 @@ from ._error_model import (  # noqa: F401
     gauss_markov_allan_variance,
     quantum_from_quantization,
 )
+from ._field import (  # noqa: F401
+    FIELD_SCENARIOS,
+    PAPER_TABLE4,
+    Leg,
+    field_profile,
+    schedule_profile,
+    simulate_field,
+)
 from ._static import (  # noqa: F401
     _BIAS_STREAM,
     _CAL_STREAM,
@@ -64,14 +72,6 @@ from ._static import (  # noqa: F401
     simulate_static,
     simulate_two_position,
     smooth_rotation_angle,
-)
-from ._field import (  # noqa: F401
-    FIELD_SCENARIOS,
-    PAPER_TABLE4,
-    Leg,
-    field_profile,
-    schedule_profile,
-    simulate_field,
 )
 from ._trajectory import (  # noqa: F401
     MotionProfile,

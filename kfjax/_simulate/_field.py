@@ -29,8 +29,13 @@ import numpy as np
 
 from .._errors import ConfigError
 from ._error_model import ImuErrorModel
-from ._static import PAPER_SITE, _CAL_STREAM, _NAV_STREAM, _scenario_streams, paper_error_model
-from ._trajectory import MotionProfile, MotionSegment, imu_log_from_trajectory, trajectory_from_profile
+from ._static import _CAL_STREAM, _NAV_STREAM, PAPER_SITE, _scenario_streams, paper_error_model
+from ._trajectory import (
+    MotionProfile,
+    MotionSegment,
+    imu_log_from_trajectory,
+    trajectory_from_profile,
+)
 
 ACCEL_M_PER_S2 = 0.8
 
@@ -145,7 +150,8 @@ def field_legs(name: str):
                  Leg(0.0, 0.0)]
         legs = block * 24
         return legs, 4, 200.0
-    raise ConfigError(f"unknown field scenario {name!r}; choose one of {', '.join(FIELD_SCENARIOS)}")
+    raise ConfigError(f"unknown field scenario {name!r}; choose one of "
+                      f"{', '.join(FIELD_SCENARIOS)}")
 
 
 def field_profile(name: str, *, scale: float = 1.0, rate_hz: float = 100.0,
@@ -166,7 +172,8 @@ def field_profile(name: str, *, scale: float = 1.0, rate_hz: float = 100.0,
         scale_d = scale
     q = lambda x: round(x * rate_hz) / rate_hz  # noqa: E731
     return schedule_profile(legs, duration_s=q(drive_s * scale_d), distance_m=dist_m * scale_d,
-                            static_s=q(static_s * (1.0 if scale >= 1 else max(scale, 60.0 / static_s))),
+                            static_s=q(static_s * (1.0 if scale >= 1
+                                                   else max(scale, 60.0 / static_s))),
                             heading_deg=heading, rate_hz=rate_hz, site=site, stop_leg=stop_leg)
 
 

@@ -14,8 +14,9 @@ in acceleration (``pitch_per_accel_deg``, nose up when accelerating) and roll in
 
 **True trajectory**: speed ``s`` and heading ``psi`` at the sample instants ``t_k = k dt``
 (``k = 0 .. N``), attitude ``C_bn(t_k) = Rz(-psi) Rx(pitch) Ry(roll)``, and the position integrated
-from the velocity by *the forward mechanisation's own rule* (:func:`kfjax._strapdown.strapdown_update`:
-trapezoidal, ``dlat = T v_N / (R_M(lat_k) + h)``, ``dlon = T v_E / ((R_N(lat_mid) + h) cos lat_mid)``),
+from the velocity by *the forward mechanisation's own rule*
+(:func:`kfjax._strapdown.strapdown_update`: trapezoidal, ``dlat = T v_N / (R_M(lat_k) + h)``,
+``dlon = T v_E / ((R_N(lat_mid) + h) cos lat_mid)``),
 so position is not a second source of discretisation error.
 
 **Inverse strapdown** (:func:`inverse_strapdown`): the increments ``(dtheta_k, dv_k)`` for which the
@@ -46,15 +47,15 @@ import math
 import numpy as np
 
 from .._data import ImuLog, Segment, Truth
+from .._earth import _M_RATIO, OMEGA_IE_RAD_PER_S
 from .._earth import A_M as _A
 from .._earth import E2 as _E2
 from .._earth import FLATTENING as _F
 from .._earth import GAMMA_E_M_PER_S2 as _GE
-from .._earth import OMEGA_IE_RAD_PER_S, _M_RATIO
 from .._earth import SOMIGLIANA_K as _K
 from .._errors import ConfigError
 from .._units import DEG
-from ._error_model import _AXIS_TERMS, ImuErrorModel, _error_terms, _quantize
+from ._error_model import ImuErrorModel, _error_terms, _quantize
 
 #: samples per chunk of the vectorised inverse (bounds memory at ~0.3 GB)
 CHUNK = 262144
@@ -190,7 +191,8 @@ def rotvec_from_dcm_batch(m):
     sn = np.linalg.norm(s, axis=-1)
     small = sn < 1e-6
     safe = np.where(small, 1.0, sn)
-    scale = np.where(small, 1.0 + sn**2 / 6.0 + 3.0 * sn**4 / 40.0, np.arcsin(np.minimum(safe, 1.0)) / safe)
+    scale = np.where(small, 1.0 + sn**2 / 6.0 + 3.0 * sn**4 / 40.0,
+                     np.arcsin(np.minimum(safe, 1.0)) / safe)
     return s * scale[..., None]
 
 
@@ -333,7 +335,8 @@ def _inverse_chunk(C, v, lat, h, dt, prev_th, prev_dv):
 
 
 def inverse_strapdown(traj: TrueTrajectory) -> tuple[np.ndarray, np.ndarray]:
-    """Ideal increments ``(dtheta_rad, dv_m_per_s)``, shape (N, 3), of ``traj`` (module docstring)."""
+    """Ideal increments ``(dtheta_rad, dv_m_per_s)``, shape (N, 3), of ``traj`` (see the module
+    docstring)."""
     n = traj.n_samples
     dt = 1.0 / traj.rate_hz
     dth = np.empty((n, 3))
