@@ -72,21 +72,23 @@ def _estimate(method, sd, max_steps, ls_max_steps):
 
 def field_study(seeds, *, methods=DEFAULT_METHODS, scenarios=FIELD_SCENARIOS, imu: str = "paper",
                 scale: dict | None = None, field_scale: float = 1.0, field_rate_hz: float = 20.0,
-                max_steps: int = 200, ls_max_steps: int = 30, progress=None) -> dict:
+                max_steps: int = 200, ls_max_steps: int = 30, init: str = "fine",
+                progress=None) -> dict:
     """Run the study (module docstring).  ``scale``: the calibration data scale of
     :mod:`kfjax._study` (default its quick scale); ``field_scale``/``field_rate_hz``: the field
     drives' :func:`simulate_field` ``scale`` and sample rate (20 Hz default: the exact inverse
-    makes the rate a matter of run time, not accuracy).  Returns a JSON-ready dict with
+    makes the rate a matter of run time, not accuracy); ``init``: the alignment on the static
+    lead-in (``"fine"``, ``"coarse"``, or ``"truth"`` for no alignment error).  Returns a JSON-ready dict with
     ``per_seed`` results, ``tables`` (ours beside the paper's) and the settings."""
     import jax
 
     with jax.enable_x64(True):
         return _field_study(seeds, methods, scenarios, imu, scale, field_scale, field_rate_hz,
-                            max_steps, ls_max_steps, progress)
+                            max_steps, ls_max_steps, init, progress)
 
 
 def _field_study(seeds, methods, scenarios, imu, scale, field_scale, field_rate_hz, max_steps,
-                 ls_max_steps, progress):
+                 ls_max_steps, init, progress):
     scale = dict(QUICK_SCALE if scale is None else scale)
     per_seed = []
     for seed in seeds:
@@ -109,7 +111,7 @@ def _field_study(seeds, methods, scenarios, imu, scale, field_scale, field_rate_
             for m in methods:
                 b = est[m]
                 comp = BiasCompensation(tuple(map(float, b[:3])), tuple(map(float, b[3:])))
-                hist, summ = navigate_log(log, init="fine", biases=comp, align_window_s=static_s)
+                hist, summ = navigate_log(log, init=init, biases=comp, align_window_s=static_s)
                 r = reference_errors(log, hist, summ.nav_start_s, ref)
                 row["field"][name][m] = {k: v for k, v in r.items() if k != "series"}
             if progress:
@@ -117,7 +119,7 @@ def _field_study(seeds, methods, scenarios, imu, scale, field_scale, field_rate_
         per_seed.append(row)
     return {"imu": imu, "seeds": [int(s) for s in seeds], "methods": list(methods),
             "scenarios": list(scenarios), "calibration_scale": scale,
-            "field_scale": field_scale, "field_rate_hz": field_rate_hz,
+            "field_scale": field_scale, "field_rate_hz": field_rate_hz, "init": init,
             "per_seed": per_seed, "tables": field_tables(per_seed, methods),
             "units": "velocity m/s, position m; [east, north]; max = signed value of largest "
                      "magnitude per run, tables: mean over seeds of |max|"}
