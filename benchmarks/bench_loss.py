@@ -37,9 +37,7 @@ def _child(cal_path, nav_path, name, repeat):
     import jax.numpy as jnp
     import numpy as np
 
-    from kfjax._io import load_log
-    from kfjax._kalman import KalmanNoise
-    from kfjax._loss import build_loss_data, loss
+    from kfjax import KalmanNoise, build_loss_data, load_log, loss
 
     cal, nav = load_log(cal_path), load_log(nav_path)
     kf, nv = CONFIGS[name]
@@ -90,8 +88,7 @@ def main(argv=None):
 
     import jax
 
-    from kfjax._io import save_log
-    from kfjax._simulate import simulate_paper
+    from kfjax import save_log, simulate_paper
 
     kw = dict(calibration_duration_s=120.0, navigation_duration_s=300.0) if args.quick else {}
     t0 = time.perf_counter()

@@ -50,10 +50,9 @@ def _build(seconds: float, rate_hz: float):
     import jax.numpy as jnp
     import numpy as np
 
-    from kfjax import _earth as earth
-    from kfjax._rotation import dcm_from_euler
-    from kfjax._strapdown import static_state
-    from kfjax._units import DEG, DEG_PER_H, UG
+    from kfjax import earth, static_state
+    from kfjax.rotation import dcm_from_euler
+    from kfjax.units import DEG, DEG_PER_H, UG
 
     dt = 1.0 / rate_hz
     n = int(round(seconds * rate_hz))
@@ -72,8 +71,8 @@ def run_one(name: str, seconds: float, rate_hz: float, repeat: int) -> dict:
     import jax
     import jax.numpy as jnp
 
-    from kfjax._strapdown import StrapdownConfig, horizontal_rmse_m, navigate
-    from kfjax._units import DEG_PER_H, UG
+    from kfjax import StrapdownConfig, horizontal_rmse_m, navigate
+    from kfjax.units import DEG_PER_H, UG
 
     spec = CONFIGS[name]
     seconds = spec.get("seconds", seconds)

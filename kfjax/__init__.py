@@ -121,6 +121,18 @@ from ._multi_position import MultiPositionResult as MultiPositionResult
 from ._multi_position import calibrate_multi_position as calibrate_multi_position
 from ._simulate import paper_error_model as paper_error_model
 
+# benchmarks (issue 9): the plain linear KF core (given Phi_k, Q_k, z_k, R_k; H selects velocity),
+# what benchmarks/run.py times against filterpy and dynamax on the calibration pass's model
+from ._kalman import linear_filter as linear_filter
+
+# ``from kfjax.units import DEG`` / ``import kfjax.earth`` work as a user expects (the three
+# subject modules are attributes bound to private modules; register them under public names too)
+import sys as _sys
+
+for _name, _mod in (("earth", earth), ("rotation", rotation), ("units", units)):
+    _sys.modules.setdefault(f"{__name__}.{_name}", _mod)
+del _sys, _name, _mod
+
 try:
     __version__ = version("kfjax")
 except PackageNotFoundError:  # pragma: no cover - running from a source tree

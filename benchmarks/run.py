@@ -1,0 +1,618 @@
+"""One benchmark command: kfjax's F, gradient, batching and compile time against its peers.
+
+    python benchmarks/run.py [--quick] [--json OUT.json] [--parts NAME,...] [--all]
+
+Workloads (simulated with :func:`kfjax.simulate_paper`, seed 0, the paper's IMU; KF noise ARW
+0.002 deg/sqrt(h), VRW 5 micro-g/sqrt(Hz); ``init="truth"``; x = 0):
+
+- **W1** (paper scale): 20 min two-position calibration (591 s static, 18 s turn, 591 s static) +
+  1 h static navigation at 200 Hz, the KF and the navigation at 200 Hz (240k + 720k scan steps).
+- **W2**: the same logs, the KF and the navigation at 10 Hz.
+- **W3**: ``bench_optimisers.py`` (its reduced scale: AdaGrad-FD's 5000 iterations in minutes).
+
+``--quick`` shrinks W1/W2 to 120 s calibration + 300 s navigation and runs W3 with 500 AdaGrad-FD
+iterations (a few minutes on 2 cores).
+
+Every measurement runs in its own fresh subprocess (``python run.py --_part NAME``), so compiled
+code, caches and peak RSS do not mix:
+
+- ``F`` / ``grad`` (per workload): ``jax.jit(kfjax.loss)`` / ``jax.jit(jax.grad(kfjax.loss))``;
+  the first call's time minus a later call's is the compile time; the median of the later calls is
+  the time; ``ru_maxrss`` at the end is the peak RSS (data + JAX + that one function);
+- ``batch`` (per workload): the 7 evaluations of one AdaGrad-FD step (x and x + h e_i) batched with
+  ``jax.vmap`` (W1), 128 bias vectors batched (W2);
+- ``passes`` (W1): ``kfjax.kalman_filter`` (the calibration pass) and ``kfjax.navigate`` (the
+  navigation pass) alone, jitted;
+- ``numpy`` (per workload): the plain NumPy per-sample loop of F (:mod:`peers.numpy_f`), checked
+  equal to kfjax's F (1e-9 relative); on W1 it also records the calibration pass's linear model;
+- ``kf_peers`` (W1's model): ``kfjax.linear_filter``, filterpy's loop, dynamax's ``lgssm_filter``;
+- ``pyins`` (W1's navigation log): python-ins end to end and its numba kernel alone;
+- ``montecarlo``: ``kfjax.montecarlo_kf`` where it exists;
+- ``optimisers`` (W3), ``io``: ``bench_optimisers.main``, ``bench_io.main``; with ``--all`` also
+  ``loss``, ``navigation``, ``table3`` (``bench_loss``, ``bench_navigation``, ``bench_table3``:
+  the older detailed scripts; ``table3`` at full scale takes hours).
+
+A peer that is not installed is skipped with a note.  dynamax is looked for on the normal path
+and then in ``--peer-site`` (default ``.bench-deps`` at the repository root, where
+``pip install --no-deps --target .bench-deps dynamax tfp-nightly dm-tree six gast cloudpickle
+decorator`` puts it without touching the project's jax).
+
+The JSON (default ``benchmarks/results/run.json``; ``run_quick.json`` with ``--quick``) holds the
+machine, the workloads, every part's raw numbers, the headline figures under the issue's names
+and a ``targets`` table (name, value, target, met).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+sys.path.insert(0, str(HERE))
+
+#: (name, comparison, threshold) of issue 9's targets.
+TARGETS = (
+    ("speedup_F_vs_numpy", ">=", 75.0),
+    ("F_W1_s", "<=", 0.5),
+    ("grad_over_F_W1", "<=", 3.0),
+    ("grad_peak_rss_over_forward", "<=", 1.5),
+    ("grad_over_fd_vmap", "<=", 1.0),
+    ("speedup_best_vs_adagrad_fd_vmap", ">=", 300.0),
+    ("speedup_best_vs_adagrad_fd_seq", ">=", 1000.0),
+    ("vmap128_per_eval_over_F", "<=", 0.1),
+    ("speedup_kf_vs_dynamax", ">=", 2.0),
+    ("speedup_nav_vs_pyins", ">=", 3.0),
+    ("speedup_nav_vs_pyins_kernel", ">=", 1.0),
+    ("compile_F_s", "<=", 2.0),
+    ("compile_grad_s", "<=", 4.0),
+    ("montecarlo_within_3sigma", ">=", 0.99),
+    ("montecarlo_nonfinite", "==", 0),
+)
+WORKLOADS = {"W1": (None, None), "W2": (10.0, 10.0)}
+DEFAULT_PARTS = ("F", "grad", "batch", "passes", "numpy", "kf_peers", "pyins", "montecarlo",
+                 "optimisers", "io")
+EXTRA_PARTS = ("loss", "navigation", "table3")
+RESULT_TAG = "RUN_PY_RESULT "
+
+
+# --------------------------------------------------------------------------------------------
+# children (each in its own process)
+
+
+def _setup():
+    import jax
+
+    jax.config.update("jax_enable_x64", True)
+    return jax
+
+
+def _peak_rss_mib() -> float:
+    import resource
+
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+
+
+def _load(spec):
+    _setup()
+    import kfjax
+
+    cal, nav = kfjax.load_log(spec["cal"]), kfjax.load_log(spec["nav"])
+    kf, nv = WORKLOADS[spec["workload"]]
+    noise = kfjax.KalmanNoise.from_human(arw_deg_per_sqrt_h=0.002, vrw_ug_per_sqrt_hz=5.0)
+    data, cfg = kfjax.build_loss_data(cal, nav, init="truth", kf_rate_hz=kf, nav_rate_hz=nv,
+                                      noise=noise)
+    return data, cfg, cal, nav
+
+
+def _first_and_later(call, repeat):
+    """(first call s, later calls s list, last value): call() must block until ready."""
+    t0 = time.perf_counter()
+    val = call()
+    first = time.perf_counter() - t0
+    later = []
+    for _ in range(max(1, repeat)):
+        t0 = time.perf_counter()
+        val = call()
+        later.append(time.perf_counter() - t0)
+    return first, later, val
+
+
+def part_F(spec, grad=False):
+    """F or its gradient on one workload: time, compile time, value, peak RSS."""
+    data, cfg, _, _ = _load(spec)
+    jax = _setup()
+    import jax.numpy as jnp
+    import numpy as np
+
+    import kfjax
+
+    fn = jax.grad(kfjax.loss) if grad else kfjax.loss
+    f = jax.jit(fn, static_argnums=2)
+    x = jnp.zeros(6)
+    rss0 = _peak_rss_mib()
+    first, later, val = _first_and_later(lambda: jax.block_until_ready(f(x, data, cfg)),
+                                         spec["repeat"])
+    out = {"workload": spec["workload"], "kf_steps": int(data.cal.hold.shape[0]),
+           "nav_steps": int(data.nav.dtheta_rad.shape[0] // cfg.nav.decimation),
+           "first_call_s": first, "later_calls_s": later,
+           "time_s": float(np.median(later)), "compile_s": first - later[0],
+           "peak_rss_before_call_mib": rss0, "peak_rss_mib": _peak_rss_mib()}
+    if grad:
+        out["grad"] = np.asarray(val).tolist()
+    else:
+        out["F_m"] = float(val)
+    return out
+
+
+def part_grad(spec):
+    return part_F(spec, grad=True)
+
+
+def part_batch(spec):
+    """vmap-batched evaluations of F: the 7 of one AdaGrad-FD step, or 128 bias vectors."""
+    data, cfg, _, _ = _load(spec)
+    jax = _setup()
+    import jax.numpy as jnp
+    import numpy as np
+
+    import kfjax
+
+    n = spec["batch"]
+    if n == 7:  # x and x + h e_i, as AdaGrad-FD evaluates them (h = 1e-3 scaled units)
+        X = jnp.concatenate([jnp.zeros((1, 6)), 1e-3 * jnp.eye(6)])
+    else:
+        X = jnp.asarray(np.random.default_rng(0).normal(0.0, 1.0, (n, 6))
+                        * np.array([0.01] * 3 + [50.0] * 3))
+    f = jax.jit(jax.vmap(kfjax.loss, in_axes=(0, None, None)), static_argnums=2)
+    first, later, val = _first_and_later(lambda: jax.block_until_ready(f(X, data, cfg)),
+                                         spec["repeat"])
+    t = float(np.median(later))
+    return {"workload": spec["workload"], "batch": n, "time_s": t, "per_eval_s": t / n,
+            "compile_s": first - later[0], "F0_m": float(val[0]),
+            "peak_rss_mib": _peak_rss_mib()}
+
+
+def part_passes(spec):
+    """The calibration KF pass and the navigation pass of F alone (W1), jitted."""
+    data, cfg, _, nav = _load(spec)
+    jax = _setup()
+    import numpy as np
+
+    import kfjax
+
+    kf = jax.jit(kfjax.kalman_filter, static_argnums=2)
+    first_kf, later_kf, res = _first_and_later(
+        lambda: jax.block_until_ready(kf(data.cal, data.noise, cfg.kalman)), spec["repeat"])
+    d = data.nav
+    s0 = kfjax.static_state(d.C_bn0, d.lat_rad, d.lon_rad, d.height_m)
+    dt = float(d.dt_s)
+
+    def nav_fn(dth, dv, s0):
+        _, h = kfjax.navigate(dth, dv, dt, s0, config=cfg.nav)
+        return kfjax.horizontal_rmse_m(h.pos_en_m)
+
+    nf = jax.jit(nav_fn)
+    first_nav, later_nav, rmse = _first_and_later(
+        lambda: jax.block_until_ready(nf(d.dtheta_rad, d.dv_m_per_s, s0)), spec["repeat"])
+    n_kf = int(data.cal.hold.shape[0])
+    n_nav = int(d.dtheta_rad.shape[0] // cfg.nav.decimation)
+    t_kf, t_nav = float(np.median(later_kf)), float(np.median(later_nav))
+    return {"workload": spec["workload"], "kf_steps": n_kf, "nav_steps": n_nav,
+            "kalman_filter_s": t_kf, "kalman_us_per_step": 1e6 * t_kf / n_kf,
+            "kalman_compile_s": first_kf - later_kf[0],
+            "navigate_s": t_nav, "navigate_us_per_step": 1e6 * t_nav / n_nav,
+            "navigate_compile_s": first_nav - later_nav[0],
+            "navigate_rmse_m_zero_bias": float(rmse),
+            "kalman_bad_step": int(res.bad_step)}
+
+
+def part_numpy(spec):
+    """The NumPy per-sample loop of F (and, with ``model``, the calibration pass's linear model)."""
+    data, cfg, _, _ = _load(spec)
+    import numpy as np
+
+    from peers.numpy_f import numpy_loss
+
+    rec = {} if spec.get("model") else None
+    t0 = time.perf_counter()
+    val = numpy_loss(np.zeros(6), data, cfg, rec)
+    t = time.perf_counter() - t0
+    if rec is not None:
+        np.savez(spec["model"], **rec)
+    return {"workload": spec["workload"], "time_s": t, "F_m": val,
+            "recorded_model": rec is not None,
+            "note": "one call (a per-sample Python loop: no compilation, no warm-up needed)"
+                    + ("; the linear model was recorded during it (two list appends a KF step)"
+                       if rec is not None else "")}
+
+
+def part_kf_peers(spec):
+    """The calibration pass's linear model filtered by kfjax, filterpy and dynamax."""
+    _setup()
+    import numpy as np
+
+    from peers import kf_peers
+
+    with np.load(spec["model"]) as z:
+        m = {k: z[k] for k in z.files}
+    out = {"steps": int(m["Phis"].shape[0]), "kfjax": kf_peers.run_kfjax(m, spec["repeat"])}
+    out["filterpy"] = kf_peers.run_filterpy(m, 1)
+    out["dynamax"] = kf_peers.run_dynamax(m, spec["repeat"], spec.get("peer_site"))
+    for k in ("filterpy", "dynamax"):
+        if "x_final" in out[k]:
+            out[k]["x_final_rel_diff_vs_kfjax"] = kf_peers.relative_difference(
+                out["kfjax"]["x_final"], out[k]["x_final"])
+            out[k]["P_diag_rel_diff_vs_kfjax"] = kf_peers.relative_difference(
+                out["kfjax"]["P_final_diag"], out[k]["P_final_diag"])
+    return out
+
+
+def part_pyins(spec):
+    """python-ins on W1's navigation log (zero bias compensation, like ``passes``' navigate)."""
+    from peers import pyins_nav
+
+    why = pyins_nav.available()
+    if why:
+        return {"skipped": why}
+    data, cfg, _, nav = _load(spec)
+    import numpy as np
+
+    d = data.nav
+    r = pyins_nav.run(np.asarray(d.dtheta_rad), np.asarray(d.dv_m_per_s), float(d.dt_s),
+                      np.asarray(d.C_bn0), float(d.lat_rad), float(d.lon_rad),
+                      float(d.height_m), repeat=spec["repeat"])
+    import pyins
+
+    r["version"] = getattr(pyins, "__version__", None)
+    return r
+
+
+def part_montecarlo(spec):
+    _setup()
+    import inspect
+
+    import kfjax
+
+    fn = getattr(kfjax, "montecarlo_kf", None)
+    if fn is None:
+        return {"skipped": "kfjax.montecarlo_kf does not exist in this tree (issue 9 item 4, "
+                           "another branch)"}
+    n = spec["seeds"]
+    params = inspect.signature(fn).parameters
+    kw = {}
+    for name in ("n_seeds", "seeds", "n"):
+        if name in params:
+            kw[name] = n
+            break
+    t0 = time.perf_counter()
+    res = fn(**kw)
+    t = time.perf_counter() - t0
+
+    def pick(*names):
+        for nm in names:
+            v = res.get(nm) if isinstance(res, dict) else getattr(res, nm, None)
+            if v is not None:
+                return float(v)
+        return None
+
+    return {"seeds": n, "called_with": kw, "time_s": t,
+            "within_3sigma": pick("within_3sigma", "fraction_within_3sigma",
+                                  "montecarlo_within_3sigma"),
+            "nonfinite": pick("nonfinite", "n_nonfinite", "nonfinite_states",
+                              "montecarlo_nonfinite"),
+            "non_psd": pick("non_psd", "n_non_psd", "non_psd_covariances"),
+            "repr": repr(res)[:2000]}
+
+
+SCRIPTS = {"optimisers": "bench_optimisers", "io": "bench_io", "loss": "bench_loss",
+           "navigation": "bench_navigation", "table3": "bench_table3"}
+
+
+def part_script(spec):
+    """One of the detailed scripts, through its ``main(argv)``; returns its JSON."""
+    import importlib
+
+    mod = importlib.import_module(SCRIPTS[spec["name"]])
+    rc = mod.main(spec["argv"] + ["--json", spec["out"]])
+    out = json.loads(Path(spec["out"]).read_text())
+    out["returncode"] = rc
+    return out
+
+
+PARTS = {"F": part_F, "grad": part_grad, "batch": part_batch, "passes": part_passes,
+         "numpy": part_numpy, "kf_peers": part_kf_peers, "pyins": part_pyins,
+         "montecarlo": part_montecarlo, "script": part_script}
+
+
+# --------------------------------------------------------------------------------------------
+# the parent
+
+
+def _run_child(part, spec, timeout_s):
+    env = dict(os.environ)
+    env["PYTHONPATH"] = str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")
+    t0 = time.perf_counter()
+    try:
+        proc = subprocess.run([sys.executable, str(Path(__file__).resolve()), "--_part", part,
+                               json.dumps(spec)], capture_output=True, text=True, env=env,
+                              timeout=timeout_s, check=False)
+    except subprocess.TimeoutExpired:
+        return {"error": f"timed out after {timeout_s} s"}
+    wall = time.perf_counter() - t0
+    for line in reversed(proc.stdout.splitlines()):
+        if line.startswith(RESULT_TAG):
+            res = json.loads(line[len(RESULT_TAG):])
+            res["part_wall_s"] = wall
+            return res
+    tail = (proc.stderr or proc.stdout)[-1500:]
+    return {"error": f"exit {proc.returncode}: {tail}", "part_wall_s": wall}
+
+
+def _get(d, *keys):
+    for k in keys:
+        if not isinstance(d, dict) or k not in d or d[k] is None:
+            return None
+        d = d[k]
+    return d
+
+
+def _ratio(a, b):
+    if a is None or b is None or b == 0:
+        return None
+    return a / b
+
+
+def headline(parts) -> tuple[dict, dict]:
+    """The issue's figures from the parts' raw numbers, and a note per figure left null."""
+    F1, F2 = parts.get("F_W1"), parts.get("F_W2")
+    g1, g2 = parts.get("grad_W1"), parts.get("grad_W2")
+    notes = {}
+    h = {
+        "F_W1_s": _get(F1, "time_s"),
+        "F_W2_s": _get(F2, "time_s"),
+        "F_W1_m": _get(F1, "F_m"),
+        "numpy_F_W1_s": _get(parts, "numpy_W1", "time_s"),
+        "speedup_F_vs_numpy": _ratio(_get(parts, "numpy_W1", "time_s"), _get(F1, "time_s")),
+        "speedup_F_vs_numpy_W2": _ratio(_get(parts, "numpy_W2", "time_s"), _get(F2, "time_s")),
+        "grad_W1_s": _get(g1, "time_s"),
+        "grad_over_F_W1": _ratio(_get(g1, "time_s"), _get(F1, "time_s")),
+        "grad_over_F_W2": _ratio(_get(g2, "time_s"), _get(F2, "time_s")),
+        "grad_peak_rss_over_forward": _ratio(_get(g1, "peak_rss_mib"), _get(F1, "peak_rss_mib")),
+        "fd_vmap_W1_s": _get(parts, "batch_W1", "time_s"),
+        "grad_over_fd_vmap": _ratio(_get(g1, "time_s"), _get(parts, "batch_W1", "time_s")),
+        "speedup_best_vs_adagrad_fd_vmap": _get(parts, "optimisers",
+                                                "speedup_best_vs_adagrad_fd_vmap"),
+        "speedup_best_vs_adagrad_fd_seq": _get(parts, "optimisers",
+                                               "speedup_best_vs_adagrad_fd_seq"),
+        "vmap128_per_eval_over_F": _ratio(_get(parts, "batch_W2", "per_eval_s"),
+                                          _get(F2, "time_s")),
+        "speedup_kf_vs_dynamax": _ratio(_get(parts, "kf_peers", "dynamax", "time_s"),
+                                        _get(parts, "kf_peers", "kfjax", "time_s")),
+        "speedup_kf_full_pass_vs_dynamax": _ratio(
+            _get(parts, "kf_peers", "dynamax", "time_s"),
+            _get(parts, "passes_W1", "kalman_filter_s")),
+        "speedup_kf_vs_filterpy": _ratio(_get(parts, "kf_peers", "filterpy", "time_s"),
+                                         _get(parts, "kf_peers", "kfjax", "time_s")),
+        "speedup_nav_vs_pyins": _ratio(_get(parts, "pyins", "end_to_end_s"),
+                                       _get(parts, "passes_W1", "navigate_s")),
+        "speedup_nav_vs_pyins_kernel": _ratio(_get(parts, "pyins", "kernel_s"),
+                                              _get(parts, "passes_W1", "navigate_s")),
+        "compile_F_s": _get(F1, "compile_s"),
+        "compile_grad_s": _get(g1, "compile_s"),
+        "compile_F_W2_s": _get(F2, "compile_s"),
+        "compile_grad_W2_s": _get(g2, "compile_s"),
+        "montecarlo_within_3sigma": _get(parts, "montecarlo", "within_3sigma"),
+        "montecarlo_nonfinite": _get(parts, "montecarlo", "nonfinite"),
+    }
+    for w in ("W1", "W2"):
+        fj, fn = _get(parts, f"F_{w}", "F_m"), _get(parts, f"numpy_{w}", "F_m")
+        h[f"numpy_F_relative_difference_{w}"] = (abs(fn - fj) / abs(fj)
+                                                 if fj is not None and fn is not None else None)
+    why = {"speedup_kf_vs_dynamax": _get(parts, "kf_peers", "dynamax", "skipped"),
+           "speedup_nav_vs_pyins": _get(parts, "pyins", "skipped"),
+           "speedup_nav_vs_pyins_kernel": _get(parts, "pyins", "skipped"),
+           "montecarlo_within_3sigma": _get(parts, "montecarlo", "skipped"),
+           "montecarlo_nonfinite": _get(parts, "montecarlo", "skipped")}
+    for k, v in h.items():
+        if v is None:
+            notes[k] = why.get(k) or "the part it comes from was not run or failed (see parts)"
+    return h, notes
+
+
+def targets_table(h) -> list[dict]:
+    ops = {">=": lambda a, b: a >= b, "<=": lambda a, b: a <= b, "==": lambda a, b: a == b}
+    rows = []
+    for name, op, thr in TARGETS:
+        v = h.get(name)
+        rows.append({"name": name, "value": v, "target": f"{op} {thr:g}",
+                     "met": None if v is None else bool(ops[op](v, thr))})
+    return rows
+
+
+def _fmt(v):
+    if v is None:
+        return "null"
+    if isinstance(v, float):
+        return f"{v:.4g}" if (abs(v) >= 1e-3 or v == 0) else f"{v:.3e}"
+    return str(v)
+
+
+def _print_report(report):
+    m = report["machine"]
+    print(f"\nkfjax benchmark ({'quick' if report['quick'] else 'full'}): {m['cpu_model']}, "
+          f"{m['cpu_count']} CPUs, python {m['python']}, jax {m['jax']}, numpy {m['numpy']}, "
+          f"load {m['load_average_1_5_15min']} -> {report['load_average_end']}; "
+          f"{report['run_s']:.0f} s")
+    print(f"{'target':<34}{'value':>12}{'target':>12}{'met':>6}")
+    for r in report["targets"]:
+        met = "-" if r["met"] is None else ("yes" if r["met"] else "no")
+        print(f"{r['name']:<34}{_fmt(r['value']):>12}{r['target']:>12}{met:>6}")
+    print("other figures:")
+    tnames = {t[0] for t in TARGETS}
+    for k, v in report["figures"].items():
+        if k not in tnames:
+            print(f"  {k:<44}{_fmt(v):>12}")
+    for k, v in report["notes"].items():
+        print(f"  note {k}: {v}")
+    for k, v in report["parts"].items():
+        if isinstance(v, dict) and v.get("error"):
+            print(f"  part {k} FAILED: {v['error'][:300]}")
+
+
+def _write_json(path: Path, obj) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_text(json.dumps(obj, indent=2) + "\n")
+    os.replace(tmp, path)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--quick", action="store_true", help="small workloads (a few minutes)")
+    ap.add_argument("--json", default=None,
+                    help="output (default benchmarks/results/run.json, run_quick.json if --quick)")
+    ap.add_argument("--parts", default=None,
+                    help=f"comma-separated subset of {','.join(DEFAULT_PARTS + EXTRA_PARTS)}")
+    ap.add_argument("--all", action="store_true",
+                    help="also the older detailed scripts: " + ", ".join(EXTRA_PARTS))
+    ap.add_argument("--peer-site", default=str(ROOT / ".bench-deps"),
+                    help="extra package folder searched (after the normal path) for dynamax")
+    ap.add_argument("--cal-s", type=float, default=None, help=argparse.SUPPRESS)
+    ap.add_argument("--nav-s", type=float, default=None, help=argparse.SUPPRESS)
+    ap.add_argument("--_part", nargs=2, help=argparse.SUPPRESS)
+    args = ap.parse_args(argv)
+    if args._part:
+        res = PARTS[args._part[0]](json.loads(args._part[1]))
+        print(RESULT_TAG + json.dumps(res), flush=True)
+        return 0
+
+    _setup()
+    import kfjax
+    from _machine import load_average, machine_info
+
+    t_run = time.perf_counter()
+    machine = machine_info()
+    parts_wanted = (args.parts.split(",") if args.parts
+                    else list(DEFAULT_PARTS) + (list(EXTRA_PARTS) if args.all else []))
+    unknown = set(parts_wanted) - set(DEFAULT_PARTS + EXTRA_PARTS)
+    if unknown:
+        ap.error(f"unknown parts {sorted(unknown)}")
+    q = args.quick
+    out_path = Path(args.json) if args.json else HERE / "results" / (
+        "run_quick.json" if q else "run.json")
+    if q:
+        sim = dict(calibration_duration_s=args.cal_s or 120.0,
+                   navigation_duration_s=args.nav_s or 300.0)
+    else:
+        sim = {}
+        if args.cal_s:
+            sim["calibration_duration_s"] = args.cal_s
+        if args.nav_s:
+            sim["navigation_duration_s"] = args.nav_s
+    rep_F, rep_grad = (2, 1) if q else (3, 2)
+    timeout = 1200 if q else 3600
+    t0 = time.perf_counter()
+    cal, nav = kfjax.simulate_paper(0, rate_hz=200.0, **sim)
+    sim_s = time.perf_counter() - t0
+    parts = {}
+    with tempfile.TemporaryDirectory(prefix="kfjax-bench-") as tmp:
+        cp, npth = os.path.join(tmp, "cal.mcap"), os.path.join(tmp, "nav.mcap")
+        kfjax.save_log(cp, cal)
+        kfjax.save_log(npth, nav)
+        model = os.path.join(tmp, "model.npz")
+        base = {"cal": cp, "nav": npth, "peer_site": args.peer_site}
+        plan = []
+        for w in WORKLOADS:
+            if "F" in parts_wanted:
+                plan.append((f"F_{w}", "F", {**base, "workload": w, "repeat": rep_F}))
+            if "grad" in parts_wanted:
+                plan.append((f"grad_{w}", "grad", {**base, "workload": w, "repeat": rep_grad}))
+        if "batch" in parts_wanted:
+            plan.append(("batch_W1", "batch", {**base, "workload": "W1", "batch": 7,
+                                               "repeat": rep_grad}))
+            plan.append(("batch_W2", "batch", {**base, "workload": "W2", "batch": 128,
+                                               "repeat": rep_grad}))
+        if "passes" in parts_wanted:
+            plan.append(("passes_W1", "passes", {**base, "workload": "W1", "repeat": rep_F}))
+        if "numpy" in parts_wanted or "kf_peers" in parts_wanted:
+            plan.append(("numpy_W1", "numpy", {**base, "workload": "W1", "model": model}))
+        if "numpy" in parts_wanted:
+            plan.append(("numpy_W2", "numpy", {**base, "workload": "W2"}))
+        if "kf_peers" in parts_wanted:
+            plan.append(("kf_peers", "kf_peers", {**base, "model": model, "repeat": rep_F}))
+        if "pyins" in parts_wanted:
+            plan.append(("pyins", "pyins", {**base, "workload": "W1", "repeat": rep_F}))
+        if "montecarlo" in parts_wanted:
+            plan.append(("montecarlo", "montecarlo", {"seeds": 100 if q else 1000}))
+        script_argv = {
+            "optimisers": ["--quick"] if q else [],
+            "io": (["--samples", "200000", "--text-samples", "20000", "--ros2-samples", "5000",
+                    "--repeat", "1"] if q else []),
+            "loss": ["--quick"] if q else [],
+            "navigation": ["--quick"] if q else [],
+            "table3": (["--scale", "quick", "--iterations", "50", "--holdout-iterations", "20",
+                        "--seeds", "1", "--fresh"] if q else []),
+        }
+        for name in SCRIPTS:
+            if name in parts_wanted:
+                plan.append((name, "script", {"name": name, "argv": script_argv[name],
+                                              "out": os.path.join(tmp, f"{name}.json")}))
+        for key, part, spec in plan:
+            print(f"[run.py] {key} ...", file=sys.stderr, flush=True)
+            res = _run_child(part, spec, timeout)
+            parts[key] = res
+            msg = res.get("error") or res.get("skipped") or f"{res.get('part_wall_s', 0):.1f} s"
+            print(f"[run.py] {key}: {msg[:300]}", file=sys.stderr, flush=True)
+    figures, notes = headline(parts)
+    report = {
+        "benchmark": "run.py (issue 9)",
+        "quick": q,
+        "machine": machine,
+        "load_average_end": load_average(),
+        "run_s": time.perf_counter() - t_run,
+        "workloads": {
+            "W1": {"calibration_s": cal.duration_s, "navigation_s": nav.duration_s,
+                   "rate_hz": cal.rate_hz, "kf_rate_hz": cal.rate_hz, "nav_rate_hz": nav.rate_hz,
+                   "x": [0.0] * 6, "init": "truth", "seed": 0, "simulate_s": sim_s},
+            "W2": {"calibration_s": cal.duration_s, "navigation_s": nav.duration_s,
+                   "rate_hz": cal.rate_hz, "kf_rate_hz": 10.0, "nav_rate_hz": 10.0},
+            "W3": "bench_optimisers.py's scale (kfjax.QUICK_SCALE data, KF and navigation at "
+                  "2 Hz); AdaGrad-FD 5000 iterations (500 with --quick)",
+        },
+        "method": {
+            "times": "median of the later calls in a fresh process per part; compile = first "
+                     "call minus a later call (same process)",
+            "peak_rss": "ru_maxrss of the F and grad processes (data + JAX + that function)",
+            "grad_over_fd_vmap": "grad F (W1) over the 7 evaluations of one AdaGrad-FD step "
+                                 "batched with vmap (W1)",
+            "vmap128_per_eval_over_F": "128 bias vectors batched with vmap on W2, time per "
+                                       "vector over one F of W2",
+            "speedup_kf_vs_dynamax": "dynamax lgssm_filter over kfjax.linear_filter on the "
+                                     "W1 calibration pass's recorded linear model (jit, both); "
+                                     "speedup_kf_full_pass_vs_dynamax: over kfjax.kalman_filter "
+                                     "(the whole closed-loop pass, strapdown included)",
+            "speedup_nav_vs_pyins": "pyins end to end (pandas frame, increments, Integrator) "
+                                    "and its numba kernel alone, over jit(kfjax.navigate) on "
+                                    "W1's navigation log, zero bias compensation",
+        },
+        "figures": figures,
+        "notes": notes,
+        "targets": targets_table(figures),
+        "parts": parts,
+    }
+    _write_json(out_path, report)
+    _print_report(report)
+    print(f"wrote {out_path}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
