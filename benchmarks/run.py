@@ -480,7 +480,8 @@ def main(argv=None) -> int:
     ap.add_argument("--json", default=None,
                     help="output (default benchmarks/results/run.json, run_quick.json if --quick)")
     ap.add_argument("--parts", default=None,
-                    help=f"comma-separated subset of {','.join(DEFAULT_PARTS + EXTRA_PARTS)}")
+                    help=f"comma-separated subset of {','.join(DEFAULT_PARTS + EXTRA_PARTS)} "
+                         "(none: no part, the report's structure only)")
     ap.add_argument("--all", action="store_true",
                     help="also the older detailed scripts: " + ", ".join(EXTRA_PARTS))
     ap.add_argument("--peer-site", default=str(ROOT / ".bench-deps"),
@@ -500,7 +501,7 @@ def main(argv=None) -> int:
 
     t_run = time.perf_counter()
     machine = machine_info()
-    parts_wanted = (args.parts.split(",") if args.parts
+    parts_wanted = ([] if args.parts == "none" else args.parts.split(",") if args.parts
                     else list(DEFAULT_PARTS) + (list(EXTRA_PARTS) if args.all else []))
     unknown = set(parts_wanted) - set(DEFAULT_PARTS + EXTRA_PARTS)
     if unknown:
@@ -519,14 +520,21 @@ def main(argv=None) -> int:
             sim["navigation_duration_s"] = args.nav_s
     rep_F, rep_grad = (2, 1) if q else (3, 2)
     timeout = 1200 if q else 3600
-    t0 = time.perf_counter()
-    cal, nav = kfjax.simulate_paper(0, rate_hz=200.0, **sim)
-    sim_s = time.perf_counter() - t0
+    need_data = bool(set(parts_wanted) & {"F", "grad", "batch", "passes", "numpy", "kf_peers",
+                                          "pyins"})
     parts = {}
     with tempfile.TemporaryDirectory(prefix="kfjax-bench-") as tmp:
         cp, npth = os.path.join(tmp, "cal.mcap"), os.path.join(tmp, "nav.mcap")
-        kfjax.save_log(cp, cal)
-        kfjax.save_log(npth, nav)
+        t0 = time.perf_counter()
+        if need_data:
+            cal, nav = kfjax.simulate_paper(0, rate_hz=200.0, **sim)
+            kfjax.save_log(cp, cal)
+            kfjax.save_log(npth, nav)
+            cal_s, nav_s = cal.duration_s, nav.duration_s
+        else:  # nothing reads the logs: their nominal durations
+            cal_s = sim.get("calibration_duration_s", 1200.0)
+            nav_s = sim.get("navigation_duration_s", 3600.0)
+        sim_s = time.perf_counter() - t0
         model = os.path.join(tmp, "model.npz")
         base = {"cal": cp, "nav": npth, "peer_site": args.peer_site}
         plan = []
@@ -579,11 +587,11 @@ def main(argv=None) -> int:
         "load_average_end": load_average(),
         "run_s": time.perf_counter() - t_run,
         "workloads": {
-            "W1": {"calibration_s": cal.duration_s, "navigation_s": nav.duration_s,
-                   "rate_hz": cal.rate_hz, "kf_rate_hz": cal.rate_hz, "nav_rate_hz": nav.rate_hz,
+            "W1": {"calibration_s": cal_s, "navigation_s": nav_s,
+                   "rate_hz": 200.0, "kf_rate_hz": 200.0, "nav_rate_hz": 200.0,
                    "x": [0.0] * 6, "init": "truth", "seed": 0, "simulate_s": sim_s},
-            "W2": {"calibration_s": cal.duration_s, "navigation_s": nav.duration_s,
-                   "rate_hz": cal.rate_hz, "kf_rate_hz": 10.0, "nav_rate_hz": 10.0},
+            "W2": {"calibration_s": cal_s, "navigation_s": nav_s,
+                   "rate_hz": 200.0, "kf_rate_hz": 10.0, "nav_rate_hz": 10.0},
             "W3": "bench_optimisers.py's scale (kfjax.QUICK_SCALE data, KF and navigation at "
                   "2 Hz); AdaGrad-FD 5000 iterations (500 with --quick)",
         },
