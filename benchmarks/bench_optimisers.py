@@ -35,7 +35,8 @@ LIMITS = {"adagrad": 5000, "gd": 5000, "line-search": 5000, "bfgs": 200, "gauss-
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--quick", action="store_true", help="500 AdaGrad-FD iterations, not 5000")
+    ap.add_argument("--quick", action="store_true",
+                    help="500 AdaGrad-FD iterations, not 5000 (and at most 500 for every solver)")
     ap.add_argument("--json", default="benchmarks/results/bench_optimisers.json")
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args(argv)
@@ -68,8 +69,10 @@ def main(argv=None) -> int:
               f"{r.loss_history_m[0]:.3f} -> {r.loss_m:.4f} m", flush=True)
     target = fd["vmap"]["loss_m"]
     rows = {}
+    # --quick: the first-order solvers get as many iterations as AdaGrad-FD had (not 5000)
+    limits = {m: min(v, n_fd) for m, v in LIMITS.items()}
     for m in METHODS:
-        r, t = timed(m, LIMITS[m], target_m=target)
+        r, t = timed(m, limits[m], target_m=target)
         reached = r.termination == kfjax.TERMINATION[8]
         rows[m] = {"reached": reached, "iterations": r.iterations, "wall_time_s": t,
                    "loss_m": r.loss_m, "evaluations": r.evaluations,
