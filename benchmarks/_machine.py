@@ -41,6 +41,6 @@ def machine_info() -> dict:
         "numpy": numpy.__version__,
         "backend": jax.default_backend(),
         "devices": [str(d) for d in jax.devices()],
-        "date_utc": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+        "date_utc": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
         "load_average_1_5_15min": load_average(),
     }

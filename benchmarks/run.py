@@ -46,7 +46,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import os
 import subprocess
 import sys
@@ -218,7 +217,6 @@ def part_numpy(spec):
     """The NumPy per-sample loop of F (and, with ``model``, the calibration pass's linear model)."""
     data, cfg, _, _ = _load(spec)
     import numpy as np
-
     from peers.numpy_f import numpy_loss
 
     rec = {} if spec.get("model") else None
@@ -238,7 +236,6 @@ def part_kf_peers(spec):
     """The calibration pass's linear model filtered by kfjax, filterpy and dynamax."""
     _setup()
     import numpy as np
-
     from peers import kf_peers
 
     with np.load(spec["model"]) as z:
@@ -496,8 +493,9 @@ def main(argv=None) -> int:
         return 0
 
     _setup()
-    import kfjax
     from _machine import load_average, machine_info
+
+    import kfjax
 
     t_run = time.perf_counter()
     machine = machine_info()
