@@ -70,6 +70,8 @@ from ._rotation import dcm_from_rotvec, skew
 from ._scan import checkpointed_scan
 from ._strapdown import (
     NavState,
+    _mm3,
+    _rodrigues,
     StrapdownConfig,
     accumulate_increments,
     require_float64,
@@ -348,6 +350,50 @@ def linear_filter(Phis, Qks, zs, Rs, x0, P0, gain_mask=None):
     return xs, Ps
 
 
+def transition_rows(C_bn, f_n, w_ie_n, T, order: str = "second-order") -> jax.Array:
+    """The first six rows of ``Phi - I`` (6, 12), built from the 3x3 blocks of paper eq. 8.
+
+    ``F T`` is ``[[a, 0, b, 0], [c, 0, 0, d], 0, 0]`` with ``a = -(w_ie x) T``, ``b = -C T``,
+    ``c = (f x) T``, ``d = C T``; its eps/nab rows are zero, so ``Phi = I + L`` with
+    ``L = (F T)[:6]`` (first order) or ``(F T)[:6] + (F T)[:6, :3] (F T)[:3] / 2`` (second order).
+    Equal to ``transition_matrix(error_dynamics(...))[:6] - I[:6]`` up to rounding.
+    """
+    z3 = jnp.zeros((3, 3), C_bn.dtype)
+    top = jnp.concatenate([-skew(w_ie_n) * T, z3, -C_bn * T, z3], axis=1)
+    mid = jnp.concatenate([skew(f_n) * T, z3, z3, C_bn * T], axis=1)
+    L = jnp.concatenate([top, mid], axis=0)
+    if order == "second-order":
+        L = L + 0.5 * (L[:, :3] @ top)
+    return L
+
+
+def sandwich_rows(L, P) -> jax.Array:
+    """``Phi P Phi^T`` for ``Phi = I + [L; 0]`` (``L`` (6, 12)): two small products, not four."""
+    M = L @ P  # (6, 12)
+    N = M @ L.T  # (6, 6)
+    z = jnp.zeros((6, 12), P.dtype)
+    Mp = jnp.concatenate([M, z], axis=0)
+    Np = jnp.pad(N, ((0, 6), (0, 6)))
+    return P + Mp + Mp.T + Np
+
+
+def _update_velocity_fast(x, P, z, R, gain_mask=None):
+    """:func:`kf_update_velocity` returning also ``S^-1`` (for the NIS, not recomputed)."""
+    PHt = P[:, DV]
+    S = P[DV, DV] + R
+    S = 0.5 * (S + S.T)
+    S_inv = inv3_sym(S)
+    K = PHt @ S_inv
+    if gain_mask is not None:
+        K = K * gain_mask[:, None]
+    y = z - x[DV]
+    x = x + K @ y
+    KP = K @ P[DV, :]
+    P = P - KP - KP.T + K @ (S @ K.T)
+    P = 0.5 * (P + P.T)
+    return x, P, y, S, S_inv
+
+
 # --------------------------------------------------------------------------------------------
 # the filter
 
@@ -409,7 +455,7 @@ def kalman_filter(
         bth, bdv, hold, jump, jvar = inp
         bth = bth - bias[:3] * dt
         bdv = bdv - bias[3:] * dt
-        C_start = nav.C_bn @ jump
+        C_start = _mm3(nav.C_bn, jump)
         nav = NavState(C_start, nav.vel_enu_m_per_s, nav.lat0_rad, nav.lon0_rad,
                        nav.dlat_rad, nav.dlon_rad, nav.height_m)
         phi_inc, dv_sf = accumulate_increments(bth, bdv, prev[0], prev[1], config.coning_sculling)
@@ -417,7 +463,7 @@ def kalman_filter(
 
         lat = nav.lat_rad
         w_ie = earth.earth_rate_n(lat)
-        f_meas = nav.C_bn @ dv_sf / T
+        f_meas = _mm3(nav.C_bn, dv_sf) / T
         if config.linearise == "nominal":
             held = hold > 0.5
             C_lin = jnp.where(held, C_lin, nav.C_bn)
@@ -426,22 +472,24 @@ def kalman_filter(
         else:
             C_lin = nav.C_bn
             f_n = f_meas
-        F = error_dynamics(C_lin, f_n, w_ie)
-        Phi = transition_matrix(F, T, config.discretisation)
-        if config.discretisation == "second-order":
-            Qc = jnp.diag(qdiag)
-            Qk = 0.5 * T * (Phi @ Qc @ Phi.T + Qc)
-        else:
-            Qk = jnp.diag(qdiag * T)
+        # block-structured predict (Phi = I + L with L nonzero in its first 6 rows only; the
+        # eps/nab rows of Phi are the identity), see :func:`transition_rows`
+        L = transition_rows(C_lin, f_n, w_ie, T, config.discretisation)
         P = P + jnp.diag(phi_var_mask * jvar)
-        x, P = kf_predict(x, P, Phi, Qk)
-        x, P, innov, S = kf_update_velocity(x, P, nav.vel_enu_m_per_s, R, gain_mask)
-        nis = innov @ inv3_sym(S) @ innov
+        if config.discretisation == "second-order":
+            # Phi P Phi^T + T/2 (Phi Qc Phi^T + Qc) = Phi (P + T/2 Qc) Phi^T + T/2 Qc
+            half_q = jnp.diag(0.5 * T * qdiag)
+            P = sandwich_rows(L, P + half_q) + half_q
+        else:
+            P = sandwich_rows(L, P) + jnp.diag(qdiag * T)
+        x = x + jnp.concatenate([L @ x, jnp.zeros(6, x.dtype)])
+        x, P, innov, S, S_inv = _update_velocity_fast(x, P, nav.vel_enu_m_per_s, R, gain_mask)
+        nis = innov @ S_inv @ innov
 
         # feedback
         if fb > 0.0:
             u = fb * x
-            C_new = dcm_from_rotvec(u[PHI]) @ nav.C_bn
+            C_new = _mm3(_rodrigues(u[PHI]), nav.C_bn)
             v_new = nav.vel_enu_m_per_s - u[DV]
             nav = NavState(C_new, v_new, nav.lat0_rad, nav.lon0_rad, nav.dlat_rad,
                            nav.dlon_rad, nav.height_m)

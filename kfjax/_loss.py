@@ -40,6 +40,7 @@ from ._kalman import (
     KalmanNoise,
     kalman_filter,
 )
+from ._scan import jit_scan_program
 from ._strapdown import (
     StrapdownConfig,
     horizontal_rmse_m,
@@ -178,10 +179,12 @@ def loss(theta, data: LossData, config: LossConfig) -> jax.Array:
     return horizontal_rmse_m(residuals(theta, data, config))
 
 
-loss_jit = eqx.filter_jit(loss)
-loss_and_grad_jit = eqx.filter_jit(jax.value_and_grad(loss))
-jacfwd_jit = eqx.filter_jit(jax.jacfwd(loss))
-residual_vector_jit = eqx.filter_jit(residual_vector)
+# jit with the scan-program compiler options (kfjax._scan.CPU_COMPILER_OPTIONS); the configuration
+# (argument 2) is static, theta and the data are traced
+loss_jit = jit_scan_program(loss, static_argnums=2)
+loss_and_grad_jit = jit_scan_program(jax.value_and_grad(loss), static_argnums=2)
+jacfwd_jit = jit_scan_program(jax.jacfwd(loss), static_argnums=2)
+residual_vector_jit = jit_scan_program(residual_vector, static_argnums=2)
 
 
 def build_loss_data(

@@ -26,6 +26,13 @@ import jax
 import jax.numpy as jnp
 from jax import lax
 
+#: XLA options for kfjax's own compiled entry points (``jax.jit(..., compiler_options=...)``): on
+#: the CPU, XLA hands tiny matrix products to the YNNPACK library, one call each; inside a scan
+#: step of 3x3 and 12x12 matrices its per-call overhead outweighs the arithmetic (measured: the
+#: landed KF step 11.4 -> 8.3 us, the block-structured one 7.3 -> 5.2 us; benchmarks/bench_speed.py).
+#: Per executable, so a user's own ``jax.jit`` and XLA flags are left alone.
+CPU_COMPILER_OPTIONS = {"xla_cpu_experimental_ynn_fusion_type": ""}
+
 #: Below this many steps ``"auto"`` checkpointing uses a plain scan.
 AUTO_CHECKPOINT_MIN_STEPS = 4096
 
@@ -94,3 +101,9 @@ def checkpointed_scan(
                                  unroll=unroll)
         ys = jax.tree_util.tree_map(lambda a, b: jnp.concatenate([a, b], axis=0), ys, ys_rem)
     return carry, ys
+
+
+def jit_scan_program(fun: Callable, static_argnums=()) -> Callable:
+    """``jax.jit(fun)`` with :data:`CPU_COMPILER_OPTIONS` (for the package's compiled entry points
+    whose bodies are long scans of small-matrix steps)."""
+    return jax.jit(fun, static_argnums=static_argnums, compiler_options=CPU_COMPILER_OPTIONS)

@@ -41,7 +41,7 @@ import numpy as np
 
 from . import _earth as earth
 from ._errors import ConfigError, PrecisionError
-from ._rotation import dcm_first_order, dcm_from_rotvec, dcm_orthonormalize
+from ._rotation import dcm_first_order
 from ._scan import checkpointed_scan
 
 
@@ -169,6 +169,12 @@ def accumulate_increments(dtheta, dv, prev_dtheta, prev_dv, coning_sculling: boo
     """
     if not coning_sculling:
         return jnp.sum(dtheta, axis=0), jnp.sum(dv, axis=0)
+    if dtheta.shape[0] == 1:
+        # one sample: the same terms without the running sums (fewer operations per scan step)
+        a, b = dtheta[0], dv[0]
+        beta = _cross(prev_dtheta, a) / 12.0
+        gamma = (_cross(prev_dtheta, b) + _cross(prev_dv, a)) / 12.0
+        return a + beta, b + 0.5 * _cross(a, b) + gamma
     # The recursion, vectorised over the N samples (no unrolled loop: compile time stays flat in N):
     # a_ext[m] = alpha[m-1] + dalpha[m-1] / 6 with alpha[m-1] the exclusive running sum.
     prev_a = jnp.concatenate([prev_dtheta[None], dtheta[:-1]], axis=0)
@@ -187,38 +193,93 @@ def accumulate_increments(dtheta, dv, prev_dtheta, prev_dv, coning_sculling: boo
     return phi, dv_sf
 
 
+def _cross(a, b):
+    """``a x b`` of two 3-vectors written out (one fused elementwise kernel, not a gather)."""
+    return jnp.stack([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2],
+                      a[0] * b[1] - a[1] * b[0]])
+
+
+def _mm3(a, b):
+    """``a @ b`` of 3x3 (or 3x3 @ 3) as a product and a sum, which XLA fuses with its neighbours
+    (a ``dot`` of a tiny matrix is a library call of its own on the CPU)."""
+    if b.ndim == 1:
+        return jnp.sum(a * b[None, :], axis=1)
+    return jnp.sum(a[:, :, None] * b[None, :, :], axis=1)
+
+
+def _rodrigues(v):
+    """:func:`kfjax._rotation.dcm_from_rotvec` of one rotation vector with ``[v x]^2`` written as
+    ``v v^T - |v|^2 I`` (no matrix product; same small-angle branch)."""
+    t2 = jnp.sum(v * v)
+    small = t2 < 1e-6
+    t = jnp.sqrt(jnp.where(small, 1.0, t2))
+    a = jnp.where(small, 1.0 - t2 / 6.0 + t2**2 / 120.0, jnp.sin(t) / t)
+    half = jnp.sin(0.5 * t) / t
+    b = jnp.where(small, 0.5 - t2 / 24.0 + t2**2 / 720.0, 2.0 * half * half)
+    x, y, z = v[0], v[1], v[2]
+    o = 1.0 - b * t2
+    return jnp.stack([
+        jnp.stack([o + b * x * x, -a * z + b * x * y, a * y + b * x * z]),
+        jnp.stack([a * z + b * x * y, o + b * y * y, -a * x + b * y * z]),
+        jnp.stack([-a * y + b * x * z, a * x + b * y * z, o + b * z * z]),
+    ])
+
+
+def _site_terms(lat, h):
+    """``(sin L, cos L, R_M, R_N, gamma)`` at latitude ``lat`` and height ``h`` from one sine and
+    one cosine (the formulas of :mod:`kfjax._earth`)."""
+    sl, cl = jnp.sin(lat), jnp.cos(lat)
+    s2 = sl * sl
+    w = 1.0 - earth.E2 * s2
+    sw = jnp.sqrt(w)
+    r_n = earth.A_M / sw
+    r_m = earth.A_M * (1.0 - earth.E2) / (w * sw)
+    g0 = earth.GAMMA_E_M_PER_S2 * (1.0 + earth.SOMIGLIANA_K * s2) / sw
+    gamma = g0 * (1.0 - 2.0 / earth.A_M * (1.0 + earth.FLATTENING + earth._M_RATIO
+                                           - 2.0 * earth.FLATTENING * s2) * h
+                  + 3.0 * h**2 / earth.A_M**2)
+    return sl, cl, r_m, r_n, gamma
+
+
 def strapdown_update(state: NavState, phi, dv_sf, interval_s, config: StrapdownConfig) -> NavState:
     """One navigation update over ``interval_s`` from the accumulated ``phi`` (rad) and
-    ``dv_sf`` (m/s, body frame); see the module docstring for the equations."""
+    ``dv_sf`` (m/s, body frame); see the module docstring for the equations.
+
+    Written for few operations per scan step (issue 9): the site terms from one sine/cosine, the
+    3x3 products as fused elementwise sums, Rodrigues without a matrix product.  Equal to the landed
+    version (:func:`kfjax._reference.strapdown_update_ref`) up to rounding (reassociated sums)."""
     T = interval_s
     C, v = state.C_bn, state.vel_enu_m_per_s
     lat, h = state.lat_rad, state.height_m
-    w_ie = earth.earth_rate_n(lat)
-    w_en = earth.transport_rate_n(v, lat, h)
+    sl, cl, r_m, r_n, gamma = _site_terms(lat, h)
+    zero = jnp.zeros_like(lat)
+    w_ie = jnp.stack([zero, earth.OMEGA_IE_RAD_PER_S * cl, earth.OMEGA_IE_RAD_PER_S * sl])
+    ve, vn = v[0], v[1]
+    w_en = jnp.stack([-vn / (r_m + h), ve / (r_n + h), ve * (sl / cl) / (r_n + h)])
     zeta = (w_ie + w_en) * T
 
     # velocity
-    dv_n = C @ dv_sf
+    dv_n = _mm3(C, dv_sf)
     if config.coning_sculling:
-        dv_n = dv_n - 0.5 * jnp.cross(zeta, dv_n)
-    g_n = earth.gravity_n(lat, h)
-    v_new = v + dv_n + (g_n - jnp.cross(2.0 * w_ie + w_en, v)) * T
+        dv_n = dv_n - 0.5 * _cross(zeta, dv_n)
+    g_n = jnp.stack([zero, zero, -gamma])
+    v_new = v + dv_n + (g_n - _cross(2.0 * w_ie + w_en, v)) * T
     if config.vertical_channel == "hold":
         v_new = v_new.at[2].set(0.0)
 
     # attitude
     if config.attitude_update == "exact":
-        C_new = dcm_from_rotvec(-zeta) @ C @ dcm_from_rotvec(phi)
-        C_new = dcm_orthonormalize(C_new)
+        C_new = _mm3(_mm3(_rodrigues(-zeta), C), _rodrigues(phi))
+        C_new = 0.5 * _mm3(C_new, 3.0 * jnp.eye(3, dtype=C.dtype) - _mm3(C_new.T, C_new))
     else:
         C_new = C @ dcm_first_order(phi - C.T @ zeta)
 
     # position (trapezoidal)
     v_mid = 0.5 * (v + v_new)
-    r_m, _ = earth.radii(lat)
     dlat = T * v_mid[1] / (r_m + h)
     lat_mid = lat + 0.5 * dlat
-    _, r_n_mid = earth.radii(lat_mid)
+    s_mid = jnp.sin(lat_mid)
+    r_n_mid = earth.A_M / jnp.sqrt(1.0 - earth.E2 * s_mid * s_mid)
     dlon = T * v_mid[0] / ((r_n_mid + h) * jnp.cos(lat_mid))
     h_new = h if config.vertical_channel == "hold" else h + T * v_mid[2]
     return NavState(
