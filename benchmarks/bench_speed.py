@@ -237,7 +237,8 @@ def main(argv=None):
                 "new = kfjax._loss.loss_jit / loss_and_grad_jit; one fresh subprocess per "
                 "(impl, F/grad); "
                 "time = min of repeat calls after compile (shared machine); *_us_per_step "
-                "from the two passes run alone (min of repeat); *_step_kernels: XLA thunks in the innermost scan body",
+                "from the two passes run alone (min of repeat); *_step_kernels: XLA thunks in "
+                "the innermost scan body",
         "F_W1_s": nw["F_W1_s"], "grad_over_F_W1": nw["grad_over_F_W1"],
         "compile_F_s": nw["compile_F_s"], "compile_grad_s": nw["compile_grad_s"],
         "grad_peak_rss_over_forward": nw["grad_peak_rss_over_forward"],
