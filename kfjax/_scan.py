@@ -30,8 +30,17 @@ from jax import lax
 #: the CPU, XLA hands tiny matrix products to the YNNPACK library, one call each; inside a scan
 #: step of 3x3 and 12x12 matrices its per-call overhead outweighs the arithmetic (measured: the
 #: landed KF step 11.4 -> 8.3 us, the block-structured one 7.3 -> 5.2 us; benchmarks/bench_speed.py).
-#: Per executable, so a user's own ``jax.jit`` and XLA flags are left alone.
+#: Per executable, so a user's own ``jax.jit`` and XLA flags are left alone.  Only with a jax whose
+#: XLA has the option (checked with 0.10.2; an older XLA refuses an unknown option at compile time).
 CPU_COMPILER_OPTIONS = {"xla_cpu_experimental_ynn_fusion_type": ""}
+
+
+def _xla_knows_ynn_option() -> bool:
+    try:
+        major, minor = (int(p) for p in jax.__version__.split(".")[:2])
+    except ValueError:  # pragma: no cover - a development version string
+        return False
+    return (major, minor) >= (0, 10)
 
 #: Below this many steps ``"auto"`` checkpointing uses a plain scan.
 AUTO_CHECKPOINT_MIN_STEPS = 4096
@@ -106,4 +115,5 @@ def checkpointed_scan(
 def jit_scan_program(fun: Callable, static_argnums=()) -> Callable:
     """``jax.jit(fun)`` with :data:`CPU_COMPILER_OPTIONS` (for the package's compiled entry points
     whose bodies are long scans of small-matrix steps)."""
-    return jax.jit(fun, static_argnums=static_argnums, compiler_options=CPU_COMPILER_OPTIONS)
+    options = CPU_COMPILER_OPTIONS if _xla_knows_ynn_option() else None
+    return jax.jit(fun, static_argnums=static_argnums, compiler_options=options)
