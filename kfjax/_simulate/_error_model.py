@@ -498,6 +498,27 @@ def _error_terms(errors: ImuErrorModel, n: int, dt: float, ss: np.random.SeedSeq
     return out, q_streams
 
 
+def _measured_increments(dtheta, dv, errors: ImuErrorModel, dt: float,
+                         ss: np.random.SeedSequence):
+    """The measured increments of ideal ``dtheta`` (rad) and ``dv`` (m/s), (n, 3) each: the bias
+    series and white noise of :func:`_error_terms` added, then quantised.  Returns ``(gyro, accel,
+    gyro_bias_series, accel_bias_series)`` (the series (n, 3), rad/s and m/s^2, for the truth)."""
+    terms, q_streams = _error_terms(errors, dtheta.shape[0], dt, ss)
+    (bg, wg), (ba, wa) = terms["gyro"], terms["accel"]
+    gyro, accel = dtheta, dv
+    if np.any(bg):
+        gyro = gyro + bg * dt
+    if wg is not None:
+        gyro = gyro + wg
+    if np.any(ba):
+        accel = accel + ba * dt
+    if wa is not None:
+        accel = accel + wa
+    gyro = _quantize(gyro, errors.vector_si("gyro_quantization_arcsec"), q_streams["gyro"])
+    accel = _quantize(accel, errors.vector_si("accel_quantization_m_per_s"), q_streams["accel"])
+    return gyro, accel, bg, ba
+
+
 def quantum_from_quantization(q_coefficient):
     """Increment quantum (LSB) ``sqrt(12) Q`` of the IEEE quantisation coefficient Q (same unit)."""
     return math.sqrt(12.0) * np.asarray(q_coefficient, dtype=np.float64)

@@ -21,8 +21,7 @@ from ._error_model import (
     _GL_NODES,
     _GL_WEIGHTS,
     ImuErrorModel,
-    _error_terms,
-    _quantize,
+    _measured_increments,
     _seed_sequence,
 )
 
@@ -210,20 +209,7 @@ def _generate(
                       + np.dot(axis, u_a) * axis * mean_1mc)
 
     # Errors.
-    terms, q_streams = _error_terms(errors, n, dt, ss)
-    gyro = rate_g * dt
-    accel = rate_a * dt
-    (bg, wg), (ba, wa) = terms["gyro"], terms["accel"]
-    if np.any(bg):
-        gyro = gyro + bg * dt
-    if wg is not None:
-        gyro = gyro + wg
-    if np.any(ba):
-        accel = accel + ba * dt
-    if wa is not None:
-        accel = accel + wa
-    gyro = _quantize(gyro, errors.vector_si("gyro_quantization_arcsec"), q_streams["gyro"])
-    accel = _quantize(accel, errors.vector_si("accel_quantization_m_per_s"), q_streams["accel"])
+    gyro, accel, bg, ba = _measured_increments(rate_g * dt, rate_a * dt, errors, dt, ss)
     error_free = not any(np.any(errors.vector_si(x)) for x in _AXIS_TERMS)
     if sample_kind == "rate":
         if error_free:

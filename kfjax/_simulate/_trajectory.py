@@ -55,7 +55,7 @@ from .._earth import GAMMA_E_M_PER_S2 as _GE
 from .._earth import SOMIGLIANA_K as _K
 from .._errors import ConfigError
 from .._units import DEG
-from ._error_model import ImuErrorModel, _error_terms, _quantize
+from ._error_model import ImuErrorModel, _measured_increments
 
 #: samples per chunk of the vectorised inverse (bounds memory at ~0.3 GB)
 CHUNK = 262144
@@ -392,19 +392,7 @@ def imu_log_from_trajectory(traj: TrueTrajectory, errors: ImuErrorModel, ss, *,
     dt = 1.0 / traj.rate_hz
     dth, dv = inverse_strapdown(traj)
     n = dth.shape[0]
-    terms, q_streams = _error_terms(errors, n, dt, ss)
-    (bg, wg), (ba, wa) = terms["gyro"], terms["accel"]
-    gyro, accel = dth, dv
-    if np.any(bg):
-        gyro = gyro + bg * dt
-    if wg is not None:
-        gyro = gyro + wg
-    if np.any(ba):
-        accel = accel + ba * dt
-    if wa is not None:
-        accel = accel + wa
-    gyro = _quantize(gyro, errors.vector_si("gyro_quantization_arcsec"), q_streams["gyro"])
-    accel = _quantize(accel, errors.vector_si("accel_quantization_m_per_s"), q_streams["accel"])
+    gyro, accel, bg, ba = _measured_increments(dth, dv, errors, dt, ss)
     if sample_kind == "rate":
         gyro, accel = gyro / dt, accel / dt
     t_s = np.arange(1, n + 1, dtype=np.float64) * dt
