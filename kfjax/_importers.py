@@ -112,6 +112,27 @@ def rate_from_stamps(t: np.ndarray, what: str) -> float:
     return 1.0 / float(np.mean(d[good & (d < 1.5 * med)]))
 
 
+def _times_and_rate(t, rate_hz, n: int, *, stamps: str, stamps_label: str, stated_label: str,
+                    missing: str):
+    """``(t_s, rate_hz, rate_from)`` of an import: the stamps ``t`` (s, or None) and a stated
+    ``rate_hz`` (or None).  Without a stated rate it comes from the stamps
+    (:func:`rate_from_stamps`, ``stamps`` naming them in errors; ``rate_from = stamps_label``),
+    with one it is kept (``stated_label``); neither is the error ``missing``.  Without stamps the
+    times are ``k / rate_hz``, k = 1..n."""
+    if rate_hz is None:
+        if t is None:
+            raise FormatError(missing)
+        rate_hz, rate_from = rate_from_stamps(t, stamps), stamps_label
+    else:
+        rate_from = stated_label
+    rate_hz = float(rate_hz)
+    if not (math.isfinite(rate_hz) and rate_hz > 0):
+        raise ConfigError(f"sample rate {rate_hz} Hz must be positive")
+    if t is None:
+        t = np.arange(1, n + 1, dtype=np.float64) / rate_hz
+    return t, rate_hz, rate_from
+
+
 def to_rfu(vectors: np.ndarray, body_frame: str) -> np.ndarray:
     """Rotate (N, 3) body-axis vectors from ``body_frame`` ("RFU", "FRD", "FLU") to RFU."""
     key = str(body_frame).upper()
@@ -474,23 +495,11 @@ def import_csv(
     gyro = to_rfu(data[:, 0:3] * g_fac, frame)
     accel = to_rfu(data[:, 3:6] * a_fac, frame)
     n = data.shape[0]
-    if time_column is not None:
-        t = data[:, 6] * TIME_UNITS[time_unit]
-        if rate_hz is None:
-            rate_hz = rate_from_stamps(t, f"{src}: time column {time_column!r}")
-            rate_from = "time column"
-        else:
-            rate_from = "file metadata" if "rate_hz" in from_file else "given"
-    else:
-        if rate_hz is None:
-            raise FormatError(f"{src}: no time column and no sample rate: give --rate-hz (or "
-                              "--time-column)")
-        rate_from = "file metadata" if "rate_hz" in from_file else "given"
-    rate_hz = float(rate_hz)
-    if not (math.isfinite(rate_hz) and rate_hz > 0):
-        raise ConfigError(f"sample rate {rate_hz} Hz must be positive")
-    if time_column is None:
-        t = np.arange(1, n + 1, dtype=np.float64) / rate_hz
+    t, rate_hz, rate_from = _times_and_rate(
+        None if time_column is None else data[:, 6] * TIME_UNITS[time_unit], rate_hz, n,
+        stamps=f"{src}: time column {time_column!r}", stamps_label="time column",
+        stated_label="file metadata" if "rate_hz" in from_file else "given",
+        missing=f"{src}: no time column and no sample rate: give --rate-hz (or --time-column)")
     extra = {
         "importer": "csv",
         "source_file": path.name,
@@ -672,27 +681,18 @@ def import_npz(
                           "one row per sample")
     if n == 0:
         raise DataError(f"{src}: .npz log has no samples (empty gyro and accel)")
+    t = None
     if "t_s" in arrays:
         t = arrays["t_s"]
         if t.shape != (n,):
             raise FormatError(f"{src}: entry 't_s' has shape {t.shape}, expected ({n},) to match "
                               "gyro and accel")
         t = t.astype(np.float64) * TIME_UNITS[time_unit]
-        if rate_hz is None:
-            rate_hz = rate_from_stamps(t, f"{src}: t_s")
-            rate_from = "t_s"
-        else:
-            rate_from = "file entry" if "rate_hz" in stated else "given"
-    else:
-        if rate_hz is None:
-            raise FormatError(f"{src}: no t_s entry and no sample rate: give --rate-hz (or store "
-                              "t_s or rate_hz)")
-        rate_from = "file entry" if "rate_hz" in stated else "given"
-    rate_hz = float(rate_hz)
-    if not (math.isfinite(rate_hz) and rate_hz > 0):
-        raise ConfigError(f"sample rate {rate_hz} Hz must be positive")
-    if "t_s" not in arrays:
-        t = np.arange(1, n + 1, dtype=np.float64) / rate_hz
+    t, rate_hz, rate_from = _times_and_rate(
+        t, rate_hz, n, stamps=f"{src}: t_s", stamps_label="t_s",
+        stated_label="file entry" if "rate_hz" in stated else "given",
+        missing=f"{src}: no t_s entry and no sample rate: give --rate-hz (or store t_s or "
+                "rate_hz)")
     extra = {
         "importer": "npz",
         "source_file": path.name,
