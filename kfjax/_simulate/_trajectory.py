@@ -46,16 +46,12 @@ import math
 
 import numpy as np
 
+from .. import _earth
 from .._data import ImuLog, Segment, Truth
-from .._earth import _M_RATIO, OMEGA_IE_RAD_PER_S
-from .._earth import A_M as _A
-from .._earth import E2 as _E2
-from .._earth import FLATTENING as _F
-from .._earth import GAMMA_E_M_PER_S2 as _GE
-from .._earth import SOMIGLIANA_K as _K
 from .._errors import ConfigError
 from .._units import DEG
 from ._error_model import ImuErrorModel, _measured_increments
+from ._static import _x64
 
 #: samples per chunk of the vectorised inverse (bounds memory at ~0.3 GB)
 CHUNK = 262144
@@ -138,30 +134,28 @@ class TrueTrajectory:
         return np.stack([e, n], axis=1)
 
 
-# --- Earth model and rotations in NumPy (the formulas of kfjax._earth / kfjax._rotation) --------
+# --- the Earth model (kfjax._earth in float64) and rotations in NumPy (kfjax._rotation's formulas)
 
 
 def radii(lat):
-    s2 = np.sin(lat) ** 2
-    w = 1.0 - _E2 * s2
-    return _A * (1.0 - _E2) / (w * np.sqrt(w)), _A / np.sqrt(w)
+    """``(R_M, R_N)`` (m) of :func:`kfjax._earth.radii`, as NumPy float64."""
+    r_m, r_n = _x64(_earth.radii, lat)
+    return r_m, r_n
 
 
 def normal_gravity(lat, h):
-    s2 = np.sin(lat) ** 2
-    g0 = _GE * (1.0 + _K * s2) / np.sqrt(1.0 - _E2 * s2)
-    return g0 * (1.0 - 2.0 / _A * (1.0 + _F + _M_RATIO - 2.0 * _F * s2) * h + 3.0 * h**2 / _A**2)
+    """:func:`kfjax._earth.normal_gravity` (m/s^2), as NumPy float64."""
+    return _x64(_earth.normal_gravity, lat, h)
 
 
 def earth_rate_n(lat):
-    z = np.zeros_like(lat)
-    return np.stack([z, OMEGA_IE_RAD_PER_S * np.cos(lat), OMEGA_IE_RAD_PER_S * np.sin(lat)], -1)
+    """:func:`kfjax._earth.earth_rate_n` (rad/s, ENU), as NumPy float64."""
+    return _x64(_earth.earth_rate_n, lat)
 
 
 def transport_rate_n(v, lat, h):
-    r_m, r_n = radii(lat)
-    return np.stack([-v[..., 1] / (r_m + h), v[..., 0] / (r_n + h),
-                     v[..., 0] * np.tan(lat) / (r_n + h)], -1)
+    """:func:`kfjax._earth.transport_rate_n` (rad/s, ENU), as NumPy float64."""
+    return _x64(_earth.transport_rate_n, v, lat, h)
 
 
 def skew_batch(v):
