@@ -46,21 +46,11 @@ def kalman_noise_for(log=None, *, fit_path=None, arw=None, vrw=None, vel_noise_m
     if fit_path:
         from ._allan import noise_for_kf
 
-        try:
-            with open(fit_path) as f:
-                fit = json.load(f)
-        except (OSError, ValueError) as exc:
-            raise ConfigError(f"--noise {fit_path}: cannot read JSON ({exc})") from None
-        nk = noise_for_kf(fit)
+        nk = noise_for_kf(_read_fit(fit_path))
         kw["arw_deg_per_sqrt_h"] = nk["arw_deg_per_sqrt_h"]
         kw["vrw_ug_per_sqrt_hz"] = nk["vrw_ug_per_sqrt_hz"]
-    elif log is not None and log.truth is not None and log.truth.noise:
-        n = log.truth.noise
-        for k in ("arw_deg_per_sqrt_h", "vrw_ug_per_sqrt_hz"):
-            if k in n:
-                v = float(np.sqrt(np.mean(np.square(np.asarray(n[k], float)))))
-                if v > 0:
-                    kw[k] = v
+    elif log is not None:
+        kw = _truth_white_noise(log)
     if arw is not None:
         kw["arw_deg_per_sqrt_h"] = arw
     if vrw is not None:
@@ -129,6 +119,13 @@ def _rms(v) -> float:
     return float(np.sqrt(np.mean(np.square(np.asarray(v, np.float64)))))
 
 
+def _truth_white_noise(log) -> dict:
+    """ARW / VRW (RMS over the axes) of a simulated log's truth, the nonzero ones ({} without)."""
+    n = log.truth.noise if log.truth is not None and log.truth.noise else {}
+    return {k: _rms(n[k]) for k in ("arw_deg_per_sqrt_h", "vrw_ug_per_sqrt_hz")
+            if k in n and _rms(n[k]) > 0}
+
+
 def _read_fit(fit_path) -> dict:
     try:
         with open(fit_path) as f:
@@ -172,10 +169,11 @@ def choose_kalman_noise(logs=None, *, fit_path=None, arw=None, vrw=None,
     ``fit_path`` (``"allan-fit"``, the quantisation rule of the module docstring at the KF rate);
     with ``use_truth`` a simulated log's truth (``"truth"``); the data's static stretches at the KF
     rate (``"data"``, :func:`white_noise_at_rate`, floored at :data:`DATA_NOISE_FLOOR`); the
-    :meth:`KalmanNoise.from_human` defaults (``"default"``, with a warning, when the data hold no usable static stretch).  A single
-    ``arw`` or ``vrw`` overrides that component of the chosen source.  The zero-velocity
-    measurement noise is ``vel_noise_m_per_s`` at 100 Hz (density form): it is the tolerance of the
-    zero-velocity assumption, not a sensor property, so it does not come from the data.
+    :meth:`KalmanNoise.from_human` defaults (``"default"``, with a warning, when the data hold no
+    usable static stretch). A single ``arw`` or ``vrw`` overrides that component of the chosen
+    source. The zero-velocity measurement noise is ``vel_noise_m_per_s`` at 100 Hz (density form):
+    it is the tolerance of the zero-velocity assumption, not a sensor property, so it does not come
+    from the data.
     ``bias_prior`` = (gyro deg/h, accel micro-g) 1-sigma of the bias prior (scalars or 3 each;
     default 0.1 deg/h, 1000 micro-g).  ``info`` (JSON-able) holds ``source``, the ARW/VRW used,
     ``vel_noise_m_per_s``, ``kf_rate_hz`` and the source's details.
@@ -201,10 +199,7 @@ def choose_kalman_noise(logs=None, *, fit_path=None, arw=None, vrw=None,
         kw = {k: fn[k] for k in ("arw_deg_per_sqrt_h", "vrw_ug_per_sqrt_hz")}
         info.update(source="allan-fit", fit=str(fit_path), **{k: fn[k] for k in fn if k not in kw})
     elif use_truth and logs and logs[0].truth is not None and logs[0].truth.noise:
-        n = logs[0].truth.noise
-        for k in ("arw_deg_per_sqrt_h", "vrw_ug_per_sqrt_hz"):
-            if k in n and _rms(n[k]) > 0:
-                kw[k] = _rms(n[k])
+        kw = _truth_white_noise(logs[0])
         info["source"] = "truth"
     else:
         est = white_noise_at_rate(logs, kf_rate_hz) if logs else None
