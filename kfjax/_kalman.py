@@ -100,6 +100,8 @@ class KalmanConfig(eqx.Module):
     - ``attitude_update``, ``coning_sculling``: the mechanisation (as :class:`StrapdownConfig`);
       the calibration pass runs the vertical channel free (the zero-velocity update observes it).
     - ``store_history``: also return per-step estimates and sigmas (memory: 30 floats a step).
+    - ``record_gains``: also return the per-step gains (:class:`KalmanGains`, memory: 36 floats a
+      step, 108 with partial feedback).
     - ``checkpoint``, ``unroll``: see :func:`kfjax._scan.checkpointed_scan`.
     """
 
@@ -113,6 +115,7 @@ class KalmanConfig(eqx.Module):
     attitude_update: Literal["exact", "first-order"] = eqx.field(static=True, default="exact")
     coning_sculling: bool = eqx.field(static=True, default=True)
     store_history: bool = eqx.field(static=True, default=False)
+    record_gains: bool = eqx.field(static=True, default=False)
     checkpoint: int | str | None = eqx.field(static=True, default="auto")
     unroll: int = eqx.field(static=True, default=1)
 
@@ -240,6 +243,22 @@ class CalData(eqx.Module):
         return int(self.hold.shape[-1])
 
 
+class KalmanGains(eqx.Module):
+    """The gains one run of :func:`kalman_filter` used (``KalmanConfig(record_gains=True)``): what
+    a replay of the filter without its covariance recursion needs (``benchmarks/bench_gain_schedule.py``
+    measures how far such a gain-scheduled F is from the exact one).
+
+    ``K`` (n_kf, 12, 3): the gain of every update (bias rows zero where the biases are held);
+    ``L`` (n_kf, 6, 12): the nonzero rows of ``Phi - I`` of every predict (only recorded with
+    partial feedback, where the state is not zero before the predict; else None); ``P`` (12, 12):
+    the final covariance (the sigmas a replay reports).
+    """
+
+    K: jax.Array
+    P: jax.Array
+    L: jax.Array | None = None
+
+
 class KalmanResult(eqx.Module):
     """Output of :func:`kalman_filter` (SI units, body axes).
 
@@ -266,6 +285,7 @@ class KalmanResult(eqx.Module):
     history: dict | None
     nis_sum: jax.Array = None
     n_updates: jax.Array = None
+    gains: KalmanGains | None = None
 
 
 # --------------------------------------------------------------------------------------------
@@ -378,7 +398,8 @@ def sandwich_rows(L, P) -> jax.Array:
 
 
 def _update_velocity_fast(x, P, z, R, gain_mask=None):
-    """:func:`kf_update_velocity` returning also ``S^-1`` (for the NIS, not recomputed)."""
+    """:func:`kf_update_velocity` returning also ``S^-1`` (for the NIS, not recomputed) and the
+    gain ``K``."""
     PHt = P[:, DV]
     S = P[DV, DV] + R
     S = 0.5 * (S + S.T)
@@ -391,7 +412,7 @@ def _update_velocity_fast(x, P, z, R, gain_mask=None):
     KP = K @ P[DV, :]
     P = P - KP - KP.T + K @ (S @ K.T)
     P = 0.5 * (P + P.T)
-    return x, P, y, S, S_inv
+    return x, P, y, S, S_inv, K
 
 
 # --------------------------------------------------------------------------------------------
@@ -450,6 +471,8 @@ def kalman_filter(
     prev0 = (dtheta[0, 0] - bg0 * dt, dv[0, 0] - ba0 * dt)
     phi_var_mask = jnp.concatenate([jnp.ones(3), jnp.zeros(9)])
 
+    record_L = config.record_gains and fb < 1.0
+
     def step(carry, inp):
         nav, prev, x, P, bias, C_lin, k, bad, nis_sum = carry
         bth, bdv, hold, jump, jvar = inp
@@ -483,7 +506,7 @@ def kalman_filter(
         else:
             P = sandwich_rows(L, P) + jnp.diag(qdiag * T)
         x = x + jnp.concatenate([L @ x, jnp.zeros(6, x.dtype)])
-        x, P, innov, S, S_inv = _update_velocity_fast(x, P, nav.vel_enu_m_per_s, R, gain_mask)
+        x, P, innov, S, S_inv, K = _update_velocity_fast(x, P, nav.vel_enu_m_per_s, R, gain_mask)
         nis = innov @ S_inv @ innov
 
         # feedback
@@ -507,8 +530,12 @@ def kalman_filter(
                 nis=nis,
             )
         else:
-            out = None
-        return carry, out
+            out = {}
+        if config.record_gains:
+            out["K"] = K
+            if record_L:
+                out["L"] = L
+        return carry, (out or None)
 
     carry0 = (nav0, prev0, jnp.zeros(N_STATES), P0, bias0, nav0.C_bn,
               jnp.asarray(0), jnp.asarray(-1), jnp.zeros((), jnp.float64))
@@ -519,9 +546,15 @@ def kalman_filter(
     total = bias + x[6:]
     sig = jnp.sqrt(jnp.abs(jnp.diagonal(P)))
     C_final = dcm_from_rotvec(x[PHI]) @ nav.C_bn
+    gains = None
     if hist is not None:
         hist = dict(hist)
-        hist["t_s"] = T * jnp.arange(1, n_kf + 1, dtype=jnp.float64)
+        if config.record_gains:
+            gains = KalmanGains(K=hist.pop("K"), P=P, L=hist.pop("L", None))
+        if config.store_history:
+            hist["t_s"] = T * jnp.arange(1, n_kf + 1, dtype=jnp.float64)
+        else:
+            hist = None
     return KalmanResult(
         gyro_bias_rad_per_s=total[:3],
         accel_bias_m_per_s2=total[3:],
@@ -535,6 +568,7 @@ def kalman_filter(
         history=hist,
         nis_sum=nis_sum,
         n_updates=jnp.asarray(n_kf),
+        gains=gains,
     )
 
 

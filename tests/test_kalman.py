@@ -296,3 +296,23 @@ def test_bad_input_errors(psins_base):
         kf_decimation_for(100.0, 0.0)
     with pytest.raises(ConfigError):
         KalmanConfig(feedback=1.5)
+
+
+def test_recorded_gains_leave_the_filter_unchanged(psins_base):
+    """``record_gains`` returns every update's gain (and, with partial feedback, the transition
+    rows) without changing what the filter computes; the gain's velocity block is P_vv S^-1, so
+    between 0 and 1 on its diagonal."""
+    d = 50
+    data = cal_data_from_logs(psins_base, d, np.eye(3))
+    noise = KalmanNoise.from_human()
+    base = KalmanConfig(kf_decimation=d, feedback=0.91)
+    r0 = kalman_filter(data, noise, base)
+    r1 = kalman_filter(data, noise, dataclasses.replace(base, record_gains=True))
+    assert r0.gains is None and r1.history is None
+    np.testing.assert_array_equal(np.asarray(r1.x), np.asarray(r0.x))
+    np.testing.assert_array_equal(np.asarray(r1.P), np.asarray(r0.P))
+    n = data.n_kf
+    assert r1.gains.K.shape == (n, 12, 3) and r1.gains.L.shape == (n, 6, 12)
+    kv = np.diagonal(np.asarray(r1.gains.K)[:, 3:6, :], axis1=1, axis2=2)
+    assert np.all((kv > 0) & (kv < 1))
+    np.testing.assert_array_equal(np.asarray(r1.gains.P), np.asarray(r0.P))
