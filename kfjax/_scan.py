@@ -47,10 +47,20 @@ AUTO_CHECKPOINT_MIN_STEPS = 4096
 
 
 def auto_chunk(n_steps: int) -> int | None:
-    """The chunk length ``"auto"`` picks: ``ceil(sqrt(n))`` for long scans, else no checkpointing."""
+    """The chunk length ``"auto"`` picks for long scans (None below
+    :data:`AUTO_CHECKPOINT_MIN_STEPS`: no checkpointing): the divisor of ``n`` nearest
+    ``sqrt(n)`` within a factor of two of it, so that no remainder scan is needed (one step body
+    less to compile and differentiate), else ``ceil(sqrt(n))``."""
     if n_steps < AUTO_CHECKPOINT_MIN_STEPS:
         return None
-    return int(math.ceil(math.sqrt(n_steps)))
+    root = math.sqrt(n_steps)
+    lo, hi = max(1, math.ceil(root / 2)), math.floor(2 * root)
+    c = int(round(root))
+    for off in range(0, max(c - lo, hi - c) + 1):
+        for d in (c - off, c + off):
+            if lo <= d <= hi and n_steps % d == 0:
+                return d
+    return int(math.ceil(root))
 
 
 def _leading_length(xs) -> int:
