@@ -70,6 +70,7 @@ from ._rotation import dcm_from_rotvec, skew
 from ._scan import checkpointed_scan
 from ._strapdown import (
     NavState,
+    _mm,
     _mm3,
     _rodrigues,
     StrapdownConfig,
@@ -383,14 +384,14 @@ def transition_rows(C_bn, f_n, w_ie_n, T, order: str = "second-order") -> jax.Ar
     mid = jnp.concatenate([skew(f_n) * T, z3, z3, C_bn * T], axis=1)
     L = jnp.concatenate([top, mid], axis=0)
     if order == "second-order":
-        L = L + 0.5 * (L[:, :3] @ top)
+        L = L + 0.5 * _mm(L[:, :3], top)
     return L
 
 
 def sandwich_rows(L, P) -> jax.Array:
     """``Phi P Phi^T`` for ``Phi = I + [L; 0]`` (``L`` (6, 12)): two small products, not four."""
-    M = L @ P  # (6, 12)
-    N = M @ L.T  # (6, 6)
+    M = _mm(L, P)  # (6, 12)
+    N = _mm(M, L.T)  # (6, 6)
     z = jnp.zeros((6, 12), P.dtype)
     Mp = jnp.concatenate([M, z], axis=0)
     Np = jnp.pad(N, ((0, 6), (0, 6)))
@@ -404,13 +405,13 @@ def _update_velocity_fast(x, P, z, R, gain_mask=None):
     S = P[DV, DV] + R
     S = 0.5 * (S + S.T)
     S_inv = inv3_sym(S)
-    K = PHt @ S_inv
+    K = _mm(PHt, S_inv)
     if gain_mask is not None:
         K = K * gain_mask[:, None]
     y = z - x[DV]
-    x = x + K @ y
-    KP = K @ P[DV, :]
-    P = P - KP - KP.T + K @ (S @ K.T)
+    x = x + _mm(K, y)
+    KP = _mm(K, P[DV, :])
+    P = P - KP - KP.T + _mm(K, _mm(S, K.T))
     P = 0.5 * (P + P.T)
     return x, P, y, S, S_inv, K
 
@@ -505,9 +506,9 @@ def kalman_filter(
             P = sandwich_rows(L, P + half_q) + half_q
         else:
             P = sandwich_rows(L, P) + jnp.diag(qdiag * T)
-        x = x + jnp.concatenate([L @ x, jnp.zeros(6, x.dtype)])
+        x = x + jnp.concatenate([_mm(L, x), jnp.zeros(6, x.dtype)])
         x, P, innov, S, S_inv, K = _update_velocity_fast(x, P, nav.vel_enu_m_per_s, R, gain_mask)
-        nis = innov @ S_inv @ innov
+        nis = jnp.sum(innov * _mm(S_inv, innov))
 
         # feedback
         if fb > 0.0:

@@ -199,12 +199,18 @@ def _cross(a, b):
                       a[0] * b[1] - a[1] * b[0]])
 
 
-def _mm3(a, b):
-    """``a @ b`` of 3x3 (or 3x3 @ 3) as a product and a sum, which XLA fuses with its neighbours
-    (a ``dot`` of a tiny matrix is a library call of its own on the CPU)."""
+def _mm(a, b):
+    """``a @ b`` of small matrices ((m, k) @ (k, n) or (m, k) @ (k,)) as a product and a sum, which
+    XLA fuses with its neighbours: on the CPU a ``dot`` of a tiny matrix is a library call of its
+    own (measured: two 12x12 products a scan step, 1.33 us with ``dot``, 0.37 us fused; 3x faster
+    also with 128 of them batched by ``vmap``)."""
     if b.ndim == 1:
         return jnp.sum(a * b[None, :], axis=1)
     return jnp.sum(a[:, :, None] * b[None, :, :], axis=1)
+
+
+#: 3x3 products (the strapdown's), see :func:`_mm`.
+_mm3 = _mm
 
 
 def _rodrigues(v):
