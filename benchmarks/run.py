@@ -18,8 +18,9 @@ code, caches and peak RSS do not mix:
 
 - ``F`` / ``grad`` (per workload): ``jax.jit(kfjax.loss)`` / ``jax.jit(jax.grad(kfjax.loss))``;
   the first call's time minus a later call's is the compile time; the median of the later calls is
-  the time; the peak RSS of the later calls (``VmHWM``, reset after the first call) is the
-  run's memory, ``ru_maxrss`` at the end the process's (compilation included);
+  the time; ``ru_maxrss`` at the end is the peak RSS (data + JAX + that one function); each runs
+  twice, compiling into an empty persistent compilation cache, then loading from it
+  (``*_cached``: the first-call overhead of a rerun, and the peak RSS without the compiler's);
 - ``batch`` (per workload): the 7 evaluations of one AdaGrad-FD step (x and x + h e_i) batched with
   ``jax.vmap`` (W1), 128 bias vectors batched (W2);
 - ``passes`` (W1): ``kfjax.kalman_filter`` (the calibration pass) and ``kfjax.navigate`` (the
@@ -87,10 +88,13 @@ RESULT_TAG = "RUN_PY_RESULT "
 # children (each in its own process)
 
 
-def _setup():
+def _setup(spec=None):
     import jax
 
     jax.config.update("jax_enable_x64", True)
+    if spec and spec.get("cache_dir"):  # the persistent compilation cache (F and grad parts)
+        jax.config.update("jax_compilation_cache_dir", spec["cache_dir"])
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
     return jax
 
 
@@ -101,7 +105,7 @@ def _peak_rss_mib() -> float:
 
 
 def _load(spec):
-    _setup()
+    _setup(spec)
     import kfjax
 
     cal, nav = kfjax.load_log(spec["cal"]), kfjax.load_log(spec["nav"])
@@ -112,43 +116,16 @@ def _load(spec):
     return data, cfg, cal, nav
 
 
-def _reset_peak_rss() -> bool:
-    """Reset the kernel's peak-RSS mark of this process (Linux ``clear_refs`` 5); False if not."""
-    try:
-        with open("/proc/self/clear_refs", "w") as fh:
-            fh.write("5")
-        return True
-    except OSError:
-        return False
-
-
-def _peak_rss_since_reset_mib() -> float | None:
-    """``VmHWM`` (MiB): the peak RSS since :func:`_reset_peak_rss` (None off Linux)."""
-    try:
-        with open("/proc/self/status") as fh:
-            for line in fh:
-                if line.startswith("VmHWM:"):
-                    return int(line.split()[1]) / 1024
-    except OSError:
-        pass
-    return None
-
-
-def _first_and_later(call, repeat, peak_after_first=None):
-    """(first call s, later calls s list, last value): call() must block until ready.
-    ``peak_after_first`` (a dict): gets ``"peak_rss_run_mib"``, the peak RSS over the later calls
-    alone (the mark is reset after the first call, so compilation is not in it)."""
+def _first_and_later(call, repeat):
+    """(first call s, later calls s list, last value): call() must block until ready."""
     t0 = time.perf_counter()
     val = call()
     first = time.perf_counter() - t0
-    reset = peak_after_first is not None and _reset_peak_rss()
     later = []
     for _ in range(max(1, repeat)):
         t0 = time.perf_counter()
         val = call()
         later.append(time.perf_counter() - t0)
-    if peak_after_first is not None:
-        peak_after_first["peak_rss_run_mib"] = _peak_rss_since_reset_mib() if reset else None
     return first, later, val
 
 
@@ -165,9 +142,9 @@ def part_F(spec, grad=False):
     f = jax.jit(fn, static_argnums=2)
     x = jnp.zeros(6)
     rss0 = _peak_rss_mib()
-    run_peak = {}
     first, later, val = _first_and_later(lambda: jax.block_until_ready(f(x, data, cfg)),
-                                         spec["repeat"], peak_after_first=run_peak)
+                                         spec["repeat"])
+    peak = _peak_rss_mib()
     try:
         temp = f.lower(x, data, cfg).compile().memory_analysis().temp_size_in_bytes / 2**20
     except Exception:  # noqa: BLE001 - not every backend reports it
@@ -176,8 +153,8 @@ def part_F(spec, grad=False):
            "nav_steps": int(data.nav.dtheta_rad.shape[0] // cfg.nav.decimation),
            "first_call_s": first, "later_calls_s": later,
            "time_s": float(np.median(later)), "compile_s": first - later[0],
-           "peak_rss_before_call_mib": rss0, "peak_rss_mib": _peak_rss_mib(),
-           "peak_rss_run_mib": run_peak.get("peak_rss_run_mib"), "xla_temp_mib": temp}
+           "peak_rss_before_call_mib": rss0, "peak_rss_mib": peak, "xla_temp_mib": temp,
+           "compile_cache": "warm" if spec.get("cached") else "cold"}
     if grad:
         out["grad"] = np.asarray(val).tolist()
     else:
@@ -392,11 +369,13 @@ def headline(parts) -> tuple[dict, dict]:
         "grad_W1_s": _get(g1, "time_s"),
         "grad_over_F_W1": _ratio(_get(g1, "time_s"), _get(F1, "time_s")),
         "grad_over_F_W2": _ratio(_get(g2, "time_s"), _get(F2, "time_s")),
-        "grad_peak_rss_over_forward": _ratio(_get(g1, "peak_rss_run_mib"),
-                                             _get(F1, "peak_rss_run_mib")),
+        "grad_peak_rss_over_forward": _ratio(_get(parts, "grad_W1_cached", "peak_rss_mib"),
+                                             _get(parts, "F_W1_cached", "peak_rss_mib")),
         "grad_peak_rss_over_forward_with_compile": _ratio(_get(g1, "peak_rss_mib"),
                                                           _get(F1, "peak_rss_mib")),
         "grad_xla_temp_over_forward": _ratio(_get(g1, "xla_temp_mib"), _get(F1, "xla_temp_mib")),
+        "compile_F_cached_s": _get(parts, "F_W1_cached", "compile_s"),
+        "compile_grad_cached_s": _get(parts, "grad_W1_cached", "compile_s"),
         "fd_vmap_W1_s": _get(parts, "batch_W1", "time_s"),
         "grad_over_fd_vmap": _ratio(_get(g1, "time_s"), _get(parts, "batch_W1", "time_s")),
         "speedup_best_vs_adagrad_fd_vmap": _get(parts, "optimisers",
@@ -551,10 +530,17 @@ def main(argv=None) -> int:
         base = {"cal": cp, "nav": npth, "peer_site": args.peer_site}
         plan = []
         for w in WORKLOADS:
+            # each twice: compiling into an empty persistent cache, then loading from it (a
+            # rerun: its first call has no compilation, its peak RSS none of the compiler's)
+            cache = {"cache_dir": os.path.join(tmp, f"jax-cache-{w}")}
             if "F" in parts_wanted:
-                plan.append((f"F_{w}", "F", {**base, "workload": w, "repeat": rep_F}))
+                spec = {**base, **cache, "workload": w, "repeat": rep_F}
+                plan.append((f"F_{w}", "F", spec))
+                plan.append((f"F_{w}_cached", "F", {**spec, "cached": True}))
             if "grad" in parts_wanted:
-                plan.append((f"grad_{w}", "grad", {**base, "workload": w, "repeat": rep_grad}))
+                spec = {**base, **cache, "workload": w, "repeat": rep_grad}
+                plan.append((f"grad_{w}", "grad", spec))
+                plan.append((f"grad_{w}_cached", "grad", {**spec, "cached": True}))
         if "batch" in parts_wanted:
             plan.append(("batch_W1", "batch", {**base, "workload": "W1", "batch": 7,
                                                "repeat": rep_grad}))
@@ -610,11 +596,14 @@ def main(argv=None) -> int:
         "method": {
             "times": "median of the later calls in a fresh process per part; compile = first "
                      "call minus a later call (same process)",
-            "peak_rss": "grad_peak_rss_over_forward: the peak RSS of the later (compiled) calls "
-                        "of grad over F's (Linux VmHWM, reset after the first call: data + JAX + "
-                        "compiled code + the run's buffers); *_with_compile: ru_maxrss of the "
-                        "whole process, compilation included; grad_xla_temp_over_forward: XLA's "
-                        "temporary buffers of the two programs",
+            "peak_rss": "grad_peak_rss_over_forward: ru_maxrss of the grad process over the F "
+                        "process, both loading their program from the persistent compilation "
+                        "cache (data + JAX + the compiled program + its run); *_with_compile: "
+                        "the same of the processes that compiled them (the compiler's peak "
+                        "included); grad_xla_temp_over_forward: XLA's temporary buffers",
+            "compile_cached": "compile_*_cached_s: first call minus a later call in a process "
+                              "that loads the program from the persistent compilation cache "
+                              "(kfjax.enable_compile_cache; what remains is tracing and lowering)",
             "grad_over_fd_vmap": "grad F (W1) over the 7 evaluations of one AdaGrad-FD step "
                                  "batched with vmap (W1)",
             "vmap128_per_eval_over_F": "128 bias vectors batched with vmap on W2, time per "

@@ -32,6 +32,7 @@ from ._allan import allan_deviation as allan_deviation
 from ._allan import analyse_log as analyse_log
 from ._allan import fit_noise_terms as fit_noise_terms
 from ._allan import noise_for_kf as noise_for_kf
+from ._compile_cache import enable_compile_cache as enable_compile_cache
 from ._data import ImuLog as ImuLog
 from ._data import Segment as Segment
 from ._data import Truth as Truth

@@ -93,6 +93,9 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     _enable_x64()
+    from ._compile_cache import enable_compile_cache
+
+    enable_compile_cache()  # reruns load F and its gradient instead of compiling them again
     try:
         with _kfjax_warnings_as_lines():
             status = args.func(args)
