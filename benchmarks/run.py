@@ -190,6 +190,29 @@ def part_batch(spec):
             "peak_rss_mib": _peak_rss_mib()}
 
 
+def part_sweep(spec):
+    """``kfjax.sweep_loss`` over 128 bias vectors sharded over the host's devices (the child is
+    started with ``--xla_force_host_platform_device_count`` = the CPU count), the same vectors
+    as ``batch``'s: what a user's batch sweep gets from this machine's cores."""
+    data, cfg, _, _ = _load(spec)
+    jax = _setup()
+    import numpy as np
+
+    import kfjax
+
+    n = spec["batch"]
+    X = np.random.default_rng(0).normal(0.0, 1.0, (n, 6)) * np.array([0.01] * 3 + [50.0] * 3)
+
+    def call():
+        return kfjax.sweep_loss(X, data, cfg, chunk=n, progress=False)
+
+    first, later, val = _first_and_later(call, spec["repeat"])
+    t = float(np.median(later))
+    return {"workload": spec["workload"], "batch": n, "devices": len(jax.devices()),
+            "time_s": t, "per_eval_s": t / n, "compile_s": first - later[0],
+            "F0_m": float(val[0])}
+
+
 def part_passes(spec):
     """The calibration KF pass and the navigation pass of F alone (W1), jitted."""
     data, cfg, _, nav = _load(spec)
@@ -313,7 +336,7 @@ def part_script(spec):
 
 PARTS = {"F": part_F, "grad": part_grad, "batch": part_batch, "passes": part_passes,
          "numpy": part_numpy, "kf_peers": part_kf_peers, "pyins": part_pyins,
-         "montecarlo": part_montecarlo, "script": part_script}
+         "montecarlo": part_montecarlo, "script": part_script, "sweep": part_sweep}
 
 
 # --------------------------------------------------------------------------------------------
@@ -323,6 +346,9 @@ PARTS = {"F": part_F, "grad": part_grad, "batch": part_batch, "passes": part_pas
 def _run_child(part, spec, timeout_s):
     env = dict(os.environ)
     env["PYTHONPATH"] = str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")
+    if spec.get("host_devices"):
+        env["XLA_FLAGS"] = (env.get("XLA_FLAGS", "") + " --xla_force_host_platform_device_count="
+                            f"{int(spec['host_devices'])}").strip()
     t0 = time.perf_counter()
     try:
         proc = subprocess.run([sys.executable, str(Path(__file__).resolve()), "--_part", part,
@@ -384,6 +410,9 @@ def headline(parts) -> tuple[dict, dict]:
                                                "speedup_best_vs_adagrad_fd_seq"),
         "vmap128_per_eval_over_F": _ratio(_get(parts, "batch_W2", "per_eval_s"),
                                           _get(F2, "time_s")),
+        "sweep128_sharded_per_eval_over_F": _ratio(_get(parts, "sweep_W2", "per_eval_s"),
+                                                   _get(F2, "time_s")),
+        "sweep_devices": _get(parts, "sweep_W2", "devices"),
         "speedup_kf_vs_dynamax": _ratio(_get(parts, "kf_peers", "dynamax", "time_s"),
                                         _get(parts, "kf_peers", "kfjax", "time_s")),
         "speedup_kf_full_pass_vs_dynamax": _ratio(
@@ -546,6 +575,10 @@ def main(argv=None) -> int:
                                                "repeat": rep_grad}))
             plan.append(("batch_W2", "batch", {**base, "workload": "W2", "batch": 128,
                                                "repeat": rep_grad}))
+        if "batch" in parts_wanted:
+            plan.append(("sweep_W2", "sweep", {**base, "workload": "W2", "batch": 128,
+                                               "repeat": rep_grad,
+                                               "host_devices": os.cpu_count() or 1}))
         if "passes" in parts_wanted:
             plan.append(("passes_W1", "passes", {**base, "workload": "W1", "repeat": rep_F}))
         if "numpy" in parts_wanted or "kf_peers" in parts_wanted:
@@ -608,6 +641,9 @@ def main(argv=None) -> int:
                                  "batched with vmap (W1)",
             "vmap128_per_eval_over_F": "128 bias vectors batched with vmap on W2, time per "
                                        "vector over one F of W2",
+            "sweep128_sharded_per_eval_over_F": "the same 128 vectors through kfjax.sweep_loss "
+                                                "sharded over sweep_devices host devices (one "
+                                                "per CPU core), time per vector over one F of W2",
             "speedup_kf_vs_dynamax": "dynamax lgssm_filter over kfjax.linear_filter on the "
                                      "W1 calibration pass's recorded linear model (jit, both); "
                                      "speedup_kf_full_pass_vs_dynamax: over kfjax.kalman_filter "
