@@ -101,9 +101,9 @@ def main(argv=None) -> int:
     jax.config.update("jax_enable_x64", True)
     import jax.numpy as jnp
     import numpy as np
+    from _machine import machine_info
 
     import kfjax
-    from _machine import machine_info
     from kfjax._kalman import kalman_filter
     from kfjax._loss import X_SCALE_SI, _nav_attitude
     from kfjax._scan import jit_scan_program

@@ -70,10 +70,10 @@ from ._rotation import dcm_from_rotvec, skew
 from ._scan import checkpointed_scan
 from ._strapdown import (
     NavState,
+    StrapdownConfig,
     _mm,
     _mm3,
     _rodrigues,
-    StrapdownConfig,
     accumulate_increments,
     require_float64,
     static_state,

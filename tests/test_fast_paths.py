@@ -19,15 +19,17 @@ import pytest
 from kfjax._kalman import (
     KalmanConfig,
     KalmanNoise,
+    _update_velocity_fast,
     error_dynamics,
     kalman_filter,
+    kf_update_velocity,
     sandwich_rows,
     transition_matrix,
     transition_rows,
 )
-from kfjax._loss import build_loss_data, loss_and_grad_jit
 from kfjax._landed import kalman_filter_ref, loss_ref, navigate_ref, strapdown_update_ref
-from kfjax._rotation import dcm_from_euler, dcm_from_rotvec, skew
+from kfjax._loss import build_loss_data, loss_and_grad_jit
+from kfjax._rotation import dcm_from_euler, dcm_from_rotvec
 from kfjax._simulate import ImuErrorModel, simulate_paper
 from kfjax._strapdown import StrapdownConfig, _rodrigues, navigate, static_state, strapdown_update
 
@@ -61,6 +63,26 @@ def test_block_predict_equals_dense(order):
         fast = sandwich_rows(L, P) + Qk
     dense = Phi @ P @ Phi.T + Qk
     assert np.max(np.abs(np.asarray(fast - dense))) <= 1e-12 * np.max(np.abs(np.asarray(dense)))
+
+
+@pytest.mark.parametrize("held", [False, True])
+def test_fused_update_equals_the_reference_update(held):
+    """The step's update (products as fused sums, S^-1 kept, K returned) against
+    ``kf_update_velocity`` (the reference Joseph update with ``@``): the same arithmetic up to the
+    order of the sums."""
+    rng = np.random.default_rng(2)
+    A = rng.normal(size=(12, 12)) * np.r_[np.full(6, 1e-3), np.full(3, 1e-7), np.full(3, 1e-4)]
+    P = jnp.asarray(A @ A.T)
+    x = jnp.asarray(rng.normal(size=12) * 1e-4)
+    z = jnp.asarray(rng.normal(size=3) * 1e-2)
+    R = jnp.eye(3) * 2e-4
+    mask = jnp.concatenate([jnp.ones(6), jnp.zeros(6)]) if held else None
+    xa, Pa, ya, Sa = kf_update_velocity(x, P, z, R, mask)
+    xb, Pb, yb, Sb, S_inv, K = _update_velocity_fast(x, P, z, R, mask)
+    assert _rel(xb, xa) < 1e-13 and _rel(Pb, Pa) < 1e-12
+    np.testing.assert_array_equal(np.asarray(yb), np.asarray(ya))
+    np.testing.assert_allclose(np.asarray(S_inv @ Sb), np.eye(3), atol=1e-12)
+    assert np.array_equal(np.asarray(K[6:] == 0), np.full((6, 3), held))
 
 
 def test_rodrigues_and_one_strapdown_step():

@@ -160,3 +160,17 @@ def test_direct_coarse_loss_equals_navigate_command_path():
     _, summary = navigate_log(nav, init="coarse", align_window_s=60.0)
     assert summary.nav_start_s == 60.0
     assert F == pytest.approx(summary.horizontal_rmse_m, rel=1e-9)
+
+
+def test_same_shapes_do_not_retrace(noise_free):
+    """F compiled once serves new data of the same shapes and an equal, newly built
+    configuration (another seed's logs, other x): no retracing across calls (issue 9)."""
+    cal, nav, data, cfg, _, _ = noise_free
+    loss_jit(jnp.zeros(6), data, cfg)
+    n = loss_jit._cache_size()
+    cal2, nav2 = simulate_paper(1, rate_hz=10.0)
+    data2, cfg2 = build_loss_data(cal2, nav2, init="truth", kf_rate_hz=10.0, nav_rate_hz=10.0)
+    assert cfg2 == cfg and cfg2 is not cfg
+    for x in (jnp.asarray(TRUE_X), jnp.asarray(SPEC_X)):
+        assert np.isfinite(float(loss_jit(x, data2, cfg2)))
+    assert loss_jit._cache_size() == n
