@@ -202,6 +202,114 @@ def detect_static_segments(log: ImuLog, *, window_s: float = WINDOW_S,
     return segs
 
 
+#: A rotation integrated from the gyro between two detected positions is taken for the nearest
+#: rotation by multiples of 90 deg about the body axes when it is within this angle of it (deg);
+#: Earth rate and the gyro bias over a turn of seconds are far below it.
+SNAP_TOL_DEG = 10.0
+
+
+def _rotvec_dcm(v: np.ndarray) -> np.ndarray:
+    t = float(np.linalg.norm(v))
+    k = np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+    if t < 1e-8:
+        return np.eye(3) + k + 0.5 * (k @ k)
+    return np.eye(3) + math.sin(t) / t * k + (1.0 - math.cos(t)) / t**2 * (k @ k)
+
+
+def integrated_rotation(log: ImuLog, t0_s: float, t1_s: float) -> np.ndarray:
+    """``C_b1b2``: the body's rotation from ``t0_s`` to ``t1_s`` (the log's clock) integrated
+    from its gyro increments (``C_bn(t1) = C_bn(t0) C_b1b2`` up to Earth rate, not removed)."""
+    dth, _ = log.increments()
+    t = np.asarray(log.t_s, np.float64)
+    R = np.eye(3)
+    for k in np.flatnonzero((t > t0_s) & (t <= t1_s)):
+        R = R @ _rotvec_dcm(np.asarray(dth[k], np.float64))
+    return R
+
+
+def _right_angle_rotations() -> list[np.ndarray]:
+    """The 24 rotations that map the body axes onto signed body axes."""
+    import itertools
+
+    out = []
+    for perm in itertools.permutations(range(3)):
+        for signs in itertools.product((1.0, -1.0), repeat=3):
+            M = np.zeros((3, 3))
+            for i, (j, sg) in enumerate(zip(perm, signs)):
+                M[i, j] = sg
+            if np.linalg.det(M) > 0:
+                out.append(M)
+    return out
+
+
+def nominal_rotation(R: np.ndarray) -> tuple[np.ndarray, float]:
+    """The rotation by multiples of 90 deg about the body axes nearest to ``R`` and the angle
+    between them (deg)."""
+    best, err = None, np.inf
+    for S in _right_angle_rotations():
+        c = (np.trace(S.T @ R) - 1.0) / 2.0
+        a = math.degrees(math.acos(max(-1.0, min(1.0, c))))
+        if a < err:
+            best, err = S, a
+    return best, err
+
+
+def _axis_angle(S: np.ndarray):
+    """(axis, angle_deg) of a rotation matrix; the axis a signed body-axis name where it is one."""
+    angle = math.degrees(math.acos(max(-1.0, min(1.0, (np.trace(S) - 1.0) / 2.0))))
+    if angle < 1e-9:
+        return "z", 0.0
+    w = np.array([S[2, 1] - S[1, 2], S[0, 2] - S[2, 0], S[1, 0] - S[0, 1]])
+    if np.linalg.norm(w) > 1e-9:
+        axis = w / np.linalg.norm(w)
+    else:  # 180 deg: the axis is the eigenvector of eigenvalue 1, a column of (S + I) / 2
+        B = (S + np.eye(3)) / 2.0
+        axis = B[:, int(np.argmax(np.linalg.norm(B, axis=0)))]
+        axis = axis / np.linalg.norm(axis)
+    i = int(np.argmax(np.abs(axis)))
+    if abs(abs(axis[i]) - 1.0) < 1e-9:
+        return ("-" if axis[i] < 0 else "") + "xyz"[i], angle
+    return tuple(float(v) for v in axis), angle
+
+
+def with_detected_segments(log: ImuLog) -> tuple[ImuLog, str | None]:
+    """``log`` with its positions found in the data when its metadata names fewer than two.
+
+    A log recorded by the user's own logger usually says nothing about its static stretches.
+    When ``log`` has fewer than two static segments and :func:`detect_static_segments` finds at
+    least two, the returned copy carries them (roll and pitch from the data, heading unknown) and,
+    between each pair, the body rotation integrated from the gyro, taken for the nearest rotation
+    by multiples of 90 deg about the body axes (``nominal_rotation``) when it is within
+    :data:`SNAP_TOL_DEG` of it (none otherwise: give ``--rotation``).  Returns ``(log, message)``,
+    the message (one line, for a warning) None when nothing was changed.
+    """
+    if sum(1 for s in log.segments if s.kind == "static") >= 2:
+        return log, None
+    found = detect_static_segments(log)
+    if len(found) < 2:
+        return log, None
+    segs, turns = [], []
+    for k, d in enumerate(found):
+        if k:
+            prev = found[k - 1]
+            S, err = nominal_rotation(integrated_rotation(log, prev.end_s, d.start_s))
+            if err <= SNAP_TOL_DEG:
+                axis, angle = _axis_angle(S)
+                segs.append(Segment(name=f"detected rotation {k}", kind="rotation",
+                                    start_s=prev.end_s, end_s=d.start_s, axis=axis,
+                                    angle_deg=round(angle, 6)))
+                turns.append(f"{angle:.0f} deg about {axis if isinstance(axis, str) else list(axis)}"
+                             f" ({err:.2f} deg from the gyro's)")
+            else:
+                turns.append(f"not a multiple of 90 deg about a body axis ({err:.1f} deg off)")
+        segs.append(Segment(name=f"detected static {k + 1}", kind="static", start_s=d.start_s,
+                            end_s=d.end_s, roll_deg=d.roll_deg, pitch_deg=d.pitch_deg))
+    spans = ", ".join(f"{d.start_s:.1f}-{d.end_s:.1f} s" for d in found)
+    msg = (f"{log.source}: no static segments in its metadata; {len(found)} found in the data "
+           f"({spans}); rotations between them from the gyro: {'; '.join(turns)}")
+    return dataclasses.replace(log, segments=tuple(segs)), msg
+
+
 def _bounds(seg) -> tuple[float, float]:
     if isinstance(seg, (StaticSegment, Segment)):
         return float(seg.start_s), float(seg.end_s)

@@ -114,6 +114,20 @@ def _as_list(logs):
     return [logs] if isinstance(logs, ImuLog) else list(logs)
 
 
+def _positions_from_data(logs: list) -> list:
+    """One log whose metadata names fewer than two static segments: its positions found in the
+    data (:func:`kfjax._static_detect.with_detected_segments`), with a warning saying what was
+    found."""
+    if len(logs) != 1:
+        return logs
+    from ._static_detect import with_detected_segments
+
+    log, msg = with_detected_segments(logs[0])
+    if msg:
+        warnings.warn(msg, KfjaxWarning, stacklevel=3)
+    return [log]
+
+
 def static_positions(logs, rotations=None):
     """The static positions of the data: a list of ``(log, segment_or_None, C_b1bk)``.
 
@@ -128,9 +142,10 @@ def static_positions(logs, rotations=None):
         statics = [s for s in lg.segments if s.kind == "static"]
         if len(statics) < 2:
             raise DataError(
-                f"{lg.source}: no second position: the log has {len(statics)} static segment(s); "
-                "two-position calibration needs a log with two static positions (and the rotation "
-                "between them in its segments) or a second static log"
+                f"{lg.source}: no second position: the log has {len(statics)} static segment(s) "
+                "and the data show fewer than two static stretches (kfjax inspect lists what it "
+                "finds); two-position calibration needs a log with two static positions (and the "
+                "rotation between them) or a second static log"
             )
         C1 = _segment_dcm(statics[0])
         R = np.eye(3)
@@ -225,7 +240,7 @@ def calibrate_analytic(logs, rotations=None) -> BiasEstimate:
     rotations separate; the others rely on the Earth model's |g| and |w_ie|).
     """
     t0 = time.perf_counter()
-    pos = static_positions(logs, rotations)
+    pos = static_positions(_positions_from_data(_as_list(logs)), rotations)
     lg0 = pos[0][0]
     with jax.enable_x64(True):
         g = float(earth.normal_gravity(lg0.latitude_rad, lg0.height_m))
@@ -278,7 +293,7 @@ def calibrate_kf(
     from ._align import initial_attitude
 
     t0 = time.perf_counter()
-    logs = _as_list(logs)
+    logs = _positions_from_data(_as_list(logs))
     if len(logs) == 1:
         static_positions(logs)  # "no second position" check
     noise_info = {"source": "given",
