@@ -21,7 +21,8 @@ gains during the turn move by 1% per 0.001 deg/h of gyro-bias compensation (line
 1e-6 deg/h): in the first position the tilt and the horizontal accelerometer biases are
 inseparable (each sigma stays near its prior while their combination is known to micro-g), and
 the turn that separates them does so through a covariance that tiny attitude differences reshape.
-The replay makes the W1 KF pass 2.7x faster (0.110 -> 0.041 s) and F 1.7x, but with its
+The replay makes the W1 KF pass 1.8x faster (0.083 -> 0.047 s; 2.7x against the KF step before
+its products were fused) and F 1.4x (0.166 -> 0.122 s), but with its
 agreement confined to a few thousandths of a deg/h around the recording, and a gradient that
 points 3-5% off, the mode is not in the package.
 """
@@ -45,16 +46,9 @@ def replay_filter(data, gains, config, bg0, ba0):
     calibrated biases (bg, ba), SI."""
     import jax.numpy as jnp
 
-    from kfjax._kalman import N_STATES
+    from kfjax._kalman import feed_back, mechanise_step
     from kfjax._scan import checkpointed_scan
-    from kfjax._strapdown import (
-        NavState,
-        _mm3,
-        _rodrigues,
-        accumulate_increments,
-        static_state,
-        strapdown_update,
-    )
+    from kfjax._strapdown import static_state
 
     if float(config.feedback) != 1.0:
         raise SystemExit("the replay here is written for full feedback (the state is zero before "
@@ -73,18 +67,11 @@ def replay_filter(data, gains, config, bg0, ba0):
     def step(carry, inp):
         nav, prev, bias = carry
         bth, bdv, jump, K = inp
-        bth = bth - bias[:3] * dt
-        bdv = bdv - bias[3:] * dt
-        nav = NavState(_mm3(nav.C_bn, jump), nav.vel_enu_m_per_s, nav.lat0_rad, nav.lon0_rad,
-                       nav.dlat_rad, nav.dlon_rad, nav.height_m)
-        phi_inc, dv_sf = accumulate_increments(bth, bdv, prev[0], prev[1], config.coning_sculling)
-        nav = strapdown_update(nav, phi_inc, dv_sf, T, sd)
-        u = K @ nav.vel_enu_m_per_s
-        nav = NavState(_mm3(_rodrigues(u[:3]), nav.C_bn), nav.vel_enu_m_per_s - u[3:6],
-                       nav.lat0_rad, nav.lon0_rad, nav.dlat_rad, nav.dlon_rad, nav.height_m)
-        return (nav, (bth[-1], bdv[-1]), bias + u[6:]), None
+        nav, _, prev = mechanise_step(nav, prev, bias, bth, bdv, jump, dt, T, sd,
+                                      config.coning_sculling)
+        nav, bias = feed_back(nav, bias, K @ nav.vel_enu_m_per_s)
+        return (nav, prev, bias), None
 
-    assert N_STATES == 12
     (_, _, bias), _ = checkpointed_scan(step, (nav0, prev0, bias0),
                                         (dtheta, dv, data.jump, gains.K), chunk=config.checkpoint)
     return bias[:3], bias[3:]

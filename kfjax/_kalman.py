@@ -421,6 +421,33 @@ def _update_velocity_fast(x, P, z, R, gain_mask=None):
 # the filter
 
 
+def mechanise_step(nav: NavState, prev, bias, dtheta, dv, jump, dt, T, sd: StrapdownConfig,
+                   coning_sculling: bool):
+    """The strapdown part of one KF step: the step's increments ``dtheta``/``dv`` (d, 3)
+    compensated by the running ``bias`` (6,) (rad/s, m/s^2), the body rotation ``jump`` (3, 3) of
+    a new static log applied, the increments summed with coning/sculling (``prev``: the previous
+    step's last compensated increments), the navigation update over ``T``.  Returns
+    ``(nav, dv_sf, new_prev)``: the updated :class:`NavState`, the step's specific-force increment
+    (body frame, m/s) and this step's last compensated increments."""
+    dtheta = dtheta - bias[:3] * dt
+    dv = dv - bias[3:] * dt
+    nav = NavState(_mm3(nav.C_bn, jump), nav.vel_enu_m_per_s, nav.lat0_rad, nav.lon0_rad,
+                   nav.dlat_rad, nav.dlon_rad, nav.height_m)
+    phi_inc, dv_sf = accumulate_increments(dtheta, dv, prev[0], prev[1], coning_sculling)
+    nav = strapdown_update(nav, phi_inc, dv_sf, T, sd)
+    return nav, dv_sf, (dtheta[-1], dv[-1])
+
+
+def feed_back(nav: NavState, bias, u):
+    """Apply the correction ``u`` (12,) of the error state: the attitude by ``exp([phi x])``, the
+    velocity error subtracted, the bias errors added to the running compensation ``bias`` (6,).
+    Returns ``(nav, bias)``."""
+    C_new = _mm3(_rodrigues(u[PHI]), nav.C_bn)
+    nav = NavState(C_new, nav.vel_enu_m_per_s - u[DV], nav.lat0_rad, nav.lon0_rad,
+                   nav.dlat_rad, nav.dlon_rad, nav.height_m)
+    return nav, bias + u[6:]
+
+
 def _finite_all(*trees):
     """True when every element of the arrays is finite: one sum per array (a NaN or an infinity
     anywhere makes it non-finite), not an all-reduction of a boolean array, which is several
@@ -481,13 +508,8 @@ def kalman_filter(
     def step(carry, inp):
         nav, prev, x, P, bias, C_lin, k, bad, nis_sum = carry
         bth, bdv, hold, jump, jvar = inp
-        bth = bth - bias[:3] * dt
-        bdv = bdv - bias[3:] * dt
-        C_start = _mm3(nav.C_bn, jump)
-        nav = NavState(C_start, nav.vel_enu_m_per_s, nav.lat0_rad, nav.lon0_rad,
-                       nav.dlat_rad, nav.dlon_rad, nav.height_m)
-        phi_inc, dv_sf = accumulate_increments(bth, bdv, prev[0], prev[1], config.coning_sculling)
-        nav = strapdown_update(nav, phi_inc, dv_sf, T, sd)
+        nav, dv_sf, new_prev = mechanise_step(nav, prev, bias, bth, bdv, jump, dt, T, sd,
+                                              config.coning_sculling)
 
         lat = nav.lat_rad
         w_ie = earth.earth_rate_n(lat)
@@ -517,15 +539,10 @@ def kalman_filter(
         # feedback
         if fb > 0.0:
             u = fb * x
-            C_new = _mm3(_rodrigues(u[PHI]), nav.C_bn)
-            v_new = nav.vel_enu_m_per_s - u[DV]
-            nav = NavState(C_new, v_new, nav.lat0_rad, nav.lon0_rad, nav.dlat_rad,
-                           nav.dlon_rad, nav.height_m)
-            bias = bias + u[6:]
+            nav, bias = feed_back(nav, bias, u)
             x = x - u
         ok = _finite_all(x, P)
         bad = jnp.where((bad < 0) & ~ok, k, bad)
-        new_prev = (bth[-1], bdv[-1])
         carry = (nav, new_prev, x, P, bias, C_lin, k + 1, bad, nis_sum + nis)
         if config.store_history:
             out = dict(
