@@ -202,3 +202,26 @@ def euler_from_dcm(c):
 def dcm_orthonormalize(c):
     """Nearest rotation by one symmetric step ``C (3 I - C^T C) / 2`` (for slightly perturbed DCMs)."""
     return 0.5 * c @ (3.0 * jnp.eye(3, dtype=c.dtype) - jnp.swapaxes(c, -1, -2) @ c)
+
+
+# NumPy, batched (the simulator's trajectories, the turn between detected positions)
+
+
+def skew_batch(v):
+    """``[v x]`` for (..., 3) (NumPy)."""
+    z = np.zeros_like(v[..., 0])
+    return np.stack([np.stack([z, -v[..., 2], v[..., 1]], -1),
+                     np.stack([v[..., 2], z, -v[..., 0]], -1),
+                     np.stack([-v[..., 1], v[..., 0], z], -1)], -2)
+
+
+def dcm_from_rotvec_batch(r):
+    """Rodrigues ``exp([r x])`` for (..., 3), with the small-angle series of kfjax._rotation."""
+    t2 = np.sum(r * r, axis=-1)
+    small = t2 < 1e-8
+    t = np.sqrt(np.where(small, 1.0, t2))
+    a = np.where(small, 1.0 - t2 / 6.0 + t2**2 / 120.0, np.sin(t) / t)
+    half = np.sin(0.5 * t) / t
+    b = np.where(small, 0.5 - t2 / 24.0 + t2**2 / 720.0, 2.0 * half * half)
+    k = skew_batch(r)
+    return np.eye(3) + a[..., None, None] * k + b[..., None, None] * (k @ k)

@@ -208,22 +208,16 @@ def detect_static_segments(log: ImuLog, *, window_s: float = WINDOW_S,
 SNAP_TOL_DEG = 10.0
 
 
-def _rotvec_dcm(v: np.ndarray) -> np.ndarray:
-    t = float(np.linalg.norm(v))
-    k = np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
-    if t < 1e-8:
-        return np.eye(3) + k + 0.5 * (k @ k)
-    return np.eye(3) + math.sin(t) / t * k + (1.0 - math.cos(t)) / t**2 * (k @ k)
-
-
 def integrated_rotation(log: ImuLog, t0_s: float, t1_s: float) -> np.ndarray:
     """``C_b1b2``: the body's rotation from ``t0_s`` to ``t1_s`` (the log's clock) integrated
     from its gyro increments (``C_bn(t1) = C_bn(t0) C_b1b2`` up to Earth rate, not removed)."""
+    from ._rotation import dcm_from_rotvec_batch
+
     dth, _ = log.increments()
     t = np.asarray(log.t_s, np.float64)
     R = np.eye(3)
-    for k in np.flatnonzero((t > t0_s) & (t <= t1_s)):
-        R = R @ _rotvec_dcm(np.asarray(dth[k], np.float64))
+    for step in dcm_from_rotvec_batch(np.asarray(dth, np.float64)[(t > t0_s) & (t <= t1_s)]):
+        R = R @ step
     return R
 
 

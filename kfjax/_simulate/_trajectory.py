@@ -49,6 +49,7 @@ import numpy as np
 from .. import _earth
 from .._data import ImuLog, Segment, Truth
 from .._errors import ConfigError
+from .._rotation import dcm_from_rotvec_batch
 from .._units import DEG
 from ._error_model import ImuErrorModel, _measured_increments
 from ._static import _x64
@@ -156,25 +157,6 @@ def earth_rate_n(lat):
 def transport_rate_n(v, lat, h):
     """:func:`kfjax._earth.transport_rate_n` (rad/s, ENU), as NumPy float64."""
     return _x64(_earth.transport_rate_n, v, lat, h)
-
-
-def skew_batch(v):
-    z = np.zeros_like(v[..., 0])
-    return np.stack([np.stack([z, -v[..., 2], v[..., 1]], -1),
-                     np.stack([v[..., 2], z, -v[..., 0]], -1),
-                     np.stack([-v[..., 1], v[..., 0], z], -1)], -2)
-
-
-def dcm_from_rotvec_batch(r):
-    """Rodrigues ``exp([r x])`` for (..., 3), with the small-angle series of kfjax._rotation."""
-    t2 = np.sum(r * r, axis=-1)
-    small = t2 < 1e-8
-    t = np.sqrt(np.where(small, 1.0, t2))
-    a = np.where(small, 1.0 - t2 / 6.0 + t2**2 / 120.0, np.sin(t) / t)
-    half = np.sin(0.5 * t) / t
-    b = np.where(small, 0.5 - t2 / 24.0 + t2**2 / 720.0, 2.0 * half * half)
-    k = skew_batch(r)
-    return np.eye(3) + a[..., None, None] * k + b[..., None, None] * (k @ k)
 
 
 def rotvec_from_dcm_batch(m):
