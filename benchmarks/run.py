@@ -575,7 +575,6 @@ def main(argv=None) -> int:
                                                "repeat": rep_grad}))
             plan.append(("batch_W2", "batch", {**base, "workload": "W2", "batch": 128,
                                                "repeat": rep_grad}))
-        if "batch" in parts_wanted:
             plan.append(("sweep_W2", "sweep", {**base, "workload": "W2", "batch": 128,
                                                "repeat": rep_grad,
                                                "host_devices": os.cpu_count() or 1}))
