@@ -18,15 +18,24 @@ Error dynamics (paper eqs. 4 and 8, ``G`` of eq. 9)::
 Measurement: zero velocity, ``z = v^n_est = H x + v``, ``H = [0 I 0 0]`` (eq. 10).
 
 **Where F is built.**  ``linearise="nominal"`` (default) latches ``C_bn`` at the first KF step of
-every static segment and holds it, with ``f^n = -g^n``, for the rest of that segment; during rotations
-(and where the log says nothing about segments) the mechanised ``C_bn`` and measured ``f^n`` are used.
-``"estimated"`` always uses the mechanised attitude; on one static position that lets tiny
-noise-driven attitude corrections pose as attitude *changes* and gives false observability
-(PIPELINE.md 2.3).
+every static segment and holds it, with ``f^n = -g^n``, for the rest of that segment; during
+rotations (and where the log says nothing about segments) the mechanised ``C_bn`` and measured
+``f^n`` are used.  ``"estimated"`` always uses the mechanised attitude; on one static position that
+lets tiny noise-driven attitude corrections pose as attitude *changes* and gives false
+observability (``tests/test_kalman.py``: one position leaves eps_x, eps_z, nab_x, nab_y at their
+prior with "nominal").  The latch has a cost on noise-free data with a KF told of almost no noise:
+a heading the filter corrects after the latch stays in ``F``, and a turn about x leaves eps_z
+5e-4 deg/h off (sigma 2e-4) where "estimated" gets 1.4e-5; turning the latch with the fed-back
+corrections fixes that but gives the false observability again (nab_x at 0.22 of its prior).
 
-**Discretisation** per KF step of length ``T_kf = kf_decimation * dt`` (increments summed with
-coning/sculling, :func:`kfjax._strapdown.accumulate_increments`): ``Phi = I + F T_kf`` (first order)
-or ``I + F T + (F T)^2 / 2`` (second order, default).
+**Mechanisation between updates** is exact whatever the KF rate: a KF step of one IMU sample is a
+one-sample strapdown update; a step of ``kf_decimation`` samples uses the samples preintegrated once
+(:mod:`kfjax._preintegrate`: rotation and velocity increment in the body frame at the step's start,
+the running bias applied through their Jacobians), so the body may turn between two updates about
+any axis.  The specific force in ``F`` is the step's mean, ``C_bn(start) dV / T_kf``.
+
+**Discretisation** per KF step of length ``T_kf = kf_decimation * dt``: ``Phi = I + F T_kf`` (first
+order) or ``I + F T + (F T)^2 / 2`` (second order, default).
 
 **Noise in density form** (so the posterior does not depend on the KF rate)::
 
@@ -67,6 +76,7 @@ import numpy as np
 from . import _earth as earth
 from ._errors import ConfigError, NumericalError
 from ._rotation import dcm_from_rotvec, skew
+from ._preintegrate import Preintegrated, increments_at, preintegrate
 from ._scan import checkpointed_scan
 from ._strapdown import (
     NavState,
@@ -372,20 +382,32 @@ def linear_filter(Phis, Qks, zs, Rs, x0, P0, gain_mask=None):
     return xs, Ps
 
 
-def transition_rows(C_bn, f_n, w_ie_n, T, order: str = "second-order") -> jax.Array:
+def transition_rows(C_bn, f_n, w_ie_n, T, order: str = "second-order", turning=None) -> jax.Array:
     """The first six rows of ``Phi - I`` (6, 12), built from the 3x3 blocks of paper eq. 8.
 
     ``F T`` is ``[[a, 0, b, 0], [c, 0, 0, d], 0, 0]`` with ``a = -(w_ie x) T``, ``b = -C T``,
     ``c = (f x) T``, ``d = C T``; its eps/nab rows are zero, so ``Phi = I + L`` with
     ``L = (F T)[:6]`` (first order) or ``(F T)[:6] + (F T)[:6, :3] (F T)[:3] / 2`` (second order).
     Equal to ``transition_matrix(error_dynamics(...))[:6] - I[:6]`` up to rounding.
+
+    ``turning``: ``(use, (b, d, e))`` with ``use`` a 0/1 scalar: where 1, the bias blocks ``b``
+    and ``d`` and the dv/eps block are those of :func:`turning_blocks` (a preintegrated step, exact
+    while the body turns) instead of ``-C T``, ``C T`` and the second-order ``c b / 2``.
     """
     z3 = jnp.zeros((3, 3), C_bn.dtype)
-    top = jnp.concatenate([-skew(w_ie_n) * T, z3, -C_bn * T, z3], axis=1)
-    mid = jnp.concatenate([skew(f_n) * T, z3, z3, C_bn * T], axis=1)
+    b, d = -C_bn * T, C_bn * T
+    if turning is not None:
+        use, (bt, dt_, et) = turning
+        b = jnp.where(use > 0.5, bt, b)
+        d = jnp.where(use > 0.5, dt_, d)
+    top = jnp.concatenate([-skew(w_ie_n) * T, z3, b, z3], axis=1)
+    mid = jnp.concatenate([skew(f_n) * T, z3, z3, d], axis=1)
     L = jnp.concatenate([top, mid], axis=0)
     if order == "second-order":
         L = L + 0.5 * _mm(L[:, :3], top)
+    if turning is not None:
+        e = L[3:6, 6:9]
+        L = L.at[3:6, 6:9].set(jnp.where(use > 0.5, et, e))
     return L
 
 
@@ -423,19 +445,48 @@ def _update_velocity_fast(x, P, z, R, gain_mask=None):
 
 def mechanise_step(nav: NavState, prev, bias, dtheta, dv, jump, dt, T, sd: StrapdownConfig,
                    coning_sculling: bool):
-    """The strapdown part of one KF step: the step's increments ``dtheta``/``dv`` (d, 3)
-    compensated by the running ``bias`` (6,) (rad/s, m/s^2), the body rotation ``jump`` (3, 3) of
-    a new static log applied, the increments summed with coning/sculling (``prev``: the previous
-    step's last compensated increments), the navigation update over ``T``.  Returns
-    ``(nav, dv_sf, new_prev)``: the updated :class:`NavState`, the step's specific-force increment
-    (body frame, m/s) and this step's last compensated increments."""
+    """The strapdown part of one KF step of one IMU sample: the sample's increments
+    ``dtheta``/``dv`` (1, 3) compensated by the running ``bias`` (6,) (rad/s, m/s^2), the body
+    rotation ``jump`` (3, 3) of a new static log applied, the two-sample coning/sculling terms
+    (``prev``: the previous step's compensated increments), the navigation update over ``T``.
+    Returns ``(nav, f_n, new_prev)``: the updated :class:`NavState`, the mean specific force over
+    the step in the navigation frame (m/s^2) and this step's compensated increments."""
     dtheta = dtheta - bias[:3] * dt
     dv = dv - bias[3:] * dt
     nav = NavState(_mm3(nav.C_bn, jump), nav.vel_enu_m_per_s, nav.lat0_rad, nav.lon0_rad,
                    nav.dlat_rad, nav.dlon_rad, nav.height_m)
     phi_inc, dv_sf = accumulate_increments(dtheta, dv, prev[0], prev[1], coning_sculling)
+    f_n = _mm3(nav.C_bn, dv_sf) / T
     nav = strapdown_update(nav, phi_inc, dv_sf, T, sd)
-    return nav, dv_sf, (dtheta[-1], dv[-1])
+    return nav, f_n, (dtheta[-1], dv[-1])
+
+
+def mechanise_preintegrated_step(nav: NavState, bias, pre_k: Preintegrated, jump, T,
+                                 sd: StrapdownConfig):
+    """The strapdown part of one KF step of several IMU samples, exactly: the step's preintegrated
+    increments ``pre_k`` (:mod:`kfjax._preintegrate`) at the running ``bias`` (6,), the body
+    rotation ``jump`` applied, the navigation update over ``T``.  Returns ``(nav, f_n)`` as
+    :func:`mechanise_step`, and the attitude ``C_start`` at the step's start (after the jump)."""
+    rot, dv_sf = increments_at(pre_k, bias)
+    C_start = _mm3(nav.C_bn, jump)
+    nav = NavState(C_start, nav.vel_enu_m_per_s, nav.lat0_rad, nav.lon0_rad,
+                   nav.dlat_rad, nav.dlon_rad, nav.height_m)
+    f_n = _mm3(C_start, dv_sf) / T
+    nav = strapdown_update(nav, None, dv_sf, T, sd, body_rotation=rot)
+    return nav, f_n, C_start
+
+
+def turning_blocks(pre_k: Preintegrated, C_start, C_end):
+    """The bias blocks of ``Phi - I`` over a preintegrated step, exact while the body turns (from
+    the increments' Jacobians, instead of a single attitude held over the step)::
+
+        phi/eps = C_end J_R  (= -int C_bn dt),  dv/nab = -C_start J_va  (= int C_bn dt),
+        dv/eps  = -C_start J_vg  (the attitude error the gyro bias builds inside the step, acting
+                                  on the specific force)
+
+    Returns ``(b, d, e)`` (3, 3) each."""
+    return (_mm3(C_end, pre_k.rot_jac_gyro_s), -_mm3(C_start, pre_k.dv_jac_accel_s),
+            -_mm3(C_start, pre_k.dv_jac_gyro_m))
 
 
 def feed_back(nav: NavState, bias, u):
@@ -482,8 +533,6 @@ def kalman_filter(
     require_float64(data.dtheta_rad, data.dv_m_per_s, data.C_bn0, what="calibration data")
     d = config.kf_decimation
     n_kf = data.hold.shape[0]
-    dtheta = data.dtheta_rad.reshape(n_kf, d, 3)
-    dv = data.dv_m_per_s.reshape(n_kf, d, 3)
     dt = data.dt_s
     T = dt * d
     sd = config.strapdown()
@@ -500,20 +549,31 @@ def kalman_filter(
     if not config.estimate_biases:
         gain_mask = jnp.concatenate([jnp.ones(6), jnp.zeros(6)])
     fb = float(config.feedback)
-    prev0 = (dtheta[0, 0] - bg0 * dt, dv[0, 0] - ba0 * dt)
+    if d > 1:
+        # several samples a KF step: preintegrated exactly once (data only), the running bias
+        # applied through the increments' Jacobians (kfjax._preintegrate)
+        steps = preintegrate(data.dtheta_rad, data.dv_m_per_s, dt, d,
+                             coning_sculling=config.coning_sculling)
+        prev0 = ()
+    else:
+        steps = (data.dtheta_rad.reshape(n_kf, 1, 3), data.dv_m_per_s.reshape(n_kf, 1, 3))
+        prev0 = (data.dtheta_rad[0] - bg0 * dt, data.dv_m_per_s[0] - ba0 * dt)
     phi_var_mask = jnp.concatenate([jnp.ones(3), jnp.zeros(9)])
 
     record_L = config.record_gains and fb < 1.0
 
     def step(carry, inp):
         nav, prev, x, P, bias, C_lin, k, bad, nis_sum = carry
-        bth, bdv, hold, jump, jvar = inp
-        nav, dv_sf, new_prev = mechanise_step(nav, prev, bias, bth, bdv, jump, dt, T, sd,
-                                              config.coning_sculling)
+        inc, hold, jump, jvar = inp
+        if d > 1:
+            nav, f_meas, C_start = mechanise_preintegrated_step(nav, bias, inc, jump, T, sd)
+            new_prev = prev
+        else:
+            nav, f_meas, new_prev = mechanise_step(nav, prev, bias, inc[0], inc[1], jump, dt, T,
+                                                   sd, config.coning_sculling)
 
         lat = nav.lat_rad
         w_ie = earth.earth_rate_n(lat)
-        f_meas = _mm3(nav.C_bn, dv_sf) / T
         if config.linearise == "nominal":
             held = hold > 0.5
             C_lin = jnp.where(held, C_lin, nav.C_bn)
@@ -524,7 +584,13 @@ def kalman_filter(
             f_n = f_meas
         # block-structured predict (Phi = I + L with L nonzero in its first 6 rows only; the
         # eps/nab rows of Phi are the identity), see :func:`transition_rows`
-        L = transition_rows(C_lin, f_n, w_ie, T, config.discretisation)
+        turning = None
+        if d > 1:
+            # a step of several samples: where the attitude is not held, the exact blocks of the
+            # turn (the body may rotate by tens of degrees between two updates at a low KF rate)
+            use = (1.0 - hold) if config.linearise == "nominal" else jnp.ones_like(hold)
+            turning = (use, turning_blocks(inc, C_start, nav.C_bn))
+        L = transition_rows(C_lin, f_n, w_ie, T, config.discretisation, turning)
         P = P + jnp.diag(phi_var_mask * jvar)
         if config.discretisation == "second-order":
             # Phi P Phi^T + T/2 (Phi Qc Phi^T + Qc) = Phi (P + T/2 Qc) Phi^T + T/2 Qc
@@ -561,7 +627,7 @@ def kalman_filter(
 
     carry0 = (nav0, prev0, jnp.zeros(N_STATES), P0, bias0, nav0.C_bn,
               jnp.asarray(0), jnp.asarray(-1), jnp.zeros((), jnp.float64))
-    xs = (dtheta, dv, data.hold, data.jump, data.jump_phi_var_rad2)
+    xs = (steps, data.hold, data.jump, data.jump_phi_var_rad2)
     carry, hist = checkpointed_scan(step, carry0, xs, chunk=config.checkpoint,
                                     unroll=config.unroll)
     nav, _, x, P, bias, _, _, bad, nis_sum = carry

@@ -1,4 +1,6 @@
-"""The landed (pre-issue-9) scan bodies, kept verbatim as the reference of the fast paths.
+"""The landed (pre-issue-9) scan bodies, kept as the reference of the fast paths (their
+mechanisation of several samples a step is the plain sample-by-sample composition, the reference
+of :mod:`kfjax._preintegrate`).
 
 ``tests/test_fast_paths.py`` checks the fast KF and navigation steps of :mod:`kfjax._kalman` and
 :mod:`kfjax._strapdown` against these, and ``benchmarks/bench_speed.py`` times both side by side.
@@ -23,7 +25,14 @@ from ._kalman import (
     KalmanResult,
     inv3_sym,
 )
-from ._rotation import dcm_first_order, dcm_from_rotvec, dcm_orthonormalize, skew
+from ._preintegrate import preintegrate
+from ._rotation import (
+    dcm_first_order,
+    dcm_from_rotvec,
+    dcm_orthonormalize,
+    rotvec_from_dcm,
+    skew,
+)
 from ._scan import checkpointed_scan
 from ._strapdown import (
     NavHistory,
@@ -36,32 +45,29 @@ from ._strapdown import (
 
 
 def accumulate_increments_ref(dtheta, dv, prev_dtheta, prev_dv, coning_sculling: bool = True):
-    """Fold ``N`` samples of increments (shape (N, 3)) into one update.
+    """Fold ``N`` samples of compensated increments (shape (N, 3)) into one update, sample by
+    sample: each sample's two-sample terms, its rotation composed onto the body attitude relative
+    to the interval's start and its velocity increment rotated by it (the plain reference of
+    :mod:`kfjax._preintegrate`, with the bias already subtracted exactly).
 
-    **Arguments:** ``dtheta`` (rad) and ``dv`` (m/s) of the N samples; ``prev_dtheta``/``prev_dv``:
-    the sample before the first one (for the two-sample terms).
-
-    **Returns:** ``(phi, dv_sf)``: the body rotation vector (rad) and the rotation- and
-    sculling-compensated velocity increment in the body frame at the start of the interval (m/s).
+    **Returns:** ``(phi, dv_sf)``: the body rotation vector over the interval (rad) and the velocity
+    increment in the body frame at its start (m/s).
     """
-    if not coning_sculling:
-        return jnp.sum(dtheta, axis=0), jnp.sum(dv, axis=0)
-    # The recursion, vectorised over the N samples (no unrolled loop: compile time stays flat in N):
-    # a_ext[m] = alpha[m-1] + dalpha[m-1] / 6 with alpha[m-1] the exclusive running sum.
-    prev_a = jnp.concatenate([prev_dtheta[None], dtheta[:-1]], axis=0)
-    prev_v = jnp.concatenate([prev_dv[None], dv[:-1]], axis=0)
-    zero = jnp.zeros((1, 3), dtheta.dtype)
-    alpha_before = jnp.concatenate([zero, jnp.cumsum(dtheta[:-1], axis=0)], axis=0)
-    v_before = jnp.concatenate([zero, jnp.cumsum(dv[:-1], axis=0)], axis=0)
-    a_ext = alpha_before + prev_a / 6.0
-    v_ext = v_before + prev_v / 6.0
-    beta = 0.5 * jnp.sum(jnp.cross(a_ext, dtheta), axis=0)
-    gamma = 0.5 * jnp.sum(jnp.cross(a_ext, dv) + jnp.cross(v_ext, dtheta), axis=0)
-    alpha = jnp.sum(dtheta, axis=0)
-    vsum = jnp.sum(dv, axis=0)
-    phi = alpha + beta
-    dv_sf = vsum + 0.5 * jnp.cross(alpha, vsum) + gamma
-    return phi, dv_sf
+
+    def one(carry, inp):
+        R, V, pa, pv = carry
+        a, b = inp
+        if coning_sculling:
+            phi = a + jnp.cross(pa, a) / 12.0
+            u = (b + 0.5 * jnp.cross(a, b) + jnp.cross(a, jnp.cross(a, b)) / 6.0
+                 + (jnp.cross(pa, b) + jnp.cross(pv, a)) / 12.0)
+        else:
+            phi, u = a, b
+        return (R @ dcm_from_rotvec(phi), V + R @ u, a, b), None
+
+    init = (jnp.eye(3, dtype=dtheta.dtype), jnp.zeros(3, dtheta.dtype), prev_dtheta, prev_dv)
+    (R, V, _, _), _ = jax.lax.scan(one, init, (dtheta, dv))
+    return rotvec_from_dcm(R), V
 
 
 def strapdown_update_ref(state: NavState, phi, dv_sf, interval_s, config: StrapdownConfig) -> NavState:
@@ -71,15 +77,20 @@ def strapdown_update_ref(state: NavState, phi, dv_sf, interval_s, config: Strapd
     C, v = state.C_bn, state.vel_enu_m_per_s
     lat, h = state.lat_rad, state.height_m
     w_ie = earth.earth_rate_n(lat)
-    w_en = earth.transport_rate_n(v, lat, h)
-    zeta = (w_ie + w_en) * T
+    w_en0 = earth.transport_rate_n(v, lat, h)
 
-    # velocity
+    # velocity (transport rate and Coriolis at the predicted mid-step velocity)
     dv_n = C @ dv_sf
     if config.coning_sculling:
-        dv_n = dv_n - 0.5 * jnp.cross(zeta, dv_n)
+        dv_n = dv_n - 0.5 * jnp.cross((w_ie + w_en0) * T, dv_n)
     g_n = earth.gravity_n(lat, h)
-    v_new = v + dv_n + (g_n - jnp.cross(2.0 * w_ie + w_en, v)) * T
+    v_pred = v + dv_n + (g_n - jnp.cross(2.0 * w_ie + w_en0, v)) * T
+    if config.vertical_channel == "hold":
+        v_pred = v_pred.at[2].set(0.0)
+    v_half = 0.5 * (v + v_pred)
+    w_en = earth.transport_rate_n(v_half, lat, h)
+    zeta = (w_ie + w_en) * T
+    v_new = v + dv_n + (g_n - jnp.cross(2.0 * w_ie + w_en, v_half)) * T
     if config.vertical_channel == "hold":
         v_new = v_new.at[2].set(0.0)
 
@@ -260,21 +271,24 @@ def kalman_filter_ref(
     fb = float(config.feedback)
     prev0 = (dtheta[0, 0] - bg0 * dt, dv[0, 0] - ba0 * dt)
     phi_var_mask = jnp.concatenate([jnp.ones(3), jnp.zeros(9)])
+    # the bias blocks of a turning step come from the increments' Jacobians (the mechanisation
+    # itself is the sample-by-sample composition of accumulate_increments_ref)
+    pre = preintegrate(data.dtheta_rad, data.dv_m_per_s, dt, d, None, config.coning_sculling)
 
     def step(carry, inp):
         nav, prev, x, P, bias, C_lin, k, bad, nis_sum = carry
-        bth, bdv, hold, jump, jvar = inp
+        bth, bdv, hold, jump, jvar, pre_k = inp
         bth = bth - bias[:3] * dt
         bdv = bdv - bias[3:] * dt
         C_start = nav.C_bn @ jump
         nav = NavState(C_start, nav.vel_enu_m_per_s, nav.lat0_rad, nav.lon0_rad,
                        nav.dlat_rad, nav.dlon_rad, nav.height_m)
         phi_inc, dv_sf = accumulate_increments_ref(bth, bdv, prev[0], prev[1], config.coning_sculling)
+        f_meas = C_start @ dv_sf / T
         nav = strapdown_update_ref(nav, phi_inc, dv_sf, T, sd)
 
         lat = nav.lat_rad
         w_ie = earth.earth_rate_n(lat)
-        f_meas = nav.C_bn @ dv_sf / T
         if config.linearise == "nominal":
             held = hold > 0.5
             C_lin = jnp.where(held, C_lin, nav.C_bn)
@@ -285,6 +299,13 @@ def kalman_filter_ref(
             f_n = f_meas
         F = error_dynamics_ref(C_lin, f_n, w_ie)
         Phi = transition_matrix_ref(F, T, config.discretisation)
+        if d > 1:
+            turning = (hold < 0.5) | (config.linearise != "nominal")
+            blocks = ((slice(0, 3), slice(6, 9), nav.C_bn @ pre_k.rot_jac_gyro_s),
+                      (slice(3, 6), slice(9, 12), -C_start @ pre_k.dv_jac_accel_s),
+                      (slice(3, 6), slice(6, 9), -C_start @ pre_k.dv_jac_gyro_m))
+            for rows, cols, blk in blocks:
+                Phi = Phi.at[rows, cols].set(jnp.where(turning, blk, Phi[rows, cols]))
         if config.discretisation == "second-order":
             Qc = jnp.diag(qdiag)
             Qk = 0.5 * T * (Phi @ Qc @ Phi.T + Qc)
@@ -321,7 +342,7 @@ def kalman_filter_ref(
 
     carry0 = (nav0, prev0, jnp.zeros(N_STATES), P0, bias0, nav0.C_bn,
               jnp.asarray(0), jnp.asarray(-1), jnp.zeros((), jnp.float64))
-    xs = (dtheta, dv, data.hold, data.jump, data.jump_phi_var_rad2)
+    xs = (dtheta, dv, data.hold, data.jump, data.jump_phi_var_rad2, pre)
     carry, hist = checkpointed_scan(step, carry0, xs, chunk=config.checkpoint,
                                     unroll=config.unroll)
     nav, _, x, P, bias, _, _, bad, nis_sum = carry

@@ -61,6 +61,34 @@ def dcm_from_rotvec(rotvec):
     return eye + a[..., None, None] * k + b[..., None, None] * (k @ k)
 
 
+def small_matmul(a, b):
+    """``a @ b`` of small matrices ((m, k) @ (k, n) or (m, k) @ (k,)) as a product and a sum, which
+    XLA fuses with its neighbours: on the CPU a ``dot`` of a tiny matrix is a library call of its
+    own (measured: two 12x12 products a scan step, 1.33 us with ``dot``, 0.37 us fused; 3x faster
+    also with 128 of them batched by ``vmap``)."""
+    if b.ndim == 1:
+        return jnp.sum(a * b[None, :], axis=1)
+    return jnp.sum(a[:, :, None] * b[None, :, :], axis=1)
+
+
+def rodrigues(v):
+    """:func:`dcm_from_rotvec` of one rotation vector with ``[v x]^2`` written as
+    ``v v^T - |v|^2 I`` (no matrix product; same small-angle branch)."""
+    t2 = jnp.sum(v * v)
+    small = t2 < 1e-6
+    t = jnp.sqrt(jnp.where(small, 1.0, t2))
+    a = jnp.where(small, 1.0 - t2 / 6.0 + t2**2 / 120.0, jnp.sin(t) / t)
+    half = jnp.sin(0.5 * t) / t
+    b = jnp.where(small, 0.5 - t2 / 24.0 + t2**2 / 720.0, 2.0 * half * half)
+    x, y, z = v[0], v[1], v[2]
+    o = 1.0 - b * t2
+    return jnp.stack([
+        jnp.stack([o + b * x * x, -a * z + b * x * y, a * y + b * x * z]),
+        jnp.stack([a * z + b * x * y, o + b * y * y, -a * x + b * y * z]),
+        jnp.stack([-a * y + b * x * z, a * x + b * y * z, o + b * z * z]),
+    ])
+
+
 def dcm_first_order(rotvec):
     """The paper's first-order update ``I + [phi x]`` (not orthonormal; kept for fidelity)."""
     k = skew(rotvec)

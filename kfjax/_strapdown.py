@@ -2,24 +2,20 @@
 
 The mechanisation (PIPELINE.md 2.1; Savage, *Strapdown Analytics*, ch. 7):
 
-* **Increment accumulation** over one navigation interval of ``N = decimation`` IMU samples with
-  Savage's recursive two-sample (current + previous sample) coning and sculling terms::
-
-      beta  += 1/2 (alpha + dalpha_prev / 6) x dalpha
-      gamma += 1/2 [(alpha + dalpha_prev / 6) x dv + (v + dv_prev / 6) x dalpha]
-      alpha += dalpha;   v += dv
-      phi   = alpha + beta                      (body rotation vector over the interval)
-      dv_sf = v + 1/2 alpha x v + gamma         (rotation + sculling compensated)
-
-  With ``N = 1`` this is the classic single-sample-plus-previous algorithm
-  (``phi = dtheta + dtheta_prev x dtheta / 12``).  Rate input is turned into increments by
-  ``rate * dt`` (then coning/sculling still act through the previous sample).
+* **Increments**: one sample at a time with the two-sample (current + previous sample) coning and
+  sculling terms, ``phi = dtheta + dtheta_prev x dtheta / 12`` and
+  ``dv_sf = dv + 1/2 dtheta x dv + 1/6 dtheta x (dtheta x dv) + (dtheta_prev x dv + dv_prev x
+  dtheta) / 12``; a navigation step of ``N = decimation`` samples uses the samples preintegrated
+  exactly (the same per-sample terms composed in the body frame, :mod:`kfjax._preintegrate`), so
+  decimation changes the step rate, not the mechanisation, also while the body turns.  Rate input
+  is turned into increments by ``rate * dt``.
 * **Attitude**: ``C_bn <- exp(-[zeta x]) C_bn exp([phi x])`` with ``zeta = w_in^n T`` (Earth plus
   transport rate over the interval), Rodrigues' exponential with a grad-safe small-angle branch,
   one orthonormalisation step per update.  ``attitude_update="first-order"`` is the paper's
   ``C_bn <- C_bn (I + [(phi - C_bn^T zeta) x])`` (Algorithm 2, line 2), not orthonormalised.
-* **Velocity**: ``v <- v + (I - [zeta x] / 2) C_bn dv_sf + (g^n - (2 w_ie^n + w_en^n) x v) T``,
-  with WGS-84 normal gravity at the current latitude and height.
+* **Velocity**: ``v <- v + (I - [zeta x] / 2) C_bn dv_sf + (g^n - (2 w_ie^n + w_en^n) x v_half) T``,
+  with WGS-84 normal gravity at the current latitude and height; the transport rate ``w_en`` (in
+  ``zeta`` too) and the Coriolis term at the mid-step velocity ``v_half``, predicted from the start.
 * **Position**: trapezoidal ``lat += T v_N / (R_M + h)``, ``lon += T v_E / ((R_N + h) cos lat)``.
 * **Vertical channel**: pure-inertial height diverges (the 1 / (2 g / R) instability), so by default
   it is *held*: ``v_U`` is set to 0 and ``h`` kept at its initial value after every update
@@ -41,8 +37,12 @@ import numpy as np
 
 from . import _earth as earth
 from ._errors import ConfigError, PrecisionError
-from ._rotation import dcm_first_order
+from ._preintegrate import cross, increments_at, preintegrate, two_sample_terms
+from ._rotation import dcm_first_order, rodrigues, rotvec_from_dcm, small_matmul
 from ._scan import checkpointed_scan
+
+_mm = _mm3 = small_matmul
+_rodrigues = rodrigues
 
 
 class NavState(eqx.Module):
@@ -159,76 +159,17 @@ def static_state(C_bn, lat_rad, lon_rad, height_m, vel_enu_m_per_s=None) -> NavS
 
 
 def accumulate_increments(dtheta, dv, prev_dtheta, prev_dv, coning_sculling: bool = True):
-    """Fold ``N`` samples of increments (shape (N, 3)) into one update.
-
-    **Arguments:** ``dtheta`` (rad) and ``dv`` (m/s) of the N samples; ``prev_dtheta``/``prev_dv``:
-    the sample before the first one (for the two-sample terms).
+    """One sample's increments (shape (1, 3)) with the two-sample coning and sculling terms
+    (:func:`kfjax._preintegrate.two_sample_terms`; ``prev_*``: the sample before it).
 
     **Returns:** ``(phi, dv_sf)``: the body rotation vector (rad) and the rotation- and
-    sculling-compensated velocity increment in the body frame at the start of the interval (m/s).
+    sculling-compensated velocity increment in the body frame at the start of the sample (m/s).
+    Steps of several samples are preintegrated instead (:func:`kfjax._preintegrate.preintegrate`).
     """
-    if not coning_sculling:
-        return jnp.sum(dtheta, axis=0), jnp.sum(dv, axis=0)
-    if dtheta.shape[0] == 1:
-        # one sample: the same terms without the running sums (fewer operations per scan step)
-        a, b = dtheta[0], dv[0]
-        beta = _cross(prev_dtheta, a) / 12.0
-        gamma = (_cross(prev_dtheta, b) + _cross(prev_dv, a)) / 12.0
-        return a + beta, b + 0.5 * _cross(a, b) + gamma
-    # The recursion, vectorised over the N samples (no unrolled loop: compile time stays flat in N):
-    # a_ext[m] = alpha[m-1] + dalpha[m-1] / 6 with alpha[m-1] the exclusive running sum.
-    prev_a = jnp.concatenate([prev_dtheta[None], dtheta[:-1]], axis=0)
-    prev_v = jnp.concatenate([prev_dv[None], dv[:-1]], axis=0)
-    zero = jnp.zeros((1, 3), dtheta.dtype)
-    alpha_before = jnp.concatenate([zero, jnp.cumsum(dtheta[:-1], axis=0)], axis=0)
-    v_before = jnp.concatenate([zero, jnp.cumsum(dv[:-1], axis=0)], axis=0)
-    a_ext = alpha_before + prev_a / 6.0
-    v_ext = v_before + prev_v / 6.0
-    beta = 0.5 * jnp.sum(jnp.cross(a_ext, dtheta), axis=0)
-    gamma = 0.5 * jnp.sum(jnp.cross(a_ext, dv) + jnp.cross(v_ext, dtheta), axis=0)
-    alpha = jnp.sum(dtheta, axis=0)
-    vsum = jnp.sum(dv, axis=0)
-    phi = alpha + beta
-    dv_sf = vsum + 0.5 * jnp.cross(alpha, vsum) + gamma
-    return phi, dv_sf
-
-
-def _cross(a, b):
-    """``a x b`` of two 3-vectors written out (one fused elementwise kernel, not a gather)."""
-    return jnp.stack([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2],
-                      a[0] * b[1] - a[1] * b[0]])
-
-
-def _mm(a, b):
-    """``a @ b`` of small matrices ((m, k) @ (k, n) or (m, k) @ (k,)) as a product and a sum, which
-    XLA fuses with its neighbours: on the CPU a ``dot`` of a tiny matrix is a library call of its
-    own (measured: two 12x12 products a scan step, 1.33 us with ``dot``, 0.37 us fused; 3x faster
-    also with 128 of them batched by ``vmap``)."""
-    if b.ndim == 1:
-        return jnp.sum(a * b[None, :], axis=1)
-    return jnp.sum(a[:, :, None] * b[None, :, :], axis=1)
-
-
-#: 3x3 products (the strapdown's), see :func:`_mm`.
-_mm3 = _mm
-
-
-def _rodrigues(v):
-    """:func:`kfjax._rotation.dcm_from_rotvec` of one rotation vector with ``[v x]^2`` written as
-    ``v v^T - |v|^2 I`` (no matrix product; same small-angle branch)."""
-    t2 = jnp.sum(v * v)
-    small = t2 < 1e-6
-    t = jnp.sqrt(jnp.where(small, 1.0, t2))
-    a = jnp.where(small, 1.0 - t2 / 6.0 + t2**2 / 120.0, jnp.sin(t) / t)
-    half = jnp.sin(0.5 * t) / t
-    b = jnp.where(small, 0.5 - t2 / 24.0 + t2**2 / 720.0, 2.0 * half * half)
-    x, y, z = v[0], v[1], v[2]
-    o = 1.0 - b * t2
-    return jnp.stack([
-        jnp.stack([o + b * x * x, -a * z + b * x * y, a * y + b * x * z]),
-        jnp.stack([a * z + b * x * y, o + b * y * y, -a * x + b * y * z]),
-        jnp.stack([-a * y + b * x * z, a * x + b * y * z, o + b * z * z]),
-    ])
+    if dtheta.shape[0] != 1:
+        raise ConfigError(f"accumulate_increments takes one sample, got {dtheta.shape[0]}; "
+                          "preintegrate steps of several samples (kfjax._preintegrate)")
+    return two_sample_terms(dtheta[0], dv[0], prev_dtheta, prev_dv, coning_sculling)
 
 
 def _site_terms(lat, h):
@@ -247,9 +188,12 @@ def _site_terms(lat, h):
     return sl, cl, r_m, r_n, gamma
 
 
-def strapdown_update(state: NavState, phi, dv_sf, interval_s, config: StrapdownConfig) -> NavState:
+def strapdown_update(state: NavState, phi, dv_sf, interval_s, config: StrapdownConfig,
+                     body_rotation=None) -> NavState:
     """One navigation update over ``interval_s`` from the accumulated ``phi`` (rad) and
-    ``dv_sf`` (m/s, body frame); see the module docstring for the equations.
+    ``dv_sf`` (m/s, body frame at the start of the interval); see the module docstring for the
+    equations.  ``body_rotation`` (3, 3), when given, is the body rotation over the interval as a
+    DCM (a preintegrated step, :mod:`kfjax._preintegrate`) and ``phi`` may be None.
 
     Written for few operations per scan step (issue 9): the site terms from one sine/cosine, the
     3x3 products as fused elementwise sums, Rodrigues without a matrix product.  Equal to the landed
@@ -260,24 +204,36 @@ def strapdown_update(state: NavState, phi, dv_sf, interval_s, config: StrapdownC
     sl, cl, r_m, r_n, gamma = _site_terms(lat, h)
     zero = jnp.zeros_like(lat)
     w_ie = jnp.stack([zero, earth.OMEGA_IE_RAD_PER_S * cl, earth.OMEGA_IE_RAD_PER_S * sl])
-    ve, vn = v[0], v[1]
-    w_en = jnp.stack([-vn / (r_m + h), ve / (r_n + h), ve * (sl / cl) / (r_n + h)])
-    zeta = (w_ie + w_en) * T
 
-    # velocity
+    def transport(u):
+        return jnp.stack([-u[1] / (r_m + h), u[0] / (r_n + h), u[0] * (sl / cl) / (r_n + h)])
+
+    # velocity; the transport rate and Coriolis at the step's mid-point velocity (predicted from
+    # the start's): at the start's alone they leave T/2 dv/R of attitude per velocity change dv,
+    # the same at every step of an acceleration (a 15 m/s drive at 10 Hz: 1.2e-7 rad, 0.1 m)
+    w_en0 = transport(v)
     dv_n = _mm3(C, dv_sf)
     if config.coning_sculling:
-        dv_n = dv_n - 0.5 * _cross(zeta, dv_n)
+        dv_n = dv_n - 0.5 * cross((w_ie + w_en0) * T, dv_n)
     g_n = jnp.stack([zero, zero, -gamma])
-    v_new = v + dv_n + (g_n - _cross(2.0 * w_ie + w_en, v)) * T
+    v_pred = v + dv_n + (g_n - cross(2.0 * w_ie + w_en0, v)) * T
+    if config.vertical_channel == "hold":
+        v_pred = v_pred.at[2].set(0.0)
+    v_half = 0.5 * (v + v_pred)
+    w_en = transport(v_half)
+    zeta = (w_ie + w_en) * T
+    v_new = v + dv_n + (g_n - cross(2.0 * w_ie + w_en, v_half)) * T
     if config.vertical_channel == "hold":
         v_new = v_new.at[2].set(0.0)
 
     # attitude
     if config.attitude_update == "exact":
-        C_new = _mm3(_mm3(_rodrigues(-zeta), C), _rodrigues(phi))
+        rot = _rodrigues(phi) if body_rotation is None else body_rotation
+        C_new = _mm3(_mm3(_rodrigues(-zeta), C), rot)
         C_new = 0.5 * _mm3(C_new, 3.0 * jnp.eye(3, dtype=C.dtype) - _mm3(C_new.T, C_new))
     else:
+        if body_rotation is not None:
+            phi = rotvec_from_dcm(body_rotation)
         C_new = C @ dcm_first_order(phi - C.T @ zeta)
 
     # position (trapezoidal)
@@ -342,29 +298,48 @@ def navigate(
     zeros = jnp.zeros(3)
     bg = zeros if gyro_bias_rad_per_s is None else jnp.asarray(gyro_bias_rad_per_s)
     ba = zeros if accel_bias_m_per_s2 is None else jnp.asarray(accel_bias_m_per_s2)
-    dtheta = dtheta[: n * d] - bg * dt_s
-    dv = dv[: n * d] - ba * dt_s
-    if prev_increments is None:
-        prev = (dtheta[0], dv[0])
-    else:
-        prev = (jnp.asarray(prev_increments[0]) - bg * dt_s,
-                jnp.asarray(prev_increments[1]) - ba * dt_s)
-    blocks = (dtheta.reshape(n, d, 3), dv.reshape(n, d, 3))
     T = dt_s * d
     start_en = initial.offset_en_m()
 
-    def step(carry, block):
-        state, (pa, pv) = carry
-        bth, bdv = block
-        phi, dv_sf = accumulate_increments(bth, bdv, pa, pv, config.coning_sculling)
-        new = strapdown_update(state, phi, dv_sf, T, config)
+    def output(new):
         pos = new.offset_en_m() - start_en
-        out = (pos, new.vel_enu_m_per_s, new.C_bn if config.record_attitude else None)
-        return (new, (bth[-1], bdv[-1])), out
+        return (pos, new.vel_enu_m_per_s, new.C_bn if config.record_attitude else None)
 
-    (final, _), (pos, vel, att) = checkpointed_scan(
-        step, (initial, prev), blocks, chunk=config.checkpoint, unroll=config.unroll
-    )
+    if d > 1:
+        # several samples a step: preintegrated exactly (kfjax._preintegrate), the bias applied
+        # through the increments' Jacobians
+        pre = preintegrate(dtheta[: n * d], dv[: n * d], dt_s, d, prev_increments,
+                           config.coning_sculling)
+        bias = jnp.concatenate([bg, ba])
+
+        def step(state, pre_k):
+            rot, dv_sf = increments_at(pre_k, bias)
+            new = strapdown_update(state, None, dv_sf, T, config, body_rotation=rot)
+            return new, output(new)
+
+        final, (pos, vel, att) = checkpointed_scan(
+            step, initial, pre, chunk=config.checkpoint, unroll=config.unroll
+        )
+    else:
+        dtheta = dtheta[:n] - bg * dt_s
+        dv = dv[:n] - ba * dt_s
+        if prev_increments is None:
+            prev = (dtheta[0], dv[0])
+        else:
+            prev = (jnp.asarray(prev_increments[0]) - bg * dt_s,
+                    jnp.asarray(prev_increments[1]) - ba * dt_s)
+
+        def step(carry, sample):
+            state, (pa, pv) = carry
+            th, dvk = sample
+            phi, dv_sf = accumulate_increments(th[None], dvk[None], pa, pv,
+                                               config.coning_sculling)
+            new = strapdown_update(state, phi, dv_sf, T, config)
+            return (new, (th, dvk)), output(new)
+
+        (final, _), (pos, vel, att) = checkpointed_scan(
+            step, (initial, prev), (dtheta, dv), chunk=config.checkpoint, unroll=config.unroll
+        )
     t = T * jnp.arange(1, n + 1, dtype=jnp.float64)
     return final, NavHistory(t_s=t, pos_en_m=pos, vel_enu_m_per_s=vel, C_bn=att)
 

@@ -14,6 +14,7 @@ import argparse
 import contextlib
 import importlib
 import pkgutil
+import re
 import sys
 
 
@@ -73,8 +74,17 @@ def build_parser() -> argparse.ArgumentParser:
                                   help="read a truncated or corrupted MCAP input anyway, keeping "
                                        "its whole chunks before the damage (the loss is "
                                        "reported)")
+    for cmd in dict.fromkeys(sub.choices.values()):
+        for leaf in _leaf_parsers(cmd):
+            # a value that starts with a minus sign and holds a list of numbers (--x -0.0063,0.01,
+            # ..., --span -0.02,0.02) is a value, not an option (argparse knows single numbers)
+            leaf._negative_number_matcher = NUMBER_LIST
     return parser
 
+
+_NUMBER = r"(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?"
+#: A number or a comma-separated list of numbers, negative first (``-5``, ``-0.02,0.02``).
+NUMBER_LIST = re.compile(rf"^-{_NUMBER}(,[-+]?{_NUMBER})*$")
 
 def _leaf_parsers(parser: argparse.ArgumentParser):
     """``parser`` itself, or the innermost parsers of its sub-commands (``import mcap``)."""

@@ -97,3 +97,15 @@ def test_bad_options_one_line_exit_2(logs, capsys, args, message):
 def test_optimiser_needs_nav(logs, capsys):
     assert main(["calibrate", str(logs / "a" / "calibration.mcap"), "--method", "bfgs"]) == 2
     assert "--nav" in capsys.readouterr().err
+
+
+def test_negative_number_lists_are_values():
+    """``--x -0.0063,...`` (a value that starts with a minus sign) is read as the value, as
+    ``--x=-0.0063,...`` is, not refused with 'expected one argument'."""
+    from kfjax.cli import build_parser
+
+    args = build_parser().parse_args(["loss", "a.mcap", "b.mcap", "--x", "-0.0063,0.01,-0.02,1,2,3"])
+    assert args.x == "-0.0063,0.01,-0.02,1,2,3"
+    args = build_parser().parse_args(["sweep", "a.mcap", "b.mcap", "--axis", "0",
+                                      "--span", "-0.02,0.02"])
+    assert args.span == "-0.02,0.02"

@@ -247,31 +247,112 @@ def test_decimation_stays_within_one_percent():
     np.testing.assert_allclose(dec.pos_en_m[-1], full.pos_en_m[-1], rtol=1e-2)
 
 
-def test_vectorised_accumulation_matches_the_recursion():
-    # Savage's recursion written out sample by sample (PIPELINE.md 2.1) is the reference.
-    from kfjax._strapdown import accumulate_increments
+def _turning_samples(n, dt, rng):
+    """Increments of a body tumbling at ~0.3-0.5 rad/s about a moving axis with gravity-sized
+    specific force (coning and sculling both present)."""
+    t = np.arange(n) * dt
+    w = np.stack([0.3 * np.cos(0.7 * t), 0.4 * np.sin(0.5 * t), 0.2 + 0.1 * np.cos(t)], 1)
+    f = np.stack([np.sin(0.3 * t), 0.5 * np.cos(0.2 * t), 9.8 + 0.1 * np.sin(t)], 1)
+    return w * dt + rng.normal(size=(n, 3)) * 1e-6, f * dt
+
+
+def test_preintegration_equals_the_sample_by_sample_composition():
+    """A step of N samples preintegrated (at zero bias, then the bias through the Jacobians)
+    against the plain sample-by-sample composition with the bias subtracted exactly."""
+    from kfjax._landed import accumulate_increments_ref
+    from kfjax._preintegrate import increments_at, preintegrate
+    from kfjax._rotation import dcm_from_rotvec
 
     rng = np.random.default_rng(3)
-    for n in (1, 2, 7, 20):
-        da = rng.normal(size=(n, 3)) * 1e-3
-        dvv = rng.normal(size=(n, 3)) * 1e-2
-        prev_a, prev_v = rng.normal(size=3) * 1e-3, rng.normal(size=3) * 1e-2
-        alpha, vsum, beta, gamma = (np.zeros(3) for _ in range(4))
-        pa, pv = prev_a, prev_v
-        for m in range(n):
-            a_ext = alpha + pa / 6
-            beta = beta + 0.5 * np.cross(a_ext, da[m])
-            gamma = gamma + 0.5 * (np.cross(a_ext, dvv[m]) + np.cross(vsum + pv / 6, da[m]))
-            alpha, vsum, pa, pv = alpha + da[m], vsum + dvv[m], da[m], dvv[m]
-        phi, dv_sf = accumulate_increments(jnp.asarray(da), jnp.asarray(dvv),
-                                           jnp.asarray(prev_a), jnp.asarray(prev_v))
-        np.testing.assert_allclose(phi, alpha + beta, rtol=0, atol=1e-17)
-        np.testing.assert_allclose(dv_sf, vsum + 0.5 * np.cross(alpha, vsum) + gamma, rtol=0,
-                                   atol=1e-16)
-    # one sample: the classic single-sample-plus-previous coning term dtheta_prev x dtheta / 12
-    phi, _ = accumulate_increments(jnp.asarray(da[:1]), jnp.asarray(dvv[:1]),
-                                   jnp.asarray(prev_a), jnp.asarray(prev_v))
-    np.testing.assert_allclose(phi, da[0] + np.cross(prev_a, da[0]) / 12, atol=1e-18)
+    dt = 0.01
+    for d in (1, 2, 7, 20):
+        n_steps = 5
+        dth, dv = _turning_samples(n_steps * d, dt, rng)
+        pre = preintegrate(jnp.asarray(dth), jnp.asarray(dv), dt, d)
+        # with a bias the linearisation leaves its second-order cross term b_g b_a T^2 (2e-11 here)
+        for bias, tol in ((np.zeros(6), 1e-13), (np.r_[[5e-7, -3e-7, 2e-7], [1e-3, -2e-3, 5e-4]],
+                                                  1e-10)):
+            b = jnp.asarray(bias)
+            cth = dth - bias[:3] * dt
+            cdv = dv - bias[3:] * dt
+            for k in range(n_steps):
+                sl = slice(k * d, (k + 1) * d)
+                prev = (cth[0], cdv[0]) if k == 0 else (cth[k * d - 1], cdv[k * d - 1])
+                phi_ref, v_ref = accumulate_increments_ref(jnp.asarray(cth[sl]),
+                                                           jnp.asarray(cdv[sl]),
+                                                           jnp.asarray(prev[0]),
+                                                           jnp.asarray(prev[1]))
+                pre_k = jax.tree_util.tree_map(lambda a, k=k: a[k], pre)
+                R, V = increments_at(pre_k, b)
+                np.testing.assert_allclose(R, dcm_from_rotvec(phi_ref), rtol=0, atol=tol)
+                np.testing.assert_allclose(V, v_ref, rtol=0, atol=tol)
+
+
+def test_preintegration_jacobians_match_finite_differences():
+    from kfjax._preintegrate import preintegrate
+    from kfjax._rotation import rotvec_from_dcm
+
+    rng = np.random.default_rng(4)
+    dt, d = 0.01, 10
+    dth, dv = _turning_samples(3 * d, dt, rng)
+    pre = preintegrate(jnp.asarray(dth), jnp.asarray(dv), dt, d)
+    h = 1e-4
+    for j in range(6):
+        e = np.zeros(6)
+        e[j] = h
+        plus = preintegrate(jnp.asarray(dth - e[:3] * dt), jnp.asarray(dv - e[3:] * dt), dt, d)
+        minus = preintegrate(jnp.asarray(dth + e[:3] * dt), jnp.asarray(dv + e[3:] * dt), dt, d)
+        dV = (np.asarray(plus.dv_m_per_s) - np.asarray(minus.dv_m_per_s)) / (2 * h)
+        jv = pre.dv_jac_gyro_m if j < 3 else pre.dv_jac_accel_s
+        np.testing.assert_allclose(np.asarray(jv)[:, :, j % 3], dV, rtol=1e-6, atol=1e-12)
+        if j < 3:  # R(+h) = R(0) exp([J_R h x]): the rotation vector of R(0)^T R(h) over h
+            for k in range(3):
+                rel_p = rotvec_from_dcm(pre.rot[k].T @ plus.rot[k])
+                rel_m = rotvec_from_dcm(pre.rot[k].T @ minus.rot[k])
+                np.testing.assert_allclose(pre.rot_jac_gyro_s[k][:, j],
+                                           (np.asarray(rel_p) - np.asarray(rel_m)) / (2 * h),
+                                           rtol=1e-6, atol=1e-12)
+
+
+def test_sample_terms_integrate_a_constant_rate_to_third_order():
+    """At a constant rate and specific force the exact increment is ``J_l(dtheta) dv`` (the left
+    Jacobian of SO(3)); the one-sample terms match it to third order in the angle (what is left is
+    the ``[dtheta x]^3 / 24`` term; the second-order terms alone would leave ``|dtheta|^2 / 6``)."""
+    from kfjax._preintegrate import two_sample_terms
+
+    for ang in (1e-3, 1e-2, 5e-2):
+        a = np.array([0.3, -0.5, 0.8]) / np.linalg.norm([0.3, -0.5, 0.8]) * ang
+        b = np.array([0.01, -0.02, 0.098])
+        th = np.linalg.norm(a)
+        K = np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
+        Jl = (np.eye(3) + (1 - np.cos(th)) / th**2 * K + (th - np.sin(th)) / th**3 * K @ K)
+        phi, u = two_sample_terms(jnp.asarray(a), jnp.asarray(b), jnp.asarray(a), jnp.asarray(b))
+        np.testing.assert_allclose(phi, a, atol=1e-18)  # parallel samples: no coning
+        err = np.max(np.abs(np.asarray(u) - Jl @ b))
+        assert err < ang**3 / 20 * np.linalg.norm(b)
+        assert np.max(np.abs(b + 0.5 * np.cross(a, b) - Jl @ b)) > 50 * err
+
+
+def test_decimated_navigation_equals_full_rate_while_turning():
+    """Decimation changes the step rate, not the mechanisation: a tumbling, accelerating body
+    (no static base) navigated at 1, 5 and 20 samples a step ends in the same place."""
+    rng = np.random.default_rng(5)
+    dt, n = 0.01, 4000
+    dth, dv = _turning_samples(n, dt, rng)
+    s0 = static_state(jnp.eye(3), 0.6, 0.2, 100.0)
+    bg, ba = jnp.array([1e-6, -2e-6, 5e-7]), jnp.array([2e-3, -1e-3, 5e-4])
+    ends = {}
+    for d in (1, 5, 20):
+        cfg = StrapdownConfig(decimation=d, vertical_channel="free", checkpoint=None)
+        fin, hist = navigate_jit(jnp.asarray(dth), jnp.asarray(dv), dt, s0, bg, ba, cfg)
+        ends[d] = (np.asarray(hist.pos_en_m[-1]), np.asarray(fin.vel_enu_m_per_s),
+                   np.asarray(fin.C_bn))
+    for d in (5, 20):
+        assert np.max(np.abs(ends[d][2] - ends[1][2])) < 1e-8  # 3e-9 measured at d = 20
+        # m/s after 40 s, at up to 290 m/s (the transport rate inside a step: 6e-6 relative at
+        # d = 20, measured)
+        assert np.max(np.abs(ends[d][1] - ends[1][1])) < 1e-5 * np.abs(ends[1][1]).max()
+        assert np.max(np.abs(ends[d][0] - ends[1][0])) < 1e-3 + 1e-4 * np.abs(ends[1][0]).max()
 
 
 def test_float32_is_refused():

@@ -77,22 +77,44 @@ def dcm_from_rotvec(r):
 
 
 def accumulate(dth, dv, pa, pv, coning_sculling=True):
-    """Savage's two-sample recursion over the N samples of one update (kfjax._strapdown)."""
-    if not coning_sculling:
-        return dth.sum(0), dv.sum(0)
-    alpha = np.zeros(3)
-    vsum = np.zeros(3)
-    beta = np.zeros(3)
-    gamma = np.zeros(3)
+    """The N samples of one update composed sample by sample (kfjax._preintegrate): each sample's
+    two-sample terms, its rotation composed onto the body attitude relative to the update's start.
+    Returns ``(R, V)``: that attitude at the end (3, 3) and the velocity increment (m/s)."""
+    R = np.eye(3)
+    V = np.zeros(3)
     for m in range(dth.shape[0]):
-        a_ext = alpha + pa / 6.0
-        v_ext = vsum + pv / 6.0
-        beta = beta + 0.5 * cross(a_ext, dth[m])
-        gamma = gamma + 0.5 * (cross(a_ext, dv[m]) + cross(v_ext, dth[m]))
-        alpha = alpha + dth[m]
-        vsum = vsum + dv[m]
-        pa, pv = dth[m], dv[m]
-    return alpha + beta, vsum + 0.5 * cross(alpha, vsum) + gamma
+        a, b = dth[m], dv[m]
+        if coning_sculling:
+            phi = a + cross(pa, a) / 12.0
+            u = b + 0.5 * cross(a, b) + cross(a, cross(a, b)) / 6.0 + (cross(pa, b)
+                                                                       + cross(pv, a)) / 12.0
+        else:
+            phi, u = a, b
+        V = V + R @ u
+        R = R @ dcm_from_rotvec(phi)
+        pa, pv = a, b
+    return R, V
+
+
+def turning_blocks(dth, dv, pa, pv, dt, C_start, C_end, cs, h=1e-7):
+    """The bias blocks of a turning step (kfjax._kalman.turning_blocks) by central differences of
+    :func:`accumulate` in the bias at zero bias, from the raw samples, as kfjax takes them:
+    ``(C_end J_R, -C_start J_va, -C_start J_vg)``."""
+    R0, _ = accumulate(dth, dv, pa, pv, cs)
+    JR, Jv = np.zeros((3, 3)), np.zeros((3, 6))
+    for j in range(6):
+        e = np.zeros(6)
+        e[j] = h
+        out = []
+        for sgn in (1.0, -1.0):
+            db = sgn * e * dt
+            out.append(accumulate(dth - db[:3], dv - db[3:], pa - db[:3], pv - db[3:], cs))
+        (Rp, Vp), (Rm, Vm) = out
+        Jv[:, j] = (Vp - Vm) / (2 * h)
+        if j < 3:
+            A = R0.T @ (Rp - Rm) / (2 * h)
+            JR[:, j] = 0.5 * np.array([A[2, 1] - A[1, 2], A[0, 2] - A[2, 0], A[1, 0] - A[0, 1]])
+    return C_end @ JR, -C_start @ Jv[:, 3:], -C_start @ Jv[:, :3]
 
 
 class Nav:
@@ -105,20 +127,30 @@ class Nav:
         self.dlat = 0.0
         self.dlon = 0.0
 
-    def update(self, phi, dv_sf, T, hold_vertical, coning_sculling=True):
+    def update(self, rot, dv_sf, T, hold_vertical, coning_sculling=True):
         lat, h, v, C = self.lat0 + self.dlat, self.h, self.v, self.C
         r_m, r_n = radii(lat)
         w_ie = np.array([0.0, OMEGA * math.cos(lat), OMEGA * math.sin(lat)])
-        w_en = np.array([-v[1] / (r_m + h), v[0] / (r_n + h), v[0] * math.tan(lat) / (r_n + h)])
-        zeta = (w_ie + w_en) * T
+
+        def transport(u):
+            return np.array([-u[1] / (r_m + h), u[0] / (r_n + h),
+                             u[0] * math.tan(lat) / (r_n + h)])
+
+        w_en0 = transport(v)
         dv_n = C @ dv_sf
         if coning_sculling:
-            dv_n = dv_n - 0.5 * cross(zeta, dv_n)
+            dv_n = dv_n - 0.5 * cross((w_ie + w_en0) * T, dv_n)
         g_n = np.array([0.0, 0.0, -normal_gravity(lat, h)])
-        v_new = v + dv_n + (g_n - cross(2.0 * w_ie + w_en, v)) * T
+        v_pred = v + dv_n + (g_n - cross(2.0 * w_ie + w_en0, v)) * T
+        if hold_vertical:
+            v_pred[2] = 0.0
+        v_half = 0.5 * (v + v_pred)
+        w_en = transport(v_half)
+        zeta = (w_ie + w_en) * T
+        v_new = v + dv_n + (g_n - cross(2.0 * w_ie + w_en, v_half)) * T
         if hold_vertical:
             v_new[2] = 0.0
-        Cn = dcm_from_rotvec(-zeta) @ C @ dcm_from_rotvec(phi)
+        Cn = dcm_from_rotvec(-zeta) @ C @ rot
         self.C = 0.5 * Cn @ (3.0 * np.eye(3) - Cn.T @ Cn)
         v_mid = 0.5 * (v + v_new)
         dlat = T * v_mid[1] / (r_m + h)
@@ -182,11 +214,12 @@ def kalman_pass(cal, noise, kcfg, bg0, ba0, record=None):
         bth = dth_all[k] - bias[:3] * dt
         bdv = dv_all[k] - bias[3:] * dt
         nav.C = nav.C @ cal["jump"][k]
-        phi, dv_sf = accumulate(bth, bdv, pa, pv, cs)
-        nav.update(phi, dv_sf, T, hold_vertical=False, coning_sculling=cs)
+        C_start = nav.C.copy()
+        rot, dv_sf = accumulate(bth, bdv, pa, pv, cs)
+        f_meas = C_start @ dv_sf / T
+        nav.update(rot, dv_sf, T, hold_vertical=False, coning_sculling=cs)
         lat = nav.lat0 + nav.dlat
         w_ie = np.array([0.0, OMEGA * math.cos(lat), OMEGA * math.sin(lat)])
-        f_meas = nav.C @ dv_sf / T
         if nominal:
             if cal["hold"][k] > 0.5:
                 f_n = np.array([0.0, 0.0, normal_gravity(lat, nav.h)])
@@ -204,6 +237,12 @@ def kalman_pass(cal, noise, kcfg, bg0, ba0, record=None):
         Phi = I12 + FT
         if second:
             Phi = Phi + 0.5 * FT @ FT
+        if d > 1 and (not nominal or cal["hold"][k] <= 0.5):
+            # a turning step: the exact bias blocks (the raw samples at the running bias)
+            b, dd, e = turning_blocks(dth_all[k], dv_all[k], pa + bias[:3] * dt,
+                                      pv + bias[3:] * dt, dt, C_start, nav.C, cs)
+            Phi[0:3, 6:9], Phi[3:6, 9:12], Phi[3:6, 6:9] = b, dd, e
+        if second:
             Qk = 0.5 * T * (Phi @ Qc @ Phi.T + Qc)
         else:
             Qk = np.diag(qdiag * T)
@@ -254,8 +293,8 @@ def navigation_pass(nav_d, scfg, bg, ba):
     T = dt * d
     out = np.empty((n, 2))
     for k in range(n):
-        phi, dv_sf = accumulate(dth[k], dv[k], pa, pv, cs)
-        nav.update(phi, dv_sf, T, hold_vertical=hold, coning_sculling=cs)
+        rot, dv_sf = accumulate(dth[k], dv[k], pa, pv, cs)
+        nav.update(rot, dv_sf, T, hold_vertical=hold, coning_sculling=cs)
         out[k] = nav.offset_en()
         pa, pv = dth[k, -1], dv[k, -1]
     return out

@@ -23,16 +23,17 @@ so position is not a second source of discretisation error.
 forward mechanisation at full rate (``decimation = 1``, exact attitude update, coning/sculling on)
 reproduces ``C_bn``, ``v`` and the position at every sample instant, to rounding:
 
-* attitude: ``C_{k+1} = exp(-[zeta x]) C_k exp([phi x])``, ``zeta = (w_ie + w_en)(lat_k, v_k) T``,
+* attitude: ``C_{k+1} = exp(-[zeta x]) C_k exp([phi x])``, ``zeta = (w_ie(lat_k) + w_en(v_half)) T``
+  with ``v_half = (v_k + v_{k+1}) / 2`` (the forward predicts it to ~1e-9 m/s at 100 Hz),
   so ``phi_k = log(C_k^T exp([zeta x]) C_{k+1})`` (rotation vector from the skew part, exact for
   angles < 90 deg); the coning term of the two-sample algorithm,
   ``phi = dtheta + dtheta_prev x dtheta / 12``, is undone by fixed-point iteration (contraction
   ``|dtheta| / 12``, converged to rounding in a few passes);
-* velocity: ``v_{k+1} - v_k - (g - (2 w_ie + w_en) x v_k) T = (I - [zeta x] / 2) C_k dv_sf``
-  (solved in closed form), then the rotation and sculling terms,
-  ``dv_sf = dv + dtheta x dv / 2 + (dtheta_prev x dv + dv_prev x dtheta) / 12``, undone by
-  fixed-point iteration.  The first sample's "previous" increment is itself (the default of
-  :func:`kfjax._strapdown.navigate`).
+* velocity: ``v_{k+1} - v_k - (g - (2 w_ie + w_en) x v_half) T = (I - [zeta_0 x] / 2) C_k dv_sf``
+  (``zeta_0`` with the transport rate at ``v_k``; solved in closed form), then the rotation and
+  sculling terms, ``dv_sf = dv + h + dtheta x h / 3 + (dtheta_prev x dv + dv_prev x dtheta) / 12``
+  with ``h = dtheta x dv / 2``, undone by fixed-point iteration.  The first sample's "previous"
+  increment is itself (the default of :func:`kfjax._strapdown.navigate`).
 
 This is the discrete inverse of kfjax's mechanisation; the external check that it is also a
 faithful IMU is pyins' sine-velocity case (``tests/test_trajectory.py``, pyins generates its own
@@ -287,7 +288,9 @@ def _integrate_position(vel, lat0, lon0, h, dt):
 def _inverse_chunk(C, v, lat, h, dt, prev_th, prev_dv):
     """Increments of one chunk: ``C`` (m+1, 3, 3), ``v`` (m+1, 3), ``lat`` (m+1,)."""
     w_ie = earth_rate_n(lat[:-1])
-    w_en = transport_rate_n(v[:-1], lat[:-1], h)
+    w_en0 = transport_rate_n(v[:-1], lat[:-1], h)  # at the step's start: the dv rotation term
+    v_half = 0.5 * (v[:-1] + v[1:])  # the forward's predicted mid-step velocity, to ~1e-9 m/s
+    w_en = transport_rate_n(v_half, lat[:-1], h)
     zeta = (w_ie + w_en) * dt
     m = np.swapaxes(C[:-1], -1, -2) @ dcm_from_rotvec_batch(zeta) @ C[1:]
     phi = rotvec_from_dcm_batch(m)
@@ -298,15 +301,16 @@ def _inverse_chunk(C, v, lat, h, dt, prev_th, prev_dv):
     pa = np.concatenate([th[:1] if prev_th is None else prev_th[None], th[:-1]])
     g = np.zeros_like(v[:-1])
     g[:, 2] = -normal_gravity(lat[:-1], h)
-    x = v[1:] - v[:-1] - (g - np.cross(2.0 * w_ie + w_en, v[:-1])) * dt
-    a = 0.5 * zeta  # (I - [a x])^-1 x = (x + a x x + a (a . x)) / (1 + |a|^2)
+    x = v[1:] - v[:-1] - (g - np.cross(2.0 * w_ie + w_en, v_half)) * dt
+    a = 0.5 * (w_ie + w_en0) * dt  # (I - [a x])^-1 x = (x + a x x + a (a . x)) / (1 + |a|^2)
     y = (x + np.cross(a, x) + a * np.sum(a * x, -1, keepdims=True)) / (1.0 + np.sum(a * a, -1,
                                                                                   keepdims=True))
     dv_sf = np.einsum("kji,kj->ki", C[:-1], y)
     dv = dv_sf.copy()
     for _ in range(8):
         pv = np.concatenate([dv[:1] if prev_dv is None else prev_dv[None], dv[:-1]])
-        dv = dv_sf - 0.5 * np.cross(th, dv) - (np.cross(pa, dv) + np.cross(pv, th)) / 12.0
+        half = 0.5 * np.cross(th, dv)
+        dv = dv_sf - half - np.cross(th, half) / 3.0 - (np.cross(pa, dv) + np.cross(pv, th)) / 12.0
     return th, dv
 
 
