@@ -1,6 +1,6 @@
 """The paper's 12-state two-position calibration Kalman filter (eqs. 4-12, Algorithm 2 loop 1).
 
-State (PIPELINE.md section 1; paper eq. 7; PSINS ``alignvn``)::
+State (paper eq. 7; PSINS ``alignvn``)::
 
     x = [phi_E phi_N phi_U, dv_E dv_N dv_U, eps_x eps_y eps_z, nab_x nab_y nab_z]
 
@@ -75,8 +75,8 @@ import numpy as np
 
 from . import _earth as earth
 from ._errors import ConfigError, NumericalError
-from ._rotation import dcm_from_rotvec, skew
 from ._preintegrate import Preintegrated, increments_at, preintegrate
+from ._rotation import dcm_from_rotvec, skew
 from ._scan import checkpointed_scan
 from ._strapdown import (
     NavState,
@@ -443,6 +443,12 @@ def _update_velocity_fast(x, P, z, R, gain_mask=None):
 # the filter
 
 
+def _rotated_body(nav: NavState, jump) -> NavState:
+    """``nav`` with the body rotated by ``jump`` (3, 3): ``C_bn <- C_bn jump``."""
+    return NavState(_mm3(nav.C_bn, jump), nav.vel_enu_m_per_s, nav.lat0_rad, nav.lon0_rad,
+                    nav.dlat_rad, nav.dlon_rad, nav.height_m)
+
+
 def mechanise_step(nav: NavState, prev, bias, dtheta, dv, jump, dt, T, sd: StrapdownConfig,
                    coning_sculling: bool):
     """The strapdown part of one KF step of one IMU sample: the sample's increments
@@ -453,8 +459,7 @@ def mechanise_step(nav: NavState, prev, bias, dtheta, dv, jump, dt, T, sd: Strap
     the step in the navigation frame (m/s^2) and this step's compensated increments."""
     dtheta = dtheta - bias[:3] * dt
     dv = dv - bias[3:] * dt
-    nav = NavState(_mm3(nav.C_bn, jump), nav.vel_enu_m_per_s, nav.lat0_rad, nav.lon0_rad,
-                   nav.dlat_rad, nav.dlon_rad, nav.height_m)
+    nav = _rotated_body(nav, jump)
     phi_inc, dv_sf = accumulate_increments(dtheta, dv, prev[0], prev[1], coning_sculling)
     f_n = _mm3(nav.C_bn, dv_sf) / T
     nav = strapdown_update(nav, phi_inc, dv_sf, T, sd)
@@ -468,9 +473,8 @@ def mechanise_preintegrated_step(nav: NavState, bias, pre_k: Preintegrated, jump
     rotation ``jump`` applied, the navigation update over ``T``.  Returns ``(nav, f_n)`` as
     :func:`mechanise_step`, and the attitude ``C_start`` at the step's start (after the jump)."""
     rot, dv_sf = increments_at(pre_k, bias)
-    C_start = _mm3(nav.C_bn, jump)
-    nav = NavState(C_start, nav.vel_enu_m_per_s, nav.lat0_rad, nav.lon0_rad,
-                   nav.dlat_rad, nav.dlon_rad, nav.height_m)
+    nav = _rotated_body(nav, jump)
+    C_start = nav.C_bn
     f_n = _mm3(C_start, dv_sf) / T
     nav = strapdown_update(nav, None, dv_sf, T, sd, body_rotation=rot)
     return nav, f_n, C_start

@@ -148,8 +148,11 @@ def preintegrate(dtheta_rad, dv_m_per_s, dt_s, decimation: int, prev_increments=
         phi, u = sample_terms(dtheta - bg, dv - ba, p_th - bg, p_dv - ba, coning_sculling)
         return _compose(phi, u, n, d)
 
-    zero = jnp.zeros(6, dtheta.dtype)
-    (dR, dV), (R, V) = jax.jacfwd(lambda b: (at_bias(b), at_bias(b)), has_aux=True)(zero)
+    def with_value(bias):  # the increments as the function and as its value (aux), computed once
+        out = at_bias(bias)
+        return out, out
+
+    (dR, dV), (R, V) = jax.jacfwd(with_value, has_aux=True)(jnp.zeros(6, dtheta.dtype))
     # J_R: R(0)^T dR/db_k is skew ([J_R[:, k] x]); its vee, antisymmetrised against rounding
     A = jnp.einsum("nji,njkc->nikc", R, dR[..., :3])
     rot_jac = 0.5 * jnp.stack([A[:, 2, 1] - A[:, 1, 2], A[:, 0, 2] - A[:, 2, 0],

@@ -1,13 +1,16 @@
 """The KF-based loss F as a plain NumPy per-sample loop: what a user writes today.
 
 The same pipeline as :func:`kfjax.loss` with ``init="truth"`` and ``direct=False`` (read from
-kfjax/_loss.py, _kalman.py, _strapdown.py; PIPELINE.md 2.1-2.4), one Python iteration per KF step
+kfjax/_loss.py, _kalman.py, _strapdown.py, _preintegrate.py), one Python iteration per KF step
 and per navigation step:
 
-1. calibration pass: closed-loop 12-state KF; strapdown with two-sample coning/sculling, Rodrigues
-   attitude update with one orthonormalisation step, free vertical channel; the nominal
-   linearisation (``C_bn`` latched at the first step of a static segment and held, ``f^n = -g^n``
-   there; mechanised values elsewhere); second-order ``Phi`` and ``Q_k = T/2 (Phi Qc Phi^T + Qc)``;
+1. calibration pass: closed-loop 12-state KF; strapdown with two-sample coning/sculling, the
+   samples of a step composed one by one in the body frame, Rodrigues attitude update with one
+   orthonormalisation step, transport rate and Coriolis at the predicted mid-step velocity, free
+   vertical channel; the nominal linearisation (``C_bn`` latched at the first step of a static
+   segment and held, ``f^n = -g^n`` there; mechanised values elsewhere, with the exact bias blocks
+   of a turning step by central differences); second-order ``Phi`` and
+   ``Q_k = T/2 (Phi Qc Phi^T + Qc)``;
    velocity update with the closed-form 3x3 inverse and the Joseph form, symmetrised; full
    feedback (attitude, velocity, biases) after every update;
 2. navigation pass from the truth attitude, compensated by the calibrated biases, vertical
