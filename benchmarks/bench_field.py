@@ -4,7 +4,7 @@
    thresholds 0.1 m and 10 m);
 2. inverse then forward strapdown, error-free, of every field scenario including the 8 h
    field-long drive (bound asked: 1e-2 m);
-3. the field study (kfjax._field_study.field_study) over >= 5 seeds when --study is given.
+3. the field study (kfjax.studies.field_study.field_study) over >= 5 seeds when --study is given.
 
 Writes benchmarks/results/bench_field.json (and field_study.json with --study).
 Run: PYTHONPATH=$PWD python benchmarks/bench_field.py [--study] [--seeds 5]
@@ -28,8 +28,8 @@ def inverse_forward(name):
     import jax
     import jax.numpy as jnp
 
-    from kfjax._simulate import field_profile, inverse_strapdown, trajectory_from_profile
-    from kfjax._strapdown import navigate_jit, static_state
+    from kfjax.sim import field_profile, inverse_strapdown, trajectory_from_profile
+    from kfjax.nav.strapdown import navigate_jit, static_state
 
     t = time.perf_counter()
     tr = trajectory_from_profile(field_profile(name))
@@ -59,7 +59,7 @@ def main():
         return study(args.seeds)
     import _pyins_sine
 
-    from kfjax._simulate import FIELD_SCENARIOS
+    from kfjax.sim import FIELD_SCENARIOS
 
     out = {"pyins_sine_velocity_1h_100hz": {}, "inverse_forward": {}}
     for st in ("increment", "rate"):
@@ -81,7 +81,7 @@ def main():
 def study(n_seeds):
     """The field study seed by seed; the JSON is rewritten after every seed (a cut-short run still
     leaves the seeds done)."""
-    from kfjax._field_study import field_study, field_tables, format_tables
+    from kfjax.studies.field_study import field_study, field_tables, format_tables
 
     res = None
     for seed in range(n_seeds):

@@ -46,9 +46,9 @@ def replay_filter(data, gains, config, bg0, ba0):
     calibrated biases (bg, ba), SI."""
     import jax.numpy as jnp
 
-    from kfjax._kalman import feed_back, mechanise_step
-    from kfjax._scan import checkpointed_scan
-    from kfjax._strapdown import static_state
+    from kfjax.filter.kalman import feed_back, mechanise_step
+    from kfjax.core.scan import checkpointed_scan
+    from kfjax.nav.strapdown import static_state
 
     if float(config.feedback) != 1.0:
         raise SystemExit("the replay here is written for full feedback (the state is zero before "
@@ -91,10 +91,10 @@ def main(argv=None) -> int:
     from _machine import machine_info
 
     import kfjax
-    from kfjax._kalman import kalman_filter
-    from kfjax._loss import X_SCALE_SI, _nav_attitude
-    from kfjax._scan import jit_scan_program
-    from kfjax._strapdown import horizontal_rmse_m, navigate, static_state
+    from kfjax.filter.kalman import kalman_filter
+    from kfjax.objective.loss import X_SCALE_SI, _nav_attitude
+    from kfjax.core.scan import jit_scan_program
+    from kfjax.nav.strapdown import horizontal_rmse_m, navigate, static_state
 
     sim = dict(calibration_duration_s=120.0, navigation_duration_s=300.0) if args.quick else {}
     cal, nav = kfjax.simulate_paper(0, rate_hz=200.0, **sim)

@@ -9,8 +9,8 @@ recorded too (``best_s``, ``samples_per_s_best``), the better guide on a shared,
 
 Measured:
 
-* ``native_write``: :func:`kfjax._mcap.write_log` (zstd chunks, CRCs), 1000 samples/message;
-* ``native_read``: :func:`kfjax._mcap.read_log` (CRC-validated single pass, no validation);
+* ``native_write``: :func:`kfjax.io.mcap.write_log` (zstd chunks, CRCs), 1000 samples/message;
+* ``native_read``: :func:`kfjax.io.mcap.read_log` (CRC-validated single pass, no validation);
 * ``load_log``: :func:`kfjax.load_log` = ``read_log`` + :func:`kfjax.validate_log`;
 * ``native_read_spm10000``: ``read_log`` of the same data written with 10,000 samples/message;
 * ``import_csv`` / ``import_psins`` / ``import_npz`` / ``import_ros2`` (each validates);
@@ -51,7 +51,7 @@ TARGET_READ_SAMPLES_PER_S = 5e6
 
 
 def _log(n: int, seed: int = 0):
-    from kfjax._data import ImuLog, Segment
+    from kfjax.io.data import ImuLog, Segment
 
     rng = np.random.default_rng(seed)
     lat = math.radians(34.25)
@@ -98,7 +98,7 @@ def _row(name: str, n: int, repeat: int, fn, note: str = "") -> dict:
 
 
 def _profile_read(path: Path, n: int) -> dict:
-    from kfjax import _mcap
+    from kfjax.io import mcap as _mcap
 
     raw = path.read_bytes()
     t0 = time.perf_counter()
@@ -153,7 +153,7 @@ def _read_what_ifs(path: Path, log, tmp: Path, repeat: int) -> dict:
     from mcap.records import Chunk
     from mcap.stream_reader import StreamReader
 
-    from kfjax import _mcap
+    from kfjax.io import mcap as _mcap
 
     n = log.n_samples
     plain = tmp / "plain.mcap"
@@ -213,11 +213,11 @@ def _read_what_ifs(path: Path, log, tmp: Path, repeat: int) -> dict:
 
 
 def run(samples: int, text_samples: int, ros2_samples: int, repeat: int) -> dict:
-    from kfjax._exporters import export_csv, export_npz
-    from kfjax._importers import import_csv, import_npz, import_psins
-    from kfjax._io import load_log
-    from kfjax._mcap import read_log, write_log
-    from kfjax._ros2 import export_ros2, import_ros2
+    from kfjax.io.exporters import export_csv, export_npz
+    from kfjax.io.importers import import_csv, import_npz, import_psins
+    from kfjax.io.load import load_log
+    from kfjax.io.mcap import read_log, write_log
+    from kfjax.io.ros2 import export_ros2, import_ros2
 
     results = []
     with tempfile.TemporaryDirectory(prefix="kfjax-bench-io-") as tmp:

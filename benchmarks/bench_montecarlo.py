@@ -84,7 +84,7 @@ def main(argv=None) -> int:
         print(f"{k:10s} {str(v['observable'])[0]:>4s} {v['error_mean']:11.3g} "
               f"{v['error_std']:11.3g} {v['sigma_mean']:11.3g} {v['std_over_sigma']:9.3f} "
               f"{v['unit']}")
-    from kfjax._files import atomic_write_bytes
+    from kfjax.io.files import atomic_write_bytes
 
     atomic_write_bytes(args.json, (json.dumps(out, indent=2) + "\n").encode())
     return 0

@@ -5,9 +5,9 @@ navigation at 200 Hz (``simulate_paper(0)``, ``build_loss_data(cal, nav, init="t
 kf_rate_hz=None, nav_rate_hz=None)``: 240k KF steps, 720k navigation steps).
 
 - "landed": ``kfjax._landed.loss_ref`` (the pre-issue-9 KF and navigation bodies, kept verbatim)
-  under a plain ``jax.jit``, as ``kfjax._loss.loss_jit`` was;
-- "new": ``kfjax._loss.loss_jit`` / ``loss_and_grad_jit`` (block-structured KF step, fused
-  navigation step, ``kfjax._scan.CPU_COMPILER_OPTIONS``).
+  under a plain ``jax.jit``, as ``kfjax.objective.loss.loss_jit`` was;
+- "new": ``kfjax.objective.loss.loss_jit`` / ``loss_and_grad_jit`` (block-structured KF step, fused
+  navigation step, ``kfjax.core.scan.CPU_COMPILER_OPTIONS``).
 
 Every (implementation, F or grad) runs in a fresh subprocess: compile time of the first call
 (``lower().compile()``), the fastest steady-state time of ``--repeat`` calls, peak RSS
@@ -39,7 +39,7 @@ def _setup(cal_path, nav_path):
 
     jax.config.update("jax_enable_x64", True)
     import kfjax
-    from kfjax._io import load_log
+    from kfjax.io.load import load_log
 
     cal, nav = load_log(cal_path), load_log(nav_path)
     data, cfg = kfjax.build_loss_data(cal, nav, init="truth", kf_rate_hz=None, nav_rate_hz=None)
@@ -49,7 +49,7 @@ def _setup(cal_path, nav_path):
 def _functions(impl, what):
     import jax
 
-    from kfjax._loss import loss_and_grad_jit, loss_jit
+    from kfjax.objective.loss import loss_and_grad_jit, loss_jit
     from kfjax._landed import loss_ref
 
     if impl == "landed":
@@ -119,10 +119,10 @@ def _child_passes(cal_path, nav_path, repeat):
     import jax.numpy as jnp
     import numpy as np
 
-    from kfjax._kalman import kalman_filter
+    from kfjax.filter.kalman import kalman_filter
     from kfjax._landed import kalman_filter_ref, navigate_ref
-    from kfjax._scan import CPU_COMPILER_OPTIONS
-    from kfjax._strapdown import navigate, static_state
+    from kfjax.core.scan import CPU_COMPILER_OPTIONS
+    from kfjax.nav.strapdown import navigate, static_state
 
     data, cfg = _setup(cal_path, nav_path)
     nav = data.nav
@@ -187,8 +187,8 @@ def main(argv=None):
     sys.path.insert(0, str(Path(__file__).resolve().parent))
     from _machine import machine_info
 
-    from kfjax._io import save_log
-    from kfjax._simulate import simulate_paper
+    from kfjax.io.load import save_log
+    from kfjax.sim import simulate_paper
 
     kw = dict(calibration_duration_s=120.0, navigation_duration_s=300.0) if args.quick else {}
     cal, nav = simulate_paper(0, rate_hz=200.0, **kw)
@@ -234,7 +234,7 @@ def main(argv=None):
                  "n_nav_steps": passes["n_nav_steps"],
                  "repeat": args.repeat},
         "note": "landed = kfjax._landed.loss_ref (pre-issue-9 scan bodies) under jax.jit; "
-                "new = kfjax._loss.loss_jit / loss_and_grad_jit; one fresh subprocess per "
+                "new = kfjax.objective.loss.loss_jit / loss_and_grad_jit; one fresh subprocess per "
                 "(impl, F/grad); "
                 "time = min of repeat calls after compile (shared machine); *_us_per_step "
                 "from the two passes run alone (min of repeat); *_step_kernels: XLA thunks in "

@@ -1,9 +1,9 @@
 """The landed (pre-issue-9) scan bodies, kept as the reference of the fast paths (their
 mechanisation of several samples a step is the plain sample-by-sample composition, the reference
-of :mod:`kfjax._preintegrate`).
+of :mod:`kfjax.nav.preintegrate`).
 
-``tests/test_fast_paths.py`` checks the fast KF and navigation steps of :mod:`kfjax._kalman` and
-:mod:`kfjax._strapdown` against these, and ``benchmarks/bench_speed.py`` times both side by side.
+``tests/test_fast_paths.py`` checks the fast KF and navigation steps of :mod:`kfjax.filter.kalman` and
+:mod:`kfjax.nav.strapdown` against these, and ``benchmarks/bench_speed.py`` times both side by side.
 Not part of the public API; do not optimise this file (it is the yardstick).
 """
 
@@ -12,8 +12,16 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from . import _earth as earth
-from ._kalman import (
+from kfjax.core import earth as earth
+from kfjax.core.rotation import (
+    dcm_first_order,
+    dcm_from_rotvec,
+    dcm_orthonormalize,
+    rotvec_from_dcm,
+    skew,
+)
+from kfjax.core.scan import checkpointed_scan
+from kfjax.filter.kalman import (
     DV,
     EPS,
     N_STATES,
@@ -25,16 +33,8 @@ from ._kalman import (
     KalmanResult,
     inv3_sym,
 )
-from ._preintegrate import preintegrate
-from ._rotation import (
-    dcm_first_order,
-    dcm_from_rotvec,
-    dcm_orthonormalize,
-    rotvec_from_dcm,
-    skew,
-)
-from ._scan import checkpointed_scan
-from ._strapdown import (
+from kfjax.nav.preintegrate import preintegrate
+from kfjax.nav.strapdown import (
     NavHistory,
     NavState,
     StrapdownConfig,
@@ -48,7 +48,7 @@ def accumulate_increments_ref(dtheta, dv, prev_dtheta, prev_dv, coning_sculling:
     """Fold ``N`` samples of compensated increments (shape (N, 3)) into one update, sample by
     sample: each sample's two-sample terms, its rotation composed onto the body attitude relative
     to the interval's start and its velocity increment rotated by it (the plain reference of
-    :mod:`kfjax._preintegrate`, with the bias already subtracted exactly).
+    :mod:`kfjax.nav.preintegrate`, with the bias already subtracted exactly).
 
     **Returns:** ``(phi, dv_sf)``: the body rotation vector over the interval (rad) and the velocity
     increment in the body frame at its start (m/s).
@@ -369,9 +369,9 @@ def kalman_filter_ref(
 
 
 def loss_ref(theta, data, config):
-    """The landed F (:func:`kfjax._loss.loss`) built from the landed scan bodies above."""
-    from ._loss import _nav_attitude, _split_theta, _apply_log_noise, X_SCALE_SI
-    from ._strapdown import horizontal_rmse_m
+    """The landed F (:func:`kfjax.objective.loss.loss`) built from the landed scan bodies above."""
+    from kfjax.nav.strapdown import horizontal_rmse_m
+    from kfjax.objective.loss import X_SCALE_SI, _apply_log_noise, _nav_attitude, _split_theta
 
     x, log_noise = _split_theta(theta)
     b0 = x * X_SCALE_SI

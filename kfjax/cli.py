@@ -34,7 +34,7 @@ def _kfjax_warnings_as_lines():
     stderr (always, whatever the warning filters say); other warnings are shown as usual."""
     import warnings
 
-    from ._errors import KfjaxWarning
+    from kfjax.core.errors import KfjaxWarning
 
     shown = warnings.showwarning
 
@@ -51,7 +51,7 @@ def _kfjax_warnings_as_lines():
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from . import __version__, _commands
+    from kfjax import __version__, _commands
 
     parser = argparse.ArgumentParser(
         prog="kfjax",
@@ -98,12 +98,12 @@ def _leaf_parsers(parser: argparse.ArgumentParser):
 
 
 def main(argv: list[str] | None = None) -> int:
-    from ._errors import KfjaxError
+    from kfjax.core.errors import KfjaxError
 
     parser = build_parser()
     args = parser.parse_args(argv)
     _enable_x64()
-    from ._compile_cache import enable_compile_cache
+    from kfjax.core.compile_cache import enable_compile_cache
 
     enable_compile_cache()  # reruns load F and its gradient instead of compiling them again
     try:

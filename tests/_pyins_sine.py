@@ -17,9 +17,9 @@ def run(total_s, sensor_type, dt=1e-2, coning_sculling=True):
     import pyins.sim
     import pyins.transform
 
-    from kfjax import _earth
-    from kfjax._data import increments_from_rates
-    from kfjax._strapdown import StrapdownConfig, navigate_jit, static_state
+    from kfjax.core import earth as _earth
+    from kfjax.io.data import increments_from_rates
+    from kfjax.nav.strapdown import StrapdownConfig, navigate_jit, static_state
     orig = pyins.earth.gravity
     def kf_gravity(lat, alt):  # the same normal gravity on both sides (pyins: linear in height)
         with jax.enable_x64(True):

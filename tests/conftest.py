@@ -18,7 +18,7 @@ SNAPSHOTS = REPO / "tests" / "snapshots"
 # Notebooks run in quick mode inside the test suite.
 os.environ.setdefault("KFJAX_QUICK", "1")
 # The suite does not write compiled programs into the user's cache folder (the CLI would:
-# kfjax._compile_cache; tests/test_compile_cache.py tests it in a temporary folder).
+# kfjax.core.compile_cache; tests/test_compile_cache.py tests it in a temporary folder).
 os.environ.setdefault("KFJAX_COMPILE_CACHE", "0")
 
 

@@ -5,8 +5,8 @@ from __future__ import annotations
 import jax.numpy as jnp
 import numpy as np
 
-from kfjax import _earth as earth
-from kfjax._rotation import dcm_from_euler
+from kfjax.core import earth
+from kfjax.core.rotation import dcm_from_euler
 
 
 def static_increments(roll_deg, pitch_deg, heading_deg, lat_deg, height_m, dt_s, n):

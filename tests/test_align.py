@@ -8,10 +8,10 @@ import json
 import numpy as np
 import pytest
 
-from kfjax._align import coarse_align_log, fine_align_log
-from kfjax._errors import DataError
-from kfjax._simulate import ImuErrorModel, simulate_paper, simulate_static, simulate_two_position
-from kfjax._two_position import calibrate_analytic
+from kfjax.filter.align import coarse_align_log, fine_align_log
+from kfjax.core.errors import DataError
+from kfjax.sim import ImuErrorModel, simulate_paper, simulate_static, simulate_two_position
+from kfjax.filter.two_position import calibrate_analytic
 from kfjax.cli import main
 
 GB = (0.01, -0.02, 0.03)
@@ -85,7 +85,7 @@ def test_analytic_no_second_position():
 
 @pytest.fixture(scope="module")
 def files(tmp_path_factory):
-    from kfjax._io import save_log
+    from kfjax.io.load import save_log
 
     d = tmp_path_factory.mktemp("cal")
     err = ImuErrorModel(gyro_bias_deg_per_h=GB, accel_bias_ug=(40.0, -30.0, 20.0),

@@ -1,4 +1,4 @@
-"""Allan variance family and the IMU noise fit (kfjax._allan, ``kfjax allan``).
+"""Allan variance family and the IMU noise fit (kfjax.noise.allan, ``kfjax allan``).
 
 External facts checked: the NBS14 10-point deviations (Stable32 / NIST SP1065, as in allantools'
 own tests), agreement with allantools on a random series, the textbook Allan variance of white
@@ -16,9 +16,9 @@ import numpy as np
 import pytest
 
 from kfjax import DataError
-from kfjax import _allan as A
-from kfjax._data import ImuLog
-from kfjax._units import DEG_PER_H, UG
+from kfjax.noise import allan as A
+from kfjax.io.data import ImuLog
+from kfjax.core.units import DEG_PER_H, UG
 
 PSINS_IMU = "psins-lasergyro"  # the shipped data set, by name (kfjax.datasets)
 
@@ -100,7 +100,7 @@ ROUND_TRIP = dict(
 def test_round_trip_simulator(seed):
     """ARW, VRW, RRW within 10 % and bias instability within 20 % (mean of the 3 axes, each axis
     within 15 % / 25 %) from a 6e4 s log at 10 Hz of the simulator (flicker BI as a GM sum)."""
-    from kfjax._simulate import ImuErrorModel, simulate_static
+    from kfjax.sim import ImuErrorModel, simulate_static
 
     model = ImuErrorModel(**ROUND_TRIP)
     log = simulate_static(duration_s=6.0e4, rate_hz=10.0, errors=model, seed=seed)
@@ -182,7 +182,7 @@ def test_cli_bad_input_one_line(tmp_path, capsys):
 
 
 def test_psins_lasergyro_cli(tmp_path, capsys):
-    from kfjax._io import load_log
+    from kfjax.io.load import load_log
     from kfjax.cli import main
 
     out_json, out_png = tmp_path / "fit.json", tmp_path / "allan.png"

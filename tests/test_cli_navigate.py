@@ -8,9 +8,9 @@ import os
 import numpy as np
 import pytest
 
-from kfjax import _earth as earth
+from kfjax.core import earth
 from kfjax.cli import main
-from kfjax._units import DEG, UG
+from kfjax.core.units import DEG, UG
 
 
 @pytest.fixture(scope="module")

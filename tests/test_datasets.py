@@ -18,7 +18,7 @@ import pytest
 
 import kfjax
 from kfjax import ConfigError, FormatError, cli
-from kfjax._imucal import import_imucal
+from kfjax.io.imucal import import_imucal
 from kfjax.datasets import HERE, dataset_path, list_datasets
 
 IMUCAL = HERE / "imucal_ferraris"

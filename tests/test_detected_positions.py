@@ -9,11 +9,11 @@ import dataclasses
 import numpy as np
 import pytest
 
-from kfjax._errors import DataError, KfjaxWarning
-from kfjax._simulate import ImuErrorModel, simulate_paper, simulate_static
-from kfjax._static_detect import nominal_rotation, with_detected_segments
-from kfjax._two_position import calibrate_analytic, calibrate_kf
-from kfjax._units import DEG_PER_H, UG
+from kfjax.core.errors import DataError, KfjaxWarning
+from kfjax.sim import ImuErrorModel, simulate_paper, simulate_static
+from kfjax.noise.static_detect import nominal_rotation, with_detected_segments
+from kfjax.filter.two_position import calibrate_analytic, calibrate_kf
+from kfjax.core.units import DEG_PER_H, UG
 
 TRUE_X = np.array([0.01, -0.02, 0.03, 50.0, -40.0, 30.0])
 
@@ -47,7 +47,7 @@ def test_positions_and_turn_found_in_the_data(logs):
 
 
 def test_nominal_rotation_snaps_to_body_axes():
-    from kfjax._cal_data import _relative_rotation
+    from kfjax.filter.cal_data import _relative_rotation
 
     S, err = nominal_rotation(_relative_rotation("y", 180.0) @ _relative_rotation([1, 1, 0], 3.0))
     np.testing.assert_allclose(S, _relative_rotation("y", 180.0), atol=1e-12)

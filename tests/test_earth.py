@@ -6,7 +6,7 @@ import pymap3d.lox
 import pymap3d.rcurve
 import pytest
 
-from kfjax import _earth as earth
+from kfjax.core import earth
 
 
 def test_normal_gravity_equator_and_pole():

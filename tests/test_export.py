@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 
 from kfjax import cli
-from kfjax._data import ImuLog, Segment
-from kfjax._errors import ConfigError
-from kfjax._exporters import CSV_COLUMNS, export_csv
-from kfjax._importers import import_csv, import_npz
-from kfjax._mcap import read_log, write_log
+from kfjax.io.data import ImuLog, Segment
+from kfjax.core.errors import ConfigError
+from kfjax.io.exporters import CSV_COLUMNS, export_csv
+from kfjax.io.importers import import_csv, import_npz
+from kfjax.io.mcap import read_log, write_log
 
 W_IE = 7.2921151467e-5  # rad/s
 

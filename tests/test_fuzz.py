@@ -11,10 +11,10 @@ import numpy as np
 import pytest
 from corpus.make_corpus import base_log  # tests/corpus (tests/ is on sys.path)
 
-from kfjax._data import Segment, Truth
-from kfjax._errors import KfjaxError
-from kfjax._io import load_log
-from kfjax._mcap import RecoveryWarning, write_log
+from kfjax.io.data import Segment, Truth
+from kfjax.core.errors import KfjaxError
+from kfjax.io.load import load_log
+from kfjax.io.mcap import RecoveryWarning, write_log
 
 N = 600
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from kfjax._study import IMU_BIAS_SIGMA, QUICK_SCALE, holdout_study, noise_learning_study
+from kfjax.studies.study import IMU_BIAS_SIGMA, QUICK_SCALE, holdout_study, noise_learning_study
 
 SEEDS = range(10)
 

@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 
 from kfjax import cli
-from kfjax._errors import ConfigError, DataError, FormatError
-from kfjax._importers import import_csv, import_psins, to_rfu
-from kfjax._io import load_log
-from kfjax._mcap import read_log
+from kfjax.core.errors import ConfigError, DataError, FormatError
+from kfjax.io.importers import import_csv, import_psins, to_rfu
+from kfjax.io.load import load_log
+from kfjax.io.mcap import read_log
 
 W_IE = 7.2921151467e-5  # rad/s
 G_PSINS0 = 9.7803267715  # PSINS glv.g0, m/s^2
@@ -313,7 +313,7 @@ def test_cli_help(capsys):
 
 
 def test_npz_entries_units_frames_and_options(tmp_path):
-    from kfjax._importers import import_npz
+    from kfjax.io.importers import import_npz
 
     t, g, a = _static_rfu()
     frd = lambda x: np.column_stack([x[:, 1], x[:, 0], -x[:, 2]])  # noqa: E731
@@ -341,7 +341,7 @@ def test_npz_entries_units_frames_and_options(tmp_path):
 
 
 def test_npz_bad_files(tmp_path, capsys):
-    from kfjax._importers import import_npz
+    from kfjax.io.importers import import_npz
 
     t, g, a = _static_rfu(n=500)
     opts = dict(gyro_unit="rad/s", accel_unit="m/s^2", latitude_deg=34.0, rate_hz=100.0)

@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from kfjax._cal_data import cal_data_from_logs, kf_decimation_for
-from kfjax._errors import ConfigError, DataError, NumericalError
-from kfjax._kalman import (
+from kfjax.filter.cal_data import cal_data_from_logs, kf_decimation_for
+from kfjax.core.errors import ConfigError, DataError, NumericalError
+from kfjax.filter.kalman import (
     KalmanConfig,
     KalmanNoise,
     error_dynamics,
@@ -22,15 +22,15 @@ from kfjax._kalman import (
     linear_filter,
     transition_matrix,
 )
-from kfjax._rotation import dcm_from_euler_np
-from kfjax._simulate import (
+from kfjax.core.rotation import dcm_from_euler_np
+from kfjax.sim import (
     ImuErrorModel,
     simulate_paper,
     simulate_psins_two_position,
     simulate_static,
 )
-from kfjax._two_position import calibrate_kf
-from kfjax._units import DEG_PER_H, DEG_PER_SQRT_H, UG, UG_PER_SQRT_HZ
+from kfjax.filter.two_position import calibrate_kf
+from kfjax.core.units import DEG_PER_H, DEG_PER_SQRT_H, UG, UG_PER_SQRT_HZ
 
 N_SEEDS = 20
 #: observable components with two positions (180 deg about z): eps_x, eps_y, nab_x, nab_y, nab_z
@@ -211,7 +211,7 @@ def test_matches_filterpy_linear_model():
     lat = np.deg2rad(34.0)
     n = 400
     noise = KalmanNoise.from_human()
-    import kfjax._earth as earth
+    import kfjax.core.earth as earth
 
     w_ie = np.asarray(earth.earth_rate_n(lat))
     g = float(earth.normal_gravity(lat, 0.0))

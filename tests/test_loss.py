@@ -8,9 +8,9 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from kfjax._errors import DataError, PrecisionError
-from kfjax._kalman import KalmanNoise
-from kfjax._loss import (
+from kfjax.core.errors import DataError, PrecisionError
+from kfjax.filter.kalman import KalmanNoise
+from kfjax.objective.loss import (
     LossParams,
     build_loss_data,
     evaluate,
@@ -20,7 +20,7 @@ from kfjax._loss import (
     loss_jit,
     residual_vector_jit,
 )
-from kfjax._simulate import ImuErrorModel, simulate_paper
+from kfjax.sim import ImuErrorModel, simulate_paper
 
 from helpers import central_difference_gradient, richardson_central_difference
 
@@ -148,7 +148,7 @@ def test_bad_input(noise_free):
 def test_direct_coarse_loss_equals_navigate_command_path():
     """F's navigation pass (direct, x = 0, coarse alignment over the first 60 s, then navigation from
     the end of that window) is the same computation as `kfjax navigate --init coarse --align-s 60`."""
-    from kfjax._navigation import navigate_log
+    from kfjax.filter.navigation import navigate_log
 
     err = ImuErrorModel(gyro_bias_deg_per_h=(0.01, -0.01, 0.0), accel_bias_ug=(30.0, 20.0, 0.0),
                         arw_deg_per_sqrt_h=1e-3, vrw_ug_per_sqrt_hz=5.0)

@@ -1,4 +1,4 @@
-"""Monte-Carlo of the two-position KF (kfjax._montecarlo): 20 short PSINS seeds batched with vmap,
+"""Monte-Carlo of the two-position KF (kfjax.studies.montecarlo): 20 short PSINS seeds batched with vmap,
 each seed's estimate equal to the single-run :func:`kfjax.calibrate_kf`, and the statistics
 (within 3 sigma, NEES, non-finite and non-PSD counts) on synthetic inputs with known answers."""
 
@@ -11,8 +11,8 @@ import pytest
 from scipy.stats import chi2
 
 import kfjax
-from kfjax._montecarlo import montecarlo_kf, simulate_scenario, summarise
-from kfjax._units import DEG_PER_H, UG
+from kfjax.studies.montecarlo import montecarlo_kf, simulate_scenario, summarise
+from kfjax.core.units import DEG_PER_H, UG
 
 SHORT = dict(static1_s=60.0, rotation_s=20.0, static2_s=60.0)
 

@@ -1,4 +1,4 @@
-"""Multi-position analytic calibration (kfjax._multi_position, ``calibrate --method
+"""Multi-position analytic calibration (kfjax.filter.multi_position, ``calibrate --method
 multi-position``).
 
 External facts: imucal's published Ferraris calibration of its annotated session
@@ -18,8 +18,8 @@ from conftest import SNAPSHOTS
 
 import kfjax
 from kfjax import DataError, cli
-from kfjax._multi_position import calibrate_multi_position
-from kfjax._units import DEG_PER_H, DEG_PER_S
+from kfjax.filter.multi_position import calibrate_multi_position
+from kfjax.core.units import DEG_PER_H, DEG_PER_S
 from kfjax.datasets import (
     IMUCAL_ANNOTATED_ACCEL_COUNTS_PER_M_S2 as ACC_COUNTS,
 )

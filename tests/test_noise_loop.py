@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from kfjax._commands._calib_common import kalman_noise_for
-from kfjax._io import save_log
-from kfjax._simulate import ImuErrorModel, simulate_static, simulate_two_position
-from kfjax._units import DEG_PER_SQRT_H, UG_PER_SQRT_HZ
+from kfjax.io.load import save_log
+from kfjax.sim import ImuErrorModel, simulate_static, simulate_two_position
+from kfjax.core.units import DEG_PER_SQRT_H, UG_PER_SQRT_HZ
 from kfjax.cli import main
 
 

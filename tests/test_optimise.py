@@ -11,10 +11,10 @@ import numpy as np
 import pytest
 
 from kfjax import ConfigError
-from kfjax._loss import build_loss_data, loss_jit
-from kfjax._optimise import AdaGradFD, minimise_loss, run_solver
-from kfjax._simulate import ImuErrorModel, simulate_paper
-from kfjax._study import QUICK_SCALE, simulate_study_data, study_noise, table3_study
+from kfjax.objective.loss import build_loss_data, loss_jit
+from kfjax.optimise import AdaGradFD, minimise_loss, run_solver
+from kfjax.sim import ImuErrorModel, simulate_paper
+from kfjax.studies.study import QUICK_SCALE, simulate_study_data, study_noise, table3_study
 
 TRUE_X = np.array([0.01, -0.02, 0.03, 50.0, -40.0, 30.0])  # deg/h, micro-g
 
@@ -87,8 +87,8 @@ def test_sequential_and_vmap_fd_agree_on_F(noisy):
     """On the real F the 7 evaluations agree batched or one by one to 1e-12 relative; the
     iterates then agree to the round-off that a forward difference amplifies (F's last-bit
     differences between the two XLA programs divided by steps of 1e-2..1e-6 scaled units)."""
-    from kfjax._optimise import problem_for
-    from kfjax._optimise.adagrad_fd import forward_difference
+    from kfjax.optimise import problem_for
+    from kfjax.optimise.adagrad_fd import forward_difference
 
     data, cfg, _ = noisy
     p = problem_for(data, cfg)
@@ -188,7 +188,7 @@ class Cliff(eqx.Module):
 
 @pytest.mark.parametrize("method", ["adagrad-fd", "adagrad", "gd", "line-search"])
 def test_non_finite_loss_stops_with_best_iterate(method):
-    from kfjax._optimise import make_solver
+    from kfjax.optimise import make_solver
 
     solver = make_solver(method, **({"eta": 0.2} if "adagrad" in method else
                                     {"step_size": 0.2} if method == "gd" else {"alpha0": 0.2}))
@@ -215,7 +215,7 @@ def test_bad_options():
         run_solver(AdaGradFD(), q, jnp.zeros(6), method="adagrad-fd", max_steps=0)
     with pytest.raises(ConfigError):
         AdaGradFD(fd="parallel")
-    from kfjax._optimise import make_solver
+    from kfjax.optimise import make_solver
 
     with pytest.raises(ConfigError):
         make_solver("newton")

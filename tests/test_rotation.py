@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from pyins.transform import mat_from_rph
 
-from kfjax import _rotation as rot
+from kfjax.core import rotation as rot
 
 # NED <-> ENU and FRD <-> RFU are the same axis swap.
 SWAP = np.array([[0, 1, 0], [1, 0, 0], [0, 0, -1.0]])

@@ -1,11 +1,11 @@
-"""kfjax._scan: the automatic chunk length and the checkpointed scan against a plain scan."""
+"""kfjax.core.scan: the automatic chunk length and the checkpointed scan against a plain scan."""
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from kfjax._scan import AUTO_CHECKPOINT_MIN_STEPS, auto_chunk, checkpointed_scan
+from kfjax.core.scan import AUTO_CHECKPOINT_MIN_STEPS, auto_chunk, checkpointed_scan
 
 jax.config.update("jax_enable_x64", True)
 

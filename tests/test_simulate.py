@@ -17,10 +17,10 @@ import pytest
 import scipy.stats
 
 from kfjax import cli
-from kfjax._earth import normal_gravity
-from kfjax._errors import ConfigError
-from kfjax._rotation import dcm_from_euler, dcm_from_rotvec, quat_to_dcm, rotvec_from_dcm
-from kfjax._simulate import (
+from kfjax.core.earth import normal_gravity
+from kfjax.core.errors import ConfigError
+from kfjax.core.rotation import dcm_from_euler, dcm_from_rotvec, quat_to_dcm, rotvec_from_dcm
+from kfjax.sim import (
     ImuErrorModel,
     analytic_allan_deviation,
     bias_instability_components,
@@ -33,7 +33,7 @@ from kfjax._simulate import (
     simulate_static,
     simulate_two_position,
 )
-from kfjax._units import ARCSEC, DEG, DEG_PER_H, DEG_PER_H_PER_SQRT_H, DEG_PER_SQRT_H, UG
+from kfjax.core.units import ARCSEC, DEG, DEG_PER_H, DEG_PER_H_PER_SQRT_H, DEG_PER_SQRT_H, UG
 
 OMEGA_IE = 7.2921151467e-5  # WGS-84, rad/s (external constant)
 NONE = ImuErrorModel.none()
@@ -411,7 +411,7 @@ def test_error_model_dict_roundtrip_and_allan_fit():
 
 
 def test_cli_writes_files_that_read_back(tmp_path, capsys):
-    from kfjax._mcap import read_log
+    from kfjax.io.mcap import read_log
 
     out = tmp_path / "s.mcap"
     rc = cli.main(["simulate", "static", "--out", str(out), "--seed", "2",

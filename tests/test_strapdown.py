@@ -7,11 +7,11 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from kfjax import _earth as earth
-from kfjax._data import increments_from_rates
-from kfjax._errors import PrecisionError
-from kfjax._rotation import dcm_from_euler, euler_from_dcm
-from kfjax._strapdown import (
+from kfjax.core import earth
+from kfjax.io.data import increments_from_rates
+from kfjax.core.errors import PrecisionError
+from kfjax.core.rotation import dcm_from_euler, euler_from_dcm
+from kfjax.nav.strapdown import (
     StrapdownConfig,
     history_lat_lon,
     horizontal_rmse_m,
@@ -19,7 +19,7 @@ from kfjax._strapdown import (
     navigate_jit,
     static_state,
 )
-from kfjax._units import DEG_PER_H, UG
+from kfjax.core.units import DEG_PER_H, UG
 
 from helpers import central_difference_gradient, static_increments
 
@@ -260,8 +260,8 @@ def test_preintegration_equals_the_sample_by_sample_composition():
     """A step of N samples preintegrated (at zero bias, then the bias through the Jacobians)
     against the plain sample-by-sample composition with the bias subtracted exactly."""
     from kfjax._landed import accumulate_increments_ref
-    from kfjax._preintegrate import increments_at, preintegrate
-    from kfjax._rotation import dcm_from_rotvec
+    from kfjax.nav.preintegrate import increments_at, preintegrate
+    from kfjax.core.rotation import dcm_from_rotvec
 
     rng = np.random.default_rng(3)
     dt = 0.01
@@ -289,8 +289,8 @@ def test_preintegration_equals_the_sample_by_sample_composition():
 
 
 def test_preintegration_jacobians_match_finite_differences():
-    from kfjax._preintegrate import preintegrate
-    from kfjax._rotation import rotvec_from_dcm
+    from kfjax.nav.preintegrate import preintegrate
+    from kfjax.core.rotation import rotvec_from_dcm
 
     rng = np.random.default_rng(4)
     dt, d = 0.01, 10
@@ -318,7 +318,7 @@ def test_sample_terms_integrate_a_constant_rate_to_third_order():
     """At a constant rate and specific force the exact increment is ``J_l(dtheta) dv`` (the left
     Jacobian of SO(3)); the one-sample terms match it to third order in the angle (what is left is
     the ``[dtheta x]^3 / 24`` term; the second-order terms alone would leave ``|dtheta|^2 / 6``)."""
-    from kfjax._preintegrate import two_sample_terms
+    from kfjax.nav.preintegrate import two_sample_terms
 
     for ang in (1e-3, 1e-2, 5e-2):
         a = np.array([0.3, -0.5, 0.8]) / np.linalg.norm([0.3, -0.5, 0.8]) * ang
@@ -379,7 +379,7 @@ def test_first_order_option_runs_and_differs():
 
 def test_gradient_with_respect_to_the_initial_state(biased_static):
     # d(position RMSE)/d(initial tilt, velocity) by autodiff equals central differences.
-    from kfjax._rotation import dcm_from_rotvec
+    from kfjax.core.rotation import dcm_from_rotvec
 
     s0, dth, dv = biased_static
 

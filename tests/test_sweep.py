@@ -1,4 +1,4 @@
-"""Sweeps of F (kfjax._sweep, ``kfjax sweep``): grids, chunk padding, equality with a loop of
+"""Sweeps of F (kfjax.studies.sweep, ``kfjax sweep``): grids, chunk padding, equality with a loop of
 :func:`kfjax.loss`, and sharding over 4 CPU host devices (in a subprocess: the device count is
 fixed when JAX initialises) equal to the unsharded result to 1e-12."""
 
@@ -14,8 +14,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from kfjax._errors import ConfigError
-from kfjax._sweep import batched_map, bias_grid, stack_trees
+from kfjax.core.errors import ConfigError
+from kfjax.studies.sweep import batched_map, bias_grid, stack_trees
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -59,7 +59,7 @@ SCRIPT = textwrap.dedent("""
     import jax, numpy as np
     jax.config.update("jax_enable_x64", True)
     import kfjax
-    from kfjax._sweep import sweep_loss, bias_grid, stack_loss_data
+    from kfjax.studies.sweep import sweep_loss, bias_grid, stack_loss_data
     from kfjax.cli import main
     assert len(jax.devices()) == 4, jax.devices()
     out = {}

@@ -11,10 +11,10 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from kfjax._io import load_log
-from kfjax._mcap import write_log
-from kfjax._rotation import dcm_from_euler_np
-from kfjax._simulate import (
+from kfjax.io.load import load_log
+from kfjax.io.mcap import write_log
+from kfjax.core.rotation import dcm_from_euler_np
+from kfjax.sim import (
     PAPER_TABLE4,
     ImuErrorModel,
     MotionProfile,
@@ -24,7 +24,7 @@ from kfjax._simulate import (
     simulate_field,
     trajectory_from_profile,
 )
-from kfjax._strapdown import navigate_jit, static_state
+from kfjax.nav.strapdown import navigate_jit, static_state
 
 sys.path.insert(0, os.path.dirname(__file__))
 
@@ -81,7 +81,7 @@ def test_field_scenarios_match_table4_and_invert_exactly(name):
 def test_coning_sculling_terms_matter_in_the_inverse():
     """Navigating the same increments without coning/sculling leaves a visible error: the inverse
     really contains those terms (so the test above can fail)."""
-    from kfjax._strapdown import StrapdownConfig
+    from kfjax.nav.strapdown import StrapdownConfig
 
     prof = MotionProfile((MotionSegment(20.0, 1.0), MotionSegment(40.0, 0.0, 12.0,
                                                                   roll_deg=3.0)), static_s=1.0)

@@ -1,6 +1,6 @@
 """The calibration KF on continuous two-position logs turning about x, y, z and a skew axis, at KF
 rates from 1 Hz to the 100 Hz IMU rate: the mechanisation between two updates is exact whatever
-the rate (the samples of a step preintegrated, :mod:`kfjax._preintegrate`).
+the rate (the samples of a step preintegrated, :mod:`kfjax.nav.preintegrate`).
 
 Before: a 180 deg turn about y with the KF at 10 Hz gave gyro biases of thousands of deg/h; a turn
 about z hides the error (gravity stays on the rotation axis).
@@ -10,7 +10,7 @@ about z hides the error (gravity stays on the rotation axis).
   below 1% of its prior) and equals the truth to 1e-4 deg/h and 0.1 micro-g, at 1, 10 and 100 Hz.
   These run with ``linearise="estimated"``: the default's latched attitude keeps a heading that the
   filter corrects after the latch, which at this noise level shows (a turn about x: eps_z 5e-4
-  deg/h off, sigma 2e-4; see :mod:`kfjax._kalman`); the noisy runs below use the default.
+  deg/h off, sigma 2e-4; see :mod:`kfjax.filter.kalman`); the noisy runs below use the default.
 - Noisy data (the PSINS IMU: ARW 1e-4 deg/sqrt(h), VRW 1 micro-g/sqrt(Hz)), the KF told that noise:
   every component it resolves lies within 3 sigma of the truth over 10 seeds, at 1 and 10 Hz.
 """
@@ -24,10 +24,10 @@ import numpy as np
 import pytest
 
 from kfjax import ImuErrorModel, KalmanNoise, simulate_two_position
-from kfjax._cal_data import cal_data_from_logs, kf_decimation_for
-from kfjax._kalman import KalmanConfig, kalman_filter_jit
-from kfjax._rotation import dcm_from_euler_np
-from kfjax._units import DEG, DEG_PER_H, UG
+from kfjax.filter.cal_data import cal_data_from_logs, kf_decimation_for
+from kfjax.filter.kalman import KalmanConfig, kalman_filter_jit
+from kfjax.core.rotation import dcm_from_euler_np
+from kfjax.core.units import DEG, DEG_PER_H, UG
 
 AXES = ["x", "y", "z", (1.0, -2.0, 0.5)]
 GYRO_DPH = np.array([0.01, -0.02, 0.015])

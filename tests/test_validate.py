@@ -9,10 +9,10 @@ import time
 import numpy as np
 import pytest
 
-from kfjax._data import ImuLog, Segment
-from kfjax._errors import DataError, FormatError
-from kfjax._units import DEG, DEG_PER_S, G0_M_PER_S2
-from kfjax._validate import validate_log
+from kfjax.io.data import ImuLog, Segment
+from kfjax.core.errors import DataError, FormatError
+from kfjax.core.units import DEG, DEG_PER_S, G0_M_PER_S2
+from kfjax.io.validate import validate_log
 
 W_IE = 7.2921151467e-5  # WGS-84 Earth rate, rad/s
 LAT_DEG = 34.0

@@ -80,7 +80,7 @@ def dcm_from_rotvec(r):
 
 
 def accumulate(dth, dv, pa, pv, coning_sculling=True):
-    """The N samples of one update composed sample by sample (kfjax._preintegrate): each sample's
+    """The N samples of one update composed sample by sample (kfjax.nav.preintegrate): each sample's
     two-sample terms, its rotation composed onto the body attitude relative to the update's start.
     Returns ``(R, V)``: that attitude at the end (3, 3) and the velocity increment (m/s)."""
     R = np.eye(3)
@@ -100,7 +100,7 @@ def accumulate(dth, dv, pa, pv, coning_sculling=True):
 
 
 def turning_blocks(dth, dv, pa, pv, dt, C_start, C_end, cs, h=1e-7):
-    """The bias blocks of a turning step (kfjax._kalman.turning_blocks) by central differences of
+    """The bias blocks of a turning step (kfjax.filter.kalman.turning_blocks) by central differences of
     :func:`accumulate` in the bias at zero bias, from the raw samples, as kfjax takes them:
     ``(C_end J_R, -C_start J_va, -C_start J_vg)``."""
     R0, _ = accumulate(dth, dv, pa, pv, cs)

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._errors import ConfigError
-from .._kf_noise import choose_kalman_noise, describe_noise
-from .._kf_noise import kalman_noise_for as kalman_noise_for
-from .._units import DEG_PER_H, UG
+from kfjax.core.errors import ConfigError
+from kfjax.core.units import DEG_PER_H, UG
+from kfjax.filter.kf_noise import choose_kalman_noise, describe_noise
+from kfjax.filter.kf_noise import kalman_noise_for as kalman_noise_for
 
 
 def add_noise_options(p) -> None:
@@ -34,9 +34,9 @@ def add_noise_options(p) -> None:
 
 def noise_from_args(args, logs=None, *, quiet: bool = False):
     """``(KalmanNoise, info)`` of the ``--noise/--arw/--vrw/--vel-noise/--bias-prior`` options for
-    ``logs`` (see :func:`kfjax._kf_noise.choose_kalman_noise`: without options, from the data);
+    ``logs`` (see :func:`kfjax.filter.kf_noise.choose_kalman_noise`: without options, from the data);
     the choice is printed as one line unless ``quiet``."""
-    from ._common import parse_floats
+    from kfjax._commands._common import parse_floats
 
     bias_prior = None
     if getattr(args, "bias_prior", None):

@@ -7,9 +7,9 @@ import os
 from pathlib import Path
 from typing import Any
 
-from .._errors import ConfigError
-from .._files import atomic_write_bytes, jsonable
-from .._plotting import pyplot as pyplot  # noqa: F401  (re-exported for the commands)
+from kfjax.core.errors import ConfigError
+from kfjax.core.plotting import pyplot as pyplot  # noqa: F401  (re-exported for the commands)
+from kfjax.io.files import atomic_write_bytes, jsonable
 
 
 def write_json(path: str | os.PathLike, obj: Any) -> None:
@@ -41,6 +41,6 @@ def parse_floats(text: str, n: int | None, what: str) -> list[float]:
 def load_input(path, args=None, **options):
     """Load a command's input log through :func:`kfjax.load_log`, honouring the global
     ``--recover`` option (keep the whole MCAP chunks before damage) when ``args`` carries it."""
-    from .._io import load_log
+    from kfjax.io.load import load_log
 
     return load_log(path, recover=bool(getattr(args, "recover", False)), **options)

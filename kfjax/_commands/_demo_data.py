@@ -20,8 +20,8 @@ SKIP_S = 300.0
 
 
 def run_data_demo(args) -> int:
-    from .._multi_position import MIN_POSES, calibrate_multi_position
-    from ._common import load_input, save_figure, write_json
+    from kfjax._commands._common import load_input, save_figure, write_json
+    from kfjax.filter.multi_position import MIN_POSES, calibrate_multi_position
 
     t0 = time.perf_counter()
     out = Path(args.out)
@@ -57,9 +57,9 @@ def _v(values, nd) -> str:
 
 
 def _static_demo(args, log, out: Path, save_figure) -> dict:
-    from .._align import coarse_align_log, fine_align_log
-    from .._allan import analyse_log, format_fit_table, plot_allan
-    from .._navigation import navigate_log, plot_navigation
+    from kfjax.filter.align import coarse_align_log, fine_align_log
+    from kfjax.filter.navigation import navigate_log, plot_navigation
+    from kfjax.noise.allan import analyse_log, format_fit_table, plot_allan
 
     res: dict = {}
     t_first = float(log.t_s[0]) - log.dt_s

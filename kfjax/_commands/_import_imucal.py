@@ -8,7 +8,7 @@
     kfjax import imucal annotated_session.csv --rate-hz 204.8 --latitude-deg 49.58 \\
         --accel-counts-per-m-s2 208.766 --gyro-counts-per-deg-s -16.4 --out annotated.mcap
 
-The poses and turns become segments (see :mod:`kfjax._imucal`); ``register(import_subparsers)``
+The poses and turns become segments (see :mod:`kfjax.io.imucal`); ``register(import_subparsers)``
 adds the ``imucal`` format to ``kfjax import``.
 """
 
@@ -18,8 +18,8 @@ _EPILOG = "Bad input exits with status 2 and a one-line 'kfjax: ...' message nam
 
 
 def run(args) -> int:
-    from .._imucal import import_imucal
-    from .import_ import _out_path, _write
+    from kfjax._commands.import_ import _out_path, _write
+    from kfjax.io.imucal import import_imucal
 
     out = _out_path(args.out)
     log = import_imucal(

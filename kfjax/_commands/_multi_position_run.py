@@ -1,6 +1,6 @@
 """``kfjax calibrate POSES.mcap --method multi-position``: the run (kept out of calibrate.py).
 
-Multi-position analytic calibration (:func:`kfjax._multi_position.calibrate_multi_position`) of
+Multi-position analytic calibration (:func:`kfjax.filter.multi_position.calibrate_multi_position`) of
 the static poses in the logs' segments; local normal gravity; JSON as
 :meth:`MultiPositionResult.to_dict` (``gyro_bias_deg_per_h`` and ``accel_bias_ug`` are what
 ``kfjax navigate --biases`` reads).
@@ -14,13 +14,13 @@ import numpy as np
 
 
 def run_multi_position(args, t0: float | None = None) -> int:
-    from .._multi_position import calibrate_multi_position
-    from ._common import load_input, write_json
+    from kfjax._commands._common import load_input, write_json
+    from kfjax.filter.multi_position import calibrate_multi_position
 
     t0 = time.perf_counter() if t0 is None else t0
     unused = [o for o in ("nav", "holdout", "rotation", "plot") if getattr(args, o, None)]
     if unused:
-        from .._errors import ConfigError
+        from kfjax.core.errors import ConfigError
 
         raise ConfigError(f"--method multi-position takes the static poses from the logs' "
                           f"segments; --{', --'.join(unused)} do not apply to it")

@@ -8,7 +8,7 @@ import time
 
 import numpy as np
 
-from .._errors import ConfigError
+from kfjax.core.errors import ConfigError
 
 
 def check_holdout(nav, holdout) -> None:
@@ -28,11 +28,11 @@ def check_holdout(nav, holdout) -> None:
 def run_optimiser(args, t0: float) -> int:
     import jax.numpy as jnp
 
-    from .._align import default_init
-    from .._loss import build_loss_data, evaluate
-    from .._optimise import minimise_loss
-    from ._calib_common import noise_from_args, parse_rotation, truth_dict
-    from ._common import load_input, write_json
+    from kfjax._commands._calib_common import noise_from_args, parse_rotation, truth_dict
+    from kfjax._commands._common import load_input, write_json
+    from kfjax.filter.align import default_init
+    from kfjax.objective.loss import build_loss_data, evaluate
+    from kfjax.optimise import minimise_loss
 
     if not args.nav:
         raise ConfigError(f"--method {args.method} minimises F over a navigation log: give "
@@ -101,8 +101,8 @@ def run_optimiser(args, t0: float) -> int:
     if args.json:
         write_json(args.json, out)
     if args.plot:
-        from .._optimise.plot import plot_optimisation
-        from ._common import save_figure
+        from kfjax._commands._common import save_figure
+        from kfjax.optimise.plot import plot_optimisation
 
         save_figure(plot_optimisation({args.method: res}, truth=tr), args.plot)
     return 0

@@ -26,8 +26,8 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from .._align import coarse_align_log, fine_align_log
-    from ._common import load_input, write_json
+    from kfjax._commands._common import load_input, write_json
+    from kfjax.filter.align import coarse_align_log, fine_align_log
 
     log = load_input(args.log, args)
     coarse = coarse_align_log(log, args.start_s, args.window_s, args.heading_deg)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from ._common import pyplot, save_figure, write_json
+from kfjax._commands._common import pyplot, save_figure, write_json
 
 HELP = """Allan deviation (overlapping by default; modified or overlapping Hadamard with --kind) of
 the gyro (deg/h) and accelerometer (micro-g) channels of an IMU log, per body axis, with 68%
@@ -42,8 +42,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args) -> int:
-    from .._allan import analyse_log, format_fit_table, plot_allan
-    from ._common import load_input
+    from kfjax._commands._common import load_input
+    from kfjax.noise.allan import analyse_log, format_fit_table, plot_allan
 
     log = load_input(args.data, args)
     report = analyse_log(log, kind=args.kind, max_tau_s=args.max_tau_s, per_decade=args.per_decade)

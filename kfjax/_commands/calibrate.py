@@ -7,7 +7,7 @@ import time
 
 import numpy as np
 
-from .._errors import ConfigError
+from kfjax.core.errors import ConfigError
 
 HELP = """Estimate the six IMU biases from two-position calibration data: one continuous log with a
 rotation between two static positions, or several static logs (the relative rotation from their
@@ -28,8 +28,8 @@ ablation). The JSON (gyro_bias_deg_per_h, accel_bias_ug) is what 'kfjax navigate
 
 
 def register(sub) -> None:
-    from .._optimise._minimise import METHODS
-    from ._calib_common import add_noise_options
+    from kfjax._commands._calib_common import add_noise_options
+    from kfjax.optimise._minimise import METHODS
 
     p = sub.add_parser("calibrate", help="bias calibration: two-position KF or analytic, or an "
                                          "optimiser of F (the paper's AdaGrad and others)",
@@ -70,22 +70,22 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from .._align import default_init
-    from .._optimise._minimise import METHODS
-    from .._two_position import calibrate_analytic, calibrate_kf
-    from ._calib_common import noise_from_args, parse_rotation, truth_dict
-    from ._common import load_input, write_json
+    from kfjax._commands._calib_common import noise_from_args, parse_rotation, truth_dict
+    from kfjax._commands._common import load_input, write_json
+    from kfjax.filter.align import default_init
+    from kfjax.filter.two_position import calibrate_analytic, calibrate_kf
+    from kfjax.optimise._minimise import METHODS
 
     t0 = time.perf_counter()
     if args.method == "multi-position":  # static poses with nominal attitudes (>= 6)
-        from ._multi_position_run import run_multi_position
+        from kfjax._commands._multi_position_run import run_multi_position
 
         return run_multi_position(args, t0)
     if args.method not in ("kf", "two-position-analytic", *METHODS):
         raise ConfigError(f"unknown --method {args.method!r}; expected kf, two-position-analytic, "
                           "multi-position, " + ", ".join(METHODS))
     if args.method not in ("kf", "two-position-analytic"):
-        from ._optimise_run import run_optimiser
+        from kfjax._commands._optimise_run import run_optimiser
 
         return run_optimiser(args, t0)
     logs = [load_input(p, args) for p in args.cal]
@@ -106,7 +106,7 @@ def run(args) -> int:
     if args.nav:
         import jax.numpy as jnp
 
-        from .._loss import build_loss_data, evaluate
+        from kfjax.objective.loss import build_loss_data, evaluate
 
         nav = load_input(args.nav, args)
         x = jnp.asarray(est.x_scaled)
@@ -145,8 +145,8 @@ def run(args) -> int:
 
 
 def _plot(path, est, truth) -> None:
-    from .._units import DEG_PER_H, UG
-    from ._common import pyplot, save_figure
+    from kfjax._commands._common import pyplot, save_figure
+    from kfjax.core.units import DEG_PER_H, UG
 
     plt = pyplot()
     fig, axes = plt.subplots(2, 3, figsize=(12, 6), sharex=True)

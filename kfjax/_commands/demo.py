@@ -49,17 +49,17 @@ def run(args) -> int:
     import jax.numpy as jnp
     import numpy as np
 
-    from .._io import load_log, save_log
-    from .._kf_noise import choose_kalman_noise, describe_noise
-    from .._loss import build_loss_data, evaluate
-    from .._navigation import BiasCompensation, navigate_log, plot_navigation
-    from .._simulate import simulate_paper
-    from .._two_position import calibrate_analytic, calibrate_kf
-    from ._calib_common import truth_dict
-    from ._common import save_figure, write_json
+    from kfjax._commands._calib_common import truth_dict
+    from kfjax._commands._common import save_figure, write_json
+    from kfjax.filter.kf_noise import choose_kalman_noise, describe_noise
+    from kfjax.filter.navigation import BiasCompensation, navigate_log, plot_navigation
+    from kfjax.filter.two_position import calibrate_analytic, calibrate_kf
+    from kfjax.io.load import load_log, save_log
+    from kfjax.objective.loss import build_loss_data, evaluate
+    from kfjax.sim import simulate_paper
 
     if getattr(args, "data", None):  # `kfjax demo --data NAME`: real data (see _demo_data.py)
-        from ._demo_data import run_data_demo
+        from kfjax._commands._demo_data import run_data_demo
 
         return run_data_demo(args)
     out = Path(args.out)
@@ -162,7 +162,7 @@ def run(args) -> int:
         save_figure(plot_navigation(hists, "kfjax demo: static navigation of the paper's IMU, "
                                            "compensated by each calibration"), out / "demo.png")
     if not args.no_plot:
-        from .._optimise.plot import plot_optimisation
+        from kfjax.optimise.plot import plot_optimisation
 
         save_figure(plot_optimisation(opt["results"], truth=truth,
                                       title="kfjax demo: minimising F (quick-scale logs, KF and "
@@ -183,16 +183,16 @@ def _optimisers(args, x_true, out, stamp) -> dict:
     import jax.numpy as jnp
     import numpy as np
 
-    from .._io import save_log
-    from .._loss import build_loss_data, loss_jit
-    from .._optimise import calibrated_x, minimise_loss
-    from .._study import QUICK_SCALE, simulate_study_data, study_noise
-    from .._two_position import calibrate_analytic
+    from kfjax.filter.two_position import calibrate_analytic
+    from kfjax.io.load import save_log
+    from kfjax.objective.loss import build_loss_data, loss_jit
+    from kfjax.optimise import calibrated_x, minimise_loss
+    from kfjax.studies.study import QUICK_SCALE, simulate_study_data, study_noise
 
     if args.opt_steps is None:
         args.opt_steps = 20 if args.quick else 200
     if args.opt_steps < 1:
-        from .._errors import ConfigError
+        from kfjax.core.errors import ConfigError
 
         raise ConfigError(f"--opt-steps must be a positive integer, got {args.opt_steps}")
     cal, nav, nav2, x_q = simulate_study_data(args.seed, "paper", QUICK_SCALE)

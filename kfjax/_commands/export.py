@@ -18,7 +18,7 @@ _EPILOG = "Bad input exits with status 2 and a one-line 'kfjax: ...' message nam
 
 
 def _out(args, suffix: str) -> Path:
-    from .._errors import ConfigError
+    from kfjax.core.errors import ConfigError
 
     out = Path(args.out)
     if out.suffix.lower() != suffix:
@@ -38,8 +38,8 @@ def _done(out: Path, n: int, log, what: str) -> int:
 
 
 def run_csv(args) -> int:
-    from .._exporters import export_csv
-    from ._common import load_input
+    from kfjax._commands._common import load_input
+    from kfjax.io.exporters import export_csv
 
     out = _out(args, ".csv")
     log = load_input(args.input, args)
@@ -50,8 +50,8 @@ def run_csv(args) -> int:
 
 
 def run_ros2(args) -> int:
-    from .._ros2 import export_ros2
-    from ._common import load_input
+    from kfjax._commands._common import load_input
+    from kfjax.io.ros2 import export_ros2
 
     out = _out(args, ".mcap")
     log = load_input(args.input, args)
@@ -63,8 +63,8 @@ def run_ros2(args) -> int:
 
 
 def run_npz(args) -> int:
-    from .._exporters import export_npz
-    from ._common import load_input
+    from kfjax._commands._common import load_input
+    from kfjax.io.exporters import export_npz
 
     out = _out(args, ".npz")
     log = load_input(args.input, args)

@@ -11,7 +11,7 @@ native kfjax MCAP, or check a native file.
     kfjax import mcap IN.mcap [--out OUT.mcap]     # validate (and rewrite) a native file
     kfjax import imucal ...                        # see kfjax/_commands/_import_imucal.py
 
-Every input goes through the one validation (:func:`kfjax._validate.validate_log`); the output is
+Every input goes through the one validation (:func:`kfjax.io.validate.validate_log`); the output is
 written atomically and a one-line summary is printed.
 """
 
@@ -20,8 +20,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from .._importers import ACCEL_UNITS, BODY_FRAME_TO_RFU, GYRO_UNITS, TIME_UNITS
-from .._units import G0_M_PER_S2
+from kfjax.core.units import G0_M_PER_S2
+from kfjax.io.importers import ACCEL_UNITS, BODY_FRAME_TO_RFU, GYRO_UNITS, TIME_UNITS
 
 _EPILOG = "Bad input exits with status 2 and a one-line 'kfjax: ...' message naming the fix."
 
@@ -34,7 +34,7 @@ def _summary(log, out: Path | None) -> str:
 
 
 def _out_path(path: str) -> Path:
-    from .._errors import ConfigError
+    from kfjax.core.errors import ConfigError
 
     p = Path(path)
     if p.suffix.lower() != ".mcap":
@@ -51,8 +51,8 @@ def _same_file(a: str, b: Path) -> bool:
 
 def _write(args, log, out: Path | None) -> int:
     """Write ``log`` to ``out`` (never over the input) and print the one-line summary."""
-    from .._errors import ConfigError
-    from .._mcap import write_log
+    from kfjax.core.errors import ConfigError
+    from kfjax.io.mcap import write_log
 
     if out is not None:
         if _same_file(args.input, out):
@@ -63,15 +63,15 @@ def _write(args, log, out: Path | None) -> int:
 
 
 def run_psins(args) -> int:
-    from .._importers import import_psins
+    from kfjax.io.importers import import_psins
 
     out = _out_path(args.out)
     return _write(args, import_psins(args.input), out)
 
 
 def run_csv(args) -> int:
-    from .._errors import ConfigError
-    from .._importers import import_csv
+    from kfjax.core.errors import ConfigError
+    from kfjax.io.importers import import_csv
 
     out = _out_path(args.out)
     columns = None
@@ -90,7 +90,7 @@ def run_csv(args) -> int:
 
 
 def run_npz(args) -> int:
-    from .._importers import import_npz
+    from kfjax.io.importers import import_npz
 
     out = _out_path(args.out)
     log = import_npz(
@@ -102,7 +102,7 @@ def run_npz(args) -> int:
 
 
 def run_ros2(args) -> int:
-    from .._ros2 import import_ros2
+    from kfjax.io.ros2 import import_ros2
 
     out = _out_path(args.out)
     log = import_ros2(
@@ -122,7 +122,7 @@ def _site_options(p: argparse.ArgumentParser, latitude_help: str) -> None:
 
 
 def run_mcap(args) -> int:
-    from ._common import load_input
+    from kfjax._commands._common import load_input
 
     log = load_input(args.input, args)
     return _write(args, log, None if args.out is None else _out_path(args.out))
@@ -238,7 +238,7 @@ def register(subparsers) -> None:
                   "written by `kfjax export ros2` carries it)")
     rs.set_defaults(func=run_ros2)
 
-    from . import _import_imucal
+    from kfjax._commands import _import_imucal
 
     _import_imucal.register(sub)
 

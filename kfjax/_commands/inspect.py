@@ -3,15 +3,15 @@
 Loads the file through the validated loading path (bad data exit 2 with the one-line error) and
 prints channels, duration, rates, gaps, the static segments found in the data with their
 attitudes, the units verdict, a white-noise estimate (native and at 10 Hz) and the metadata
-(:mod:`kfjax._inspect`).
+(:mod:`kfjax.noise.inspect`).
 """
 
 from __future__ import annotations
 
 
 def run(args) -> int:
-    from .._inspect import format_report, inspect_log
-    from ._common import load_input, write_json
+    from kfjax._commands._common import load_input, write_json
+    from kfjax.noise.inspect import format_report, inspect_log
 
     log = load_input(args.file, args)
     report = inspect_log(log)

@@ -12,7 +12,7 @@ gradient (jax.grad, per scaled unit)."""
 
 
 def register(sub) -> None:
-    from ._calib_common import add_noise_options
+    from kfjax._commands._calib_common import add_noise_options
 
     p = sub.add_parser("loss", help="the KF-based loss F(x) and its gradient", description=HELP)
     p.add_argument("cal", metavar="CAL.mcap")
@@ -35,10 +35,10 @@ def register(sub) -> None:
 def run(args) -> int:
     import jax.numpy as jnp
 
-    from .._align import default_init
-    from .._loss import build_loss_data, evaluate
-    from ._calib_common import noise_from_args
-    from ._common import load_input, parse_floats, write_json
+    from kfjax._commands._calib_common import noise_from_args
+    from kfjax._commands._common import load_input, parse_floats, write_json
+    from kfjax.filter.align import default_init
+    from kfjax.objective.loss import build_loss_data, evaluate
 
     t0 = time.perf_counter()
     x = parse_floats(args.x, 6, "--x")

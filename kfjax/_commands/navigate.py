@@ -6,7 +6,8 @@ import argparse
 
 import numpy as np
 
-from .._navigation import (
+from kfjax._commands._common import save_figure, write_json
+from kfjax.filter.navigation import (
     DEFAULT_ALIGN_WINDOW_S,
     INIT_CHOICES,
     BiasCompensation,
@@ -14,8 +15,7 @@ from .._navigation import (
     plot_navigation,
     series_at,
 )
-from .._strapdown import StrapdownConfig
-from ._common import save_figure, write_json
+from kfjax.nav.strapdown import StrapdownConfig
 
 HELP = """Navigate a static IMU log pure-inertially from rest at its site and report the horizontal
 position error (the site is the truth: the IMU did not move). The vertical channel is held.
@@ -68,8 +68,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args) -> int:
-    from .._align import default_init
-    from ._common import load_input
+    from kfjax._commands._common import load_input
+    from kfjax.filter.align import default_init
 
     log = load_input(args.nav, args)
     init = args.init or default_init(log)
@@ -87,9 +87,9 @@ def run(args) -> int:
                          "withheld": list(biases.withheld)}}
     ref_res = None
     if args.reference:
-        from .._reference import load_reference, reference_errors
+        from kfjax.nav.reference import load_reference, reference_errors
 
-        ref = load_reference(args.reference, log, args)
+        ref = load_reference(args.reference, log, recover=bool(getattr(args, "recover", False)))
         ref_res = reference_errors(log, hist, summary.nav_start_s, ref)
         dp = np.stack([ref_res["series"]["dp_e"], ref_res["series"]["dp_n"]], 1)
         horiz = np.linalg.norm(dp, axis=1)
@@ -122,7 +122,7 @@ def run(args) -> int:
     if args.json:
         write_json(args.json, result)
     if args.plot and ref_res is not None:
-        from .._reference import plot_reference_errors
+        from kfjax.nav.reference import plot_reference_errors
 
         fig = plot_reference_errors({"navigation": ref_res},
                                     f"{args.nav} against {args.reference} (init {init})")

@@ -12,7 +12,7 @@
 ``--set KEY=VALUE`` is applied in order (``errors=none`` clears every error term, later keys set
 terms again); ``--noise FIT.json`` (the output of ``kfjax allan --json``, or its ``fit`` object)
 replaces the noise terms of the scenario's default model before the ``--set`` keys.  See
-:mod:`kfjax._simulate` for the physics and the error model.
+:mod:`kfjax.sim` for the physics and the error model.
 """
 
 from __future__ import annotations
@@ -60,7 +60,7 @@ _SCENARIO_KEYS = {
     },
     "psins-two-position": {**_TWO_POSITION_KEYS, **_COMMON_KEYS},
 }
-#: Field drives (paper Table 4): keys of kfjax._simulate.simulate_field.
+#: Field drives (paper Table 4): keys of kfjax.sim.simulate_field.
 _FIELD_KEYS = {
     "rate_hz": ("Hz", "sample rate (default 100)"),
     "scale": ("", "shorten durations and distances by this factor in (0, 1] (speeds kept)"),
@@ -191,7 +191,7 @@ def _valid_keys(scenario: str) -> list[str]:
 
 
 def _floats(key: str, text: str, counts) -> float | tuple:
-    from .._errors import ConfigError
+    from kfjax.core.errors import ConfigError
 
     try:
         vals = [float(v) for v in text.split(",")]
@@ -204,7 +204,7 @@ def _floats(key: str, text: str, counts) -> float | tuple:
 
 
 def _default_model(scenario: str, seed: int):
-    from .. import _simulate as sim
+    from kfjax import sim as sim
 
     if scenario == "psins-two-position":
         return sim.psins_error_model(seed)
@@ -214,7 +214,7 @@ def _default_model(scenario: str, seed: int):
 
 
 def _load_fit(path: str) -> dict:
-    from .._errors import ConfigError
+    from kfjax.core.errors import ConfigError
 
     p = Path(path)
     try:
@@ -239,8 +239,8 @@ def build(scenario: str, seed: int, sets: list[str], noise_path: str | None = No
 
     Returns ``(params: dict, errors: ImuErrorModel)``.  Raises :class:`ConfigError` naming the key.
     """
-    from .._errors import ConfigError
-    from .._simulate import ImuErrorModel
+    from kfjax.core.errors import ConfigError
+    from kfjax.sim import ImuErrorModel
 
     if scenario not in _SCENARIO_KEYS:
         raise ConfigError(f"unknown scenario {scenario!r}; valid: {', '.join(_SCENARIO_KEYS)}")
@@ -286,7 +286,7 @@ def build(scenario: str, seed: int, sets: list[str], noise_path: str | None = No
 
 
 def _replace(model, key, value):
-    from .._errors import ConfigError
+    from kfjax.core.errors import ConfigError
 
     try:
         return dataclasses.replace(model, **{key: value})
@@ -295,7 +295,7 @@ def _replace(model, key, value):
 
 
 def _summary(path: Path, log) -> str:
-    from .._units import DEG_PER_H, UG
+    from kfjax.core.units import DEG_PER_H, UG
 
     gb = log.truth.gyro_bias_rad_per_s / DEG_PER_H
     ab = log.truth.accel_bias_m_per_s2 / UG
@@ -307,7 +307,7 @@ def _summary(path: Path, log) -> str:
 
 def simulate_from_cli(scenario: str, seed: int, params: dict, errors):
     """Run the scenario: a list of ``(file name or None, ImuLog)``."""
-    from .. import _simulate as sim
+    from kfjax import sim as sim
 
     if scenario == "static":
         return [(None, sim.simulate_static(errors=errors, seed=seed, **params))]
@@ -322,8 +322,8 @@ def simulate_from_cli(scenario: str, seed: int, params: dict, errors):
 
 
 def run(args) -> int:
-    from .._errors import ConfigError
-    from .._mcap import write_log
+    from kfjax.core.errors import ConfigError
+    from kfjax.io.mcap import write_log
 
     out = Path(args.out)
     if args.scenario == "paper":

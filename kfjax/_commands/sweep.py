@@ -20,7 +20,7 @@ UNITS = ("deg/h",) * 3 + ("micro-g",) * 3
 
 
 def register(sub) -> None:
-    from ._calib_common import add_noise_options
+    from kfjax._commands._calib_common import add_noise_options
 
     p = sub.add_parser("sweep", help="a 1-D or 2-D slice of the loss F around x0", description=HELP)
     p.add_argument("cal", metavar="CAL.mcap")
@@ -52,8 +52,8 @@ def register(sub) -> None:
 
 
 def _spans(args):
-    from .._errors import ConfigError
-    from ._common import parse_floats
+    from kfjax._commands._common import parse_floats
+    from kfjax.core.errors import ConfigError
 
     spans = {}
     ns = []
@@ -84,17 +84,17 @@ def run(args) -> int:
     import jax
     import numpy as np
 
-    from .._align import default_init
-    from .._loss import build_loss_data
-    from .._sweep import bias_grid, sweep_loss
-    from ._calib_common import noise_from_args
-    from ._common import load_input, parse_floats, save_figure, write_json
+    from kfjax._commands._calib_common import noise_from_args
+    from kfjax._commands._common import load_input, parse_floats, save_figure, write_json
+    from kfjax.filter.align import default_init
+    from kfjax.objective.loss import build_loss_data
+    from kfjax.studies.sweep import bias_grid, sweep_loss
 
     t0 = time.perf_counter()
     x0 = parse_floats(args.x0, 6, "--x0")
     spans, ns = _spans(args)
     if args.chunk < 1:
-        from .._errors import ConfigError
+        from kfjax.core.errors import ConfigError
 
         raise ConfigError(f"--chunk {args.chunk}: must be a positive number of points")
     cal, nav = load_input(args.cal, args), load_input(args.nav, args)

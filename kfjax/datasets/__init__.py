@@ -33,7 +33,7 @@ HERE = Path(__file__).resolve().parent
 
 #: Assumed site of imucal's sessions (MaD Lab, FAU Erlangen): latitude, longitude (deg), height (m).
 IMUCAL_SITE = (49.58, 11.03, 280.0)
-#: Nominal scales of imucal's raw annotated session (module :mod:`kfjax._imucal`): 2048 counts/g
+#: Nominal scales of imucal's raw annotated session (module :mod:`kfjax.io.imucal`): 2048 counts/g
 #: with imucal's g = 9.81 m/s^2, and -16.4 counts per deg/s (sign as imucal's R_g ~ -I).
 IMUCAL_ANNOTATED_ACCEL_COUNTS_PER_M_S2 = 2048.0 / 9.81
 IMUCAL_ANNOTATED_GYRO_COUNTS_PER_DEG_S = -16.4
@@ -114,7 +114,7 @@ def psins_lasergyro():
     samples at 100 Hz, RFU, site 34.246048 N 108.909664 E 380 m, one static segment with the
     header's coarse attitude (heading 90.6 deg clockwise from north = PSINS yaw -90.6 deg).
     The first ~300 s carry the most vehicle disturbance."""
-    from .._io import load_log
+    from kfjax.io.load import load_log
 
     return load_log(DATASETS["psins-lasergyro"].path)
 
@@ -132,12 +132,12 @@ def imucal_ferraris(session: str = "example", *, from_csv: bool = False):
     ``from_csv=True`` imports the shipped CSV afresh instead of reading the shipped MCAP (the two
     are equal, tested).  Site: :data:`IMUCAL_SITE` (assumed).
     """
-    from .._errors import ConfigError
+    from kfjax.core.errors import ConfigError
 
     if session not in ("example", "annotated"):
         raise ConfigError(f"imucal session {session!r}: use 'example' or 'annotated'")
     if not from_csv:
-        from .._io import load_log
+        from kfjax.io.load import load_log
 
         name = "imucal-ferraris" if session == "example" else "imucal-ferraris-annotated"
         return load_log(DATASETS[name].path)
@@ -145,7 +145,7 @@ def imucal_ferraris(session: str = "example", *, from_csv: bool = False):
 
 
 def _import_imucal_csv(session: str):
-    from .._imucal import import_imucal
+    from kfjax.io.imucal import import_imucal
 
     lat, lon, h = IMUCAL_SITE
     folder = HERE / "imucal_ferraris"
@@ -163,7 +163,7 @@ def _import_imucal_csv(session: str):
 def regenerate() -> list[Path]:
     """Rewrite the shipped MCAP files of the imucal sessions from their CSV files (atomically);
     returns the paths written."""
-    from .._io import save_log
+    from kfjax.io.load import save_log
 
     written = []
     for session, name in (("example", "imucal-ferraris"),

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import sys
 
-from . import list_datasets, regenerate
+from kfjax.datasets import list_datasets, regenerate
 
 
 def main(argv: list[str] | None = None) -> int:

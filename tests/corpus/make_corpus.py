@@ -37,7 +37,7 @@ MAGIC = b"\x89MCAP0\r\n"
 
 def base_log(n: int = N, seed: int = 0):
     """A valid static log: level, heading 30 deg, Earth rate and gravity plus small white noise."""
-    from kfjax._data import ImuLog, Segment
+    from kfjax.io.data import ImuLog, Segment
 
     rng = np.random.default_rng(seed)
     lat = LAT_DEG * DEG
@@ -57,7 +57,7 @@ def base_log(n: int = N, seed: int = 0):
 
 
 def _write(path: Path, log, **kw) -> None:
-    from kfjax._mcap import write_log
+    from kfjax.io.mcap import write_log
 
     write_log(path, log, **kw)
 

@@ -1,0 +1,256 @@
+"""The calibration filter's noise for a log: from the data's own static segments (the default),
+an Allan fit, a simulated log's truth, or given numbers (shared by the library and every command).
+
+**From the data** (:func:`white_noise_at_rate`): the samples are averaged to the KF rate (the
+nearest whole decimation) over every static stretch (the logs' static segments, else the KF steps
+whose mean rate stays below 0.5 deg/s), a straight line is removed per axis and stretch, and the
+pooled residual variance ``s^2`` of a KF step of length ``T`` gives the density ``s sqrt(T)``
+-- what the filter sees at its rate, whatever the sensor does faster: a dithered ring-laser gyro's
+quantisation, white at the IMU rate, falls off at the KF rate.  The KF's Q is isotropic: the RMS
+over the axes.
+
+**From an Allan fit** (``--noise FIT.json``): the fit's white-noise densities ``N`` plus its
+quantisation ``q`` (the increment quantum, ``q = sqrt(12) Q``) as the white noise of the same
+per-step variance at the KF period ``T``: a sum of quantised increments carries the error of its
+two end points, variance ``2 Q^2 = q^2 / 6``, so ``N_kf^2 = N^2 + q^2 / (6 T)``.  A fit of a
+quantisation-dominated short tau (``ARW = 0``) still gives the filter the white noise it needs.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+
+from kfjax.core.errors import ConfigError, KfjaxWarning
+from kfjax.core.units import ARCSEC, DEG_PER_SQRT_H, UG_PER_SQRT_HZ
+
+#: Fewest KF steps in a static stretch that enters the white-noise estimate.
+MIN_NOISE_STEPS = 20
+#: The data-derived noise is floored at the navigation-grade defaults (the PSINS demo's ARW 1e-4
+#: deg/sqrt(h), VRW 1 micro-g/sqrt(Hz)): a filter with Q near 0 (noise-free simulated data, a
+#: stretch of constant quantised counts) stops adapting and is numerically fragile.
+DATA_NOISE_FLOOR = {"arw_deg_per_sqrt_h": 1e-4, "vrw_ug_per_sqrt_hz": 1.0}
+#: Zero-velocity measurement noise default: 0.01 m/s at 100 Hz (PSINS), in density form.
+DEFAULT_VEL_NOISE_M_PER_S = 0.01
+
+
+def kalman_noise_for(log=None, *, fit_path=None, arw=None, vrw=None, vel_noise_m_per_s=0.01):
+    """KF noise for ``log``: ARW/VRW from an Allan fit JSON (``fit_path``), else from a simulated
+    log's truth (RMS over axes), else the :meth:`KalmanNoise.from_human` defaults; ``arw``
+    (deg/sqrt(h)) and ``vrw`` (micro-g/sqrt(Hz)) override; the zero-velocity measurement noise is
+    ``vel_noise_m_per_s`` at 100 Hz (density form)."""
+    from kfjax.filter.kalman import KalmanNoise
+
+    kw = {}
+    if fit_path:
+        from kfjax.noise.allan import noise_for_kf
+
+        nk = noise_for_kf(_read_fit(fit_path))
+        kw["arw_deg_per_sqrt_h"] = nk["arw_deg_per_sqrt_h"]
+        kw["vrw_ug_per_sqrt_hz"] = nk["vrw_ug_per_sqrt_hz"]
+    elif log is not None:
+        kw = _truth_white_noise(log)
+    if arw is not None:
+        kw["arw_deg_per_sqrt_h"] = arw
+    if vrw is not None:
+        kw["vrw_ug_per_sqrt_hz"] = vrw
+    return KalmanNoise.from_human(vel_noise_m_per_s=vel_noise_m_per_s, vel_noise_rate_hz=100.0,
+                                  **kw)
+
+
+def _static_stretches_s(log, d: int, n_kf: int):
+    """``(start_s, end_s]`` of the stretches the filter treats as static: the KF steps flagged by
+    :func:`kfjax.filter.cal_data.hold_flags` (the static segments of the metadata, else the steps
+    whose mean rate stays below 0.5 deg/s)."""
+    from kfjax.filter.cal_data import hold_flags
+
+    hold = hold_flags(log, d, n_kf) > 0.5
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], hold.astype(int), [0]])))
+    t = np.asarray(log.t_s, np.float64)
+    return [(float(t[a * d] - log.dt_s), float(t[b * d - 1]))
+            for a, b in zip(edges[::2], edges[1::2]) if b - a >= MIN_NOISE_STEPS]
+
+
+def white_noise_at_rate(logs, kf_rate_hz: float | None = 10.0) -> dict | None:
+    """White-noise densities (per axis) that a KF at ``kf_rate_hz`` sees in the static stretches
+    of ``logs`` (one log or several of one IMU; the stretches the filter holds static, of at least
+    :data:`MIN_NOISE_STEPS` KF steps; the statistics are
+    :func:`kfjax.noise.static_detect.white_noise_estimate`'s, pooled over the logs by sample count).
+    None when no stretch qualifies.  Returns ``arw_deg_per_sqrt_h`` (3,), ``vrw_ug_per_sqrt_hz``
+    (3,), ``kf_rate_hz`` (the rate used), ``n_steps`` and ``n_stretches``."""
+    from kfjax.core.errors import DataError
+    from kfjax.filter.cal_data import kf_decimation_for, rate_used_hz
+    from kfjax.io.data import ImuLog
+    from kfjax.noise.static_detect import white_noise_estimate
+
+    logs = [logs] if isinstance(logs, ImuLog) else list(logs)
+    d = kf_decimation_for(logs[0].rate_hz, kf_rate_hz)
+    var = np.zeros((2, 3))
+    n_steps = n_str = 0
+    for lg in logs:
+        if not (np.all(np.isfinite(lg.gyro)) and np.all(np.isfinite(lg.accel))):
+            continue  # left to the filter's own non-finite report
+        n_kf = lg.n_samples // d
+        stretches = _static_stretches_s(lg, d, n_kf) if n_kf >= MIN_NOISE_STEPS else []
+        if not stretches:
+            continue
+        try:
+            est = white_noise_estimate(lg, segments=stretches, rate_hz=lg.rate_hz / d)
+        except DataError:
+            continue
+        dens = np.array([est["arw_deg_per_sqrt_h"], est["vrw_ug_per_sqrt_hz"]])
+        var += est["n_samples"] * dens**2
+        n_steps += est["n_samples"]
+        n_str += len(est["segments_used"])
+    if n_steps == 0:
+        return None
+    dens = np.sqrt(var / n_steps)
+    return {
+        "arw_deg_per_sqrt_h": dens[0].tolist(),
+        "vrw_ug_per_sqrt_hz": dens[1].tolist(),
+        "kf_rate_hz": rate_used_hz(logs[0].rate_hz, d),
+        "n_steps": int(n_steps),
+        "n_stretches": int(n_str),
+    }
+
+
+def _rms(v) -> float:
+    return float(np.sqrt(np.mean(np.square(np.asarray(v, np.float64)))))
+
+
+def _truth_white_noise(log) -> dict:
+    """ARW / VRW (RMS over the axes) of a simulated log's truth, the nonzero ones ({} without)."""
+    n = log.truth.noise if log.truth is not None and log.truth.noise else {}
+    return {k: _rms(n[k]) for k in ("arw_deg_per_sqrt_h", "vrw_ug_per_sqrt_hz")
+            if k in n and _rms(n[k]) > 0}
+
+
+def _read_fit(fit_path) -> dict:
+    try:
+        with open(fit_path) as f:
+            fit = json.load(f)
+    except (OSError, ValueError) as exc:
+        raise ConfigError(f"--noise {fit_path}: cannot read JSON ({exc})") from None
+    if not isinstance(fit, dict):
+        raise ConfigError(f"--noise {fit_path}: not an Allan fit (expected a JSON object)")
+    return fit
+
+
+def fit_noise_at_rate(fit: dict, kf_period_s: float) -> dict:
+    """ARW/VRW (RMS over axes) the KF needs at its period from an Allan fit: white noise plus the
+    quantisation of the same per-step variance, ``N_kf^2 = N^2 + q^2 / (6 T)``."""
+    from kfjax.noise.allan import noise_for_kf
+
+    nk = noise_for_kf(fit)
+    f = fit["fit"] if isinstance(fit.get("fit"), dict) else fit
+    T = float(kf_period_s)
+
+    def quantum(key, scale):
+        v = np.asarray(f.get(key, [0.0, 0.0, 0.0]), np.float64).reshape(-1)
+        return _rms(v) * scale if v.size and np.all(np.isfinite(v)) else 0.0
+
+    qg = quantum("gyro_quantization_arcsec", ARCSEC)  # rad
+    qa = quantum("accel_quantization_m_per_s", 1.0)  # m/s
+    arw = np.hypot(nk["arw_deg_per_sqrt_h"] * DEG_PER_SQRT_H, qg / np.sqrt(6.0 * T))
+    vrw = np.hypot(nk["vrw_ug_per_sqrt_hz"] * UG_PER_SQRT_HZ, qa / np.sqrt(6.0 * T))
+    return {"arw_deg_per_sqrt_h": float(arw / DEG_PER_SQRT_H),
+            "vrw_ug_per_sqrt_hz": float(vrw / UG_PER_SQRT_HZ),
+            "white_arw_deg_per_sqrt_h": nk["arw_deg_per_sqrt_h"],
+            "white_vrw_ug_per_sqrt_hz": nk["vrw_ug_per_sqrt_hz"]}
+
+
+def choose_kalman_noise(logs=None, *, fit_path=None, arw=None, vrw=None,
+                        vel_noise_m_per_s=DEFAULT_VEL_NOISE_M_PER_S, kf_rate_hz=10.0,
+                        bias_prior=None, use_truth=False):
+    """The KF noise for a run and where it came from: ``(KalmanNoise, info)``.
+
+    Sources, first that applies: ``arw`` **and** ``vrw`` given (``"options"``); an Allan fit
+    ``fit_path`` (``"allan-fit"``, the quantisation rule of the module docstring at the KF rate);
+    with ``use_truth`` a simulated log's truth (``"truth"``); the data's static stretches at the KF
+    rate (``"data"``, :func:`white_noise_at_rate`, floored at :data:`DATA_NOISE_FLOOR`); the
+    :meth:`KalmanNoise.from_human` defaults (``"default"``, with a warning, when the data hold no
+    usable static stretch). A single ``arw`` or ``vrw`` overrides that component of the chosen
+    source. The zero-velocity measurement noise is ``vel_noise_m_per_s`` at 100 Hz (density form):
+    it is the tolerance of the zero-velocity assumption, not a sensor property, so it does not come
+    from the data.
+    ``bias_prior`` = (gyro deg/h, accel micro-g) 1-sigma of the bias prior (scalars or 3 each;
+    default 0.1 deg/h, 1000 micro-g).  ``info`` (JSON-able) holds ``source``, the ARW/VRW used,
+    ``vel_noise_m_per_s``, ``kf_rate_hz`` and the source's details.
+    """
+    from kfjax.filter.cal_data import kf_decimation_for, rate_used_hz
+    from kfjax.filter.kalman import KalmanNoise
+    from kfjax.io.data import ImuLog
+
+    logs = [] if logs is None else ([logs] if isinstance(logs, ImuLog) else list(logs))
+    info: dict = {}
+    rate_used = None
+    if logs:
+        rate_used = rate_used_hz(logs[0].rate_hz, kf_decimation_for(logs[0].rate_hz, kf_rate_hz))
+    kw: dict = {}
+    if arw is not None and vrw is not None:
+        info["source"] = "options"
+    elif fit_path:
+        if rate_used is None:
+            T = 1.0 / kf_rate_hz if kf_rate_hz else 0.1
+        else:
+            T = 1.0 / rate_used
+        fn = fit_noise_at_rate(_read_fit(fit_path), T)
+        kw = {k: fn[k] for k in ("arw_deg_per_sqrt_h", "vrw_ug_per_sqrt_hz")}
+        info.update(source="allan-fit", fit=str(fit_path), **{k: fn[k] for k in fn if k not in kw})
+    elif use_truth and logs and logs[0].truth is not None and logs[0].truth.noise:
+        kw = _truth_white_noise(logs[0])
+        info["source"] = "truth"
+    else:
+        est = white_noise_at_rate(logs, kf_rate_hz) if logs else None
+        if est is not None:
+            kw = {k: max(_rms(est[k]), DATA_NOISE_FLOOR[k]) for k in DATA_NOISE_FLOOR}
+            floored = [k for k in DATA_NOISE_FLOOR if _rms(est[k]) < DATA_NOISE_FLOOR[k]]
+            if floored:
+                info["floored"] = floored
+            info.update(source="data", per_axis={k: est[k] for k in
+                                                 ("arw_deg_per_sqrt_h", "vrw_ug_per_sqrt_hz")},
+                        n_steps=est["n_steps"], n_stretches=est["n_stretches"])
+        else:
+            info["source"] = "default"
+            finite = all(np.all(np.isfinite(lg.gyro)) and np.all(np.isfinite(lg.accel))
+                         for lg in logs)
+            if logs and finite:  # (non-finite samples are the filter's to report)
+                import warnings
+
+                warnings.warn(KfjaxWarning(
+                    f"{logs[0].source}: no static stretch of {MIN_NOISE_STEPS} KF steps to take "
+                    "the KF noise from; using the defaults (ARW 1e-4 deg/sqrt(h), VRW 1 "
+                    "micro-g/sqrt(Hz)): give --arw/--vrw or --noise FIT.json"), stacklevel=2)
+    if arw is not None:
+        kw["arw_deg_per_sqrt_h"] = float(arw)
+    if vrw is not None:
+        kw["vrw_ug_per_sqrt_hz"] = float(vrw)
+    if bias_prior is not None:
+        g, a = bias_prior
+        kw["gyro_bias0_sigma_deg_per_h"] = np.broadcast_to(np.asarray(g, np.float64), 3)
+        kw["accel_bias0_sigma_ug"] = np.broadcast_to(np.asarray(a, np.float64), 3)
+    for k, v in kw.items():
+        if not np.all(np.isfinite(v)) or np.any(np.asarray(v) < 0):
+            raise ConfigError(f"KF noise {k} = {v} must be finite and non-negative")
+    noise = KalmanNoise.from_human(vel_noise_m_per_s=vel_noise_m_per_s, vel_noise_rate_hz=100.0,
+                                   **kw)
+    info.update(
+        arw_deg_per_sqrt_h=float(noise.arw) / DEG_PER_SQRT_H,
+        vrw_ug_per_sqrt_hz=float(noise.vrw) / UG_PER_SQRT_HZ,
+        vel_noise_m_per_s=float(vel_noise_m_per_s),
+        kf_rate_hz=rate_used if rate_used is not None else kf_rate_hz,
+    )
+    return noise, info
+
+
+def describe_noise(info: dict) -> str:
+    """One line saying which KF noise a run uses and where it came from."""
+    where = {"data": "from the data's static stretches", "allan-fit": f"from {info.get('fit')}",
+             "truth": "from the simulated truth", "options": "as given",
+             "default": "the defaults"}.get(info.get("source"), info.get("source", "?"))
+    rate = info.get("kf_rate_hz")
+    at = f" at {rate:.6g} Hz" if isinstance(rate, (int, float)) else ""
+    return (f"KF noise {where}{at}: ARW {info['arw_deg_per_sqrt_h']:.3g} deg/sqrt(h), VRW "
+            f"{info['vrw_ug_per_sqrt_hz']:.3g} micro-g/sqrt(Hz), zero-velocity noise "
+            f"{info['vel_noise_m_per_s']:g} m/s at 100 Hz")

@@ -1,0 +1,247 @@
+"""Navigating a whole :class:`~kfjax.ImuLog`: initial state, bias compensation, error summary.
+
+This is the layer between the strapdown kernel (:mod:`kfjax.nav.strapdown`) and the commands: it
+chooses the initial attitude (``"truth"`` from a simulated log's metadata, ``"coarse"`` from an
+analytic alignment over the first static window, or a given ``C_bn``), applies a bias compensation
+and summarises the horizontal position error against the known static site.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from pathlib import Path
+
+import jax.numpy as jnp
+import numpy as np
+
+from kfjax.core.errors import ConfigError, FormatError
+from kfjax.core.units import DEG_PER_H, UG
+from kfjax.io.data import ImuLog
+from kfjax.nav.strapdown import NavHistory, StrapdownConfig, navigate_jit, static_state
+
+INIT_CHOICES = ("truth", "coarse", "fine")
+
+
+@dataclasses.dataclass(frozen=True)
+class BiasCompensation:
+    """Gyro bias (deg/h) and accelerometer bias (micro-g) in body axes, subtracted from the IMU."""
+
+    gyro_bias_deg_per_h: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    accel_bias_ug: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    #: components of the result file not applied (set to 0), with the reason, e.g.
+    #: ``("nab_z: not separable",)``
+    withheld: tuple[str, ...] = ()
+
+    def si(self):
+        """``(gyro rad/s, accel m/s^2)`` as float64 arrays."""
+        return (np.asarray(self.gyro_bias_deg_per_h, float) * DEG_PER_H,
+                np.asarray(self.accel_bias_ug, float) * UG)
+
+    @classmethod
+    def from_json_file(cls, path, *, apply_all: bool = False) -> BiasCompensation:
+        """Read the calibration result JSON (``kfjax calibrate --json``): keys
+        ``gyro_bias_deg_per_h`` and ``accel_bias_ug`` (3 numbers each).
+
+        Unless ``apply_all``, the components the result itself marks as not determined are
+        applied as 0 and listed in ``withheld``: ``separable_gyro``/``separable_accel`` false (the
+        analytic method), ``observable_gyro``/``observable_accel`` false (the KF: posterior sigma
+        above 0.9 of the prior), and every component of a KF run whose ``consistency`` verdict is
+        ``diverged``."""
+        path = Path(path)
+        try:
+            data = json.loads(path.read_text())
+        except FileNotFoundError:
+            raise ConfigError(f"{path}: biases file not found") from None
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+            raise FormatError(f"{path}: not a readable JSON calibration result ({exc})") from None
+        vals = {}
+        for key in ("gyro_bias_deg_per_h", "accel_bias_ug"):
+            v = data.get(key) if isinstance(data, dict) else None
+            ok = isinstance(v, list) and len(v) == 3
+            if not ok or not all(isinstance(a, (int, float)) and math.isfinite(a) for a in v):
+                raise FormatError(
+                    f"{path}: key {key!r} must be a list of 3 finite numbers (as written by "
+                    "'kfjax calibrate --json')"
+                )
+            vals[key] = tuple(float(a) for a in v)
+        if apply_all or not isinstance(data, dict):
+            return cls(**vals)
+        names = ("eps_x", "eps_y", "eps_z", "nab_x", "nab_y", "nab_z")
+        keep = np.ones(6, bool)
+        why = [""] * 6
+        for mask_key, reason, sl in (("separable_gyro", "not separable", slice(0, 3)),
+                                     ("separable_accel", "not separable", slice(3, 6)),
+                                     ("observable_gyro", "unobservable", slice(0, 3)),
+                                     ("observable_accel", "unobservable", slice(3, 6))):
+            m = data.get(mask_key)
+            if isinstance(m, list) and len(m) == 3:
+                for i, ok in zip(range(6)[sl], m):
+                    if ok is False:
+                        keep[i] = False
+                        why[i] = why[i] or reason
+        verdict = (data.get("consistency") or {}).get("verdict") \
+            if isinstance(data.get("consistency"), dict) else None
+        if verdict == "diverged":
+            for i in range(6):
+                keep[i] = False
+                why[i] = why[i] or "the filter diverged"
+        x = np.concatenate([vals["gyro_bias_deg_per_h"], vals["accel_bias_ug"]])
+        x = np.where(keep, x, 0.0)
+        withheld = tuple(f"{names[i]}: {why[i]}" for i in range(6) if not keep[i])
+        return cls(tuple(float(v) for v in x[:3]), tuple(float(v) for v in x[3:]), withheld)
+
+
+def initial_C_bn(log: ImuLog, init: str, *, window_s: float | None = None):
+    """Initial attitude ``C_bn`` for navigating ``log``: ``"truth"`` (the simulator's true initial
+    attitude; a :class:`ConfigError` if the log has none), ``"coarse"`` (analytic alignment) or
+    ``"fine"`` (the KF with the biases held) over the first static segment or ``window_s``.
+    See :func:`kfjax.filter.align.initial_attitude`."""
+    from kfjax.filter.align import initial_attitude
+
+    if init not in INIT_CHOICES:
+        raise ConfigError(f"unknown initialisation {init!r}; choose one of {', '.join(INIT_CHOICES)}")
+    return jnp.asarray(initial_attitude(log, init, window_s=window_s), jnp.float64)
+
+
+@dataclasses.dataclass(frozen=True)
+class NavigationSummary:
+    """Horizontal error of a static navigation (m), against the known site."""
+
+    horizontal_rmse_m: float
+    horizontal_max_m: float
+    final_position_error_m: tuple[float, float]
+    max_velocity_error_m_per_s: float
+    duration_s: float
+    nav_rate_hz: float
+    nav_start_s: float = 0.0
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+
+#: Default alignment window (s) for ``init="coarse"|"fine"``: long enough for a gyrocompass
+#: heading on a navigation-grade IMU, short enough that a quasi-static vehicle has not re-settled.
+DEFAULT_ALIGN_WINDOW_S = 300.0
+
+
+def navigate_log(
+    log: ImuLog,
+    *,
+    init: str | None = None,
+    C_bn0=None,
+    biases: BiasCompensation | None = None,
+    config: StrapdownConfig = StrapdownConfig(),
+    align_window_s: float = DEFAULT_ALIGN_WINDOW_S,
+) -> tuple[NavHistory, NavigationSummary]:
+    """Pure-inertial navigation over a static ``log`` from rest at its site.
+
+    ``init=None`` is truth for a simulated log, else fine (:func:`kfjax.filter.align.default_init`).
+    ``init="truth"`` (or a given ``C_bn0``) navigates from the first sample.  ``"coarse"`` and
+    ``"fine"`` first align over ``align_window_s`` seconds at the start of the log (at most the
+    first static segment) and navigate from the *end* of that window: on a real, quasi-static
+    vehicle the attitude settles by milliradians over half an hour, so an attitude averaged over a
+    long window is not the attitude at the start (measured on the PSINS laser-gyro log: fine
+    alignment over the first 300 s gives 2.4 km after 25 min, the whole-log window tens of km).
+
+    Returns the per-update history (times from the navigation start) and its error summary
+    (horizontal position error against the start, velocity error against zero), whose
+    ``nav_start_s`` says where navigation began.
+    """
+    from kfjax.filter.align import default_init
+
+    init = default_init(log) if init is None else init
+    start_s = 0.0
+    k = 0  # first sample navigated
+    if C_bn0 is not None:
+        C0 = jnp.asarray(C_bn0, jnp.float64)
+    elif init == "truth":
+        C0 = initial_C_bn(log, init)
+    else:
+        window = float(align_window_s)
+        statics = log.static_segments()
+        if statics:
+            window = min(window, statics[0].end_s - (float(log.t_s[0]) - log.dt_s))
+        # align on the data as they will be navigated: compensated by the biases given
+        C0 = initial_C_bn(_compensated(log, biases), init, window_s=window)
+        start_s = window
+        k = int(np.count_nonzero(log.t_s <= float(log.t_s[0]) - log.dt_s + window))
+    dth, dv = log.increments()
+    prev = None if k == 0 else (jnp.asarray(dth[k - 1]), jnp.asarray(dv[k - 1]))
+    dth, dv = dth[k:], dv[k:]
+    if dth.shape[0] < max(2, config.decimation):
+        raise ConfigError(f"{log.source}: {dth.shape[0]} samples are too few to navigate"
+                          + (f" after the {start_s:g} s alignment window" if start_s else ""))
+    bg, ba = (biases or BiasCompensation()).si()
+    s0 = static_state(C0, log.latitude_rad, log.longitude_rad, log.height_m)
+    _, hist = navigate_jit(jnp.asarray(dth), jnp.asarray(dv), log.dt_s, s0,
+                           jnp.asarray(bg), jnp.asarray(ba), config, prev)
+    return hist, summarise(hist, log.dt_s * config.decimation, start_s)
+
+
+def _compensated(log: ImuLog, biases: BiasCompensation | None) -> ImuLog:
+    """``log`` with the bias compensation subtracted from its samples (rates, or increments
+    over one sample interval)."""
+    if biases is None:
+        return log
+    bg, ba = biases.si()
+    if not (np.any(bg) or np.any(ba)):
+        return log
+    f = log.dt_s if log.kind == "increment" else 1.0
+    return dataclasses.replace(log, gyro=np.asarray(log.gyro) - bg * f,
+                               accel=np.asarray(log.accel) - ba * f)
+
+
+def summarise(hist: NavHistory, nav_dt_s: float, nav_start_s: float = 0.0) -> NavigationSummary:
+    pos = np.asarray(hist.pos_en_m)
+    vel = np.asarray(hist.vel_enu_m_per_s)
+    horiz = np.linalg.norm(pos, axis=1)
+    return NavigationSummary(
+        horizontal_rmse_m=float(np.sqrt(np.mean(horiz**2))),
+        horizontal_max_m=float(np.max(horiz)),
+        final_position_error_m=(float(pos[-1, 0]), float(pos[-1, 1])),
+        max_velocity_error_m_per_s=float(np.max(np.linalg.norm(vel, axis=1))),
+        duration_s=float(np.asarray(hist.t_s)[-1]),
+        nav_rate_hz=1.0 / nav_dt_s,
+        nav_start_s=nav_start_s,
+    )
+
+
+def series_at(hist: NavHistory, max_spacing_s: float = 1.0) -> dict:
+    """The position error series decimated to at most ``max_spacing_s`` between points."""
+    t = np.asarray(hist.t_s)
+    dt = t[1] - t[0] if t.size > 1 else 1.0
+    step = max(1, int(math.floor(max_spacing_s / dt + 1e-9)))
+    idx = np.arange(step - 1, t.size, step)
+    if idx.size == 0 or idx[-1] != t.size - 1:
+        idx = np.append(idx, t.size - 1)
+    pos = np.asarray(hist.pos_en_m)
+    return {"t_s": t[idx].tolist(), "east_m": pos[idx, 0].tolist(),
+            "north_m": pos[idx, 1].tolist()}
+
+
+def plot_navigation(hists: dict[str, NavHistory], title: str):
+    """Figure: east/north error vs time, the ground track, and speed, one line per history."""
+    from kfjax.core.plotting import pyplot
+
+    plt = pyplot()
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.2))
+    for label, h in hists.items():
+        t_min = np.asarray(h.t_s) / 60
+        pos = np.asarray(h.pos_en_m)
+        vel = np.asarray(h.vel_enu_m_per_s)
+        step = max(1, t_min.size // 4000)
+        axes[0].plot(t_min[::step], np.linalg.norm(pos, axis=1)[::step], label=label)
+        axes[1].plot(pos[::step, 0], pos[::step, 1], label=label)
+        axes[2].plot(t_min[::step], np.linalg.norm(vel[:, :2], axis=1)[::step], label=label)
+    axes[0].set(xlabel="time (min)", ylabel="horizontal position error (m)")
+    axes[1].set(xlabel="east error (m)", ylabel="north error (m)", title="ground track")
+    axes[1].set_aspect("equal", adjustable="datalim")
+    axes[2].set(xlabel="time (min)", ylabel="horizontal speed error (m/s)")
+    for ax in axes:
+        ax.grid(True, alpha=0.3)
+    axes[0].legend()
+    fig.suptitle(title)
+    fig.tight_layout()
+    return fig

@@ -1,0 +1,353 @@
+"""Two-position calibration of the six IMU biases from logs: the classical analytic method (the
+baseline) and the Kalman-filter method (:mod:`kfjax.filter.kalman`), for both kinds of data.
+
+**Kinds of data.**  (1) one continuous log: static position 1, a rotation (the INS tracks it through
+the gyros), static position 2, with segment metadata; (2) two or more separate static logs whose
+nominal relative rotation comes from their static-segment attitudes or is given as
+``rotations=[(axis, angle_deg), ...]`` (the body turned by ``angle_deg`` about its own axis; "x axis
+up, then x axis down" is ``("y", 180)``).
+
+**Analytic method.**  In each static position k the mean outputs are
+``m_k = R_k^T u_1 + b`` with ``u_1`` the reference vector in the body axes of position 1
+(``C_bn1^T [0, 0, g]`` for the accelerometers, ``C_bn1^T w_ie^n`` for the gyros), ``R_k = C_b1bk``
+the known relative rotation and ``b`` the bias.  Least squares over the positions gives ``u_1`` and
+``b`` except along directions that no rotation changes (the rotation axis for two positions): those
+bias components are *not separable* and are resolved with the known magnitude ``|u_1|`` (normal
+gravity, Earth rate), which needs the Earth model and, for a gyro, the level attitude to be right.
+With a 180 deg turn about z, x and y are separable: ``b_xy = (m_1 + m_2)_xy / 2``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+import warnings
+
+import jax
+import numpy as np
+
+from kfjax.core import earth as earth
+from kfjax.core.errors import ConfigError, DataError, KfjaxWarning
+from kfjax.core.units import DEG_PER_H, DEG_PER_SQRT_H, UG, UG_PER_SQRT_HZ
+from kfjax.filter.cal_data import (
+    _relative_rotation,
+    _segment_dcm,
+    cal_data_from_logs,
+    kf_decimation_for,
+    rate_used_hz,
+)
+from kfjax.filter.consistency import Consistency, assess
+from kfjax.filter.kalman import (
+    KalmanConfig,
+    KalmanNoise,
+    check_finite,
+    kalman_filter_jit,
+)
+from kfjax.filter.kf_noise import choose_kalman_noise
+from kfjax.io.data import ImuLog
+
+#: A KF bias component counts as observable when its posterior sigma is below this fraction of
+#: its prior sigma (the data reduced its variance by at least 19 %).
+OBSERVABLE_SIGMA_RATIO = 0.9
+
+#: Fewest samples per static position the analytic method accepts.
+MIN_POSITION_SAMPLES = 10
+
+
+@dataclasses.dataclass(frozen=True)
+class BiasEstimate:
+    """Calibrated biases in body axes, human units: ``gyro_bias_deg_per_h`` (3,),
+    ``accel_bias_ug`` (3,), their 1-sigma (None for the analytic method; ``inf`` where the KF's
+    covariance does not describe its errors, see :mod:`kfjax.filter.consistency`), the method, which
+    components the data separate (analytic), the wall time (s), extras (KF result, history), and
+    for the KF its :class:`~kfjax.filter.consistency.Consistency`, the KF rate used (Hz) and the noise
+    it assumed with its source."""
+
+    method: str
+    gyro_bias_deg_per_h: np.ndarray
+    accel_bias_ug: np.ndarray
+    gyro_bias_sigma_deg_per_h: np.ndarray | None = None
+    accel_bias_sigma_ug: np.ndarray | None = None
+    separable_gyro: np.ndarray | None = None
+    separable_accel: np.ndarray | None = None
+    wall_time_s: float = 0.0
+    extra: dict = dataclasses.field(default_factory=dict)
+    consistency: Consistency | None = None
+    observable_gyro: np.ndarray | None = None
+    observable_accel: np.ndarray | None = None
+    kf_rate_hz: float | None = None
+    noise: dict | None = None
+
+    @property
+    def x_scaled(self) -> np.ndarray:
+        """The bias vector x = [eps (deg/h), nab (micro-g)] (6,)."""
+        return np.concatenate([self.gyro_bias_deg_per_h, self.accel_bias_ug])
+
+    def to_dict(self) -> dict:
+        d = {
+            "method": self.method,
+            "gyro_bias_deg_per_h": np.asarray(self.gyro_bias_deg_per_h).tolist(),
+            "accel_bias_ug": np.asarray(self.accel_bias_ug).tolist(),
+        }
+        if self.gyro_bias_sigma_deg_per_h is not None:
+            # no sigma (null) where the filter's covariance says nothing about its errors
+            for key in ("gyro_bias_sigma_deg_per_h", "accel_bias_sigma_ug"):
+                d[key] = [float(v) if np.isfinite(v) else None
+                          for v in np.asarray(getattr(self, key), np.float64)]
+        if self.separable_gyro is not None:
+            d["separable_gyro"] = np.asarray(self.separable_gyro).tolist()
+            d["separable_accel"] = np.asarray(self.separable_accel).tolist()
+        if self.observable_gyro is not None:
+            d["observable_gyro"] = [bool(v) for v in self.observable_gyro]
+            d["observable_accel"] = [bool(v) for v in self.observable_accel]
+        if self.kf_rate_hz is not None:
+            d["kf_rate_hz"] = self.kf_rate_hz
+        if self.noise is not None:
+            d["noise"] = self.noise
+        if self.consistency is not None:
+            d["consistency"] = self.consistency.to_dict()
+        d["wall_time_s"] = self.wall_time_s
+        return d
+
+
+def _as_list(logs):
+    return [logs] if isinstance(logs, ImuLog) else list(logs)
+
+
+def _positions_from_data(logs: list) -> list:
+    """One log whose metadata names fewer than two static segments: its positions found in the
+    data (:func:`kfjax.noise.static_detect.with_detected_segments`), with a warning saying what was
+    found."""
+    if len(logs) != 1:
+        return logs
+    from kfjax.noise.static_detect import with_detected_segments
+
+    log, msg = with_detected_segments(logs[0])
+    if msg:
+        warnings.warn(msg, KfjaxWarning, stacklevel=3)
+    return [log]
+
+
+def static_positions(logs, rotations=None):
+    """The static positions of the data: a list of ``(log, segment_or_None, C_b1bk)``.
+
+    For one log: its static segments (at least two), the relative rotations from their nominal
+    attitudes (or the rotation segments' axis/angle).  For several logs: the first static segment
+    of each (or the whole log), linked by ``rotations`` or the segment attitudes.
+    """
+    logs = _as_list(logs)
+    out = []
+    if len(logs) == 1:
+        lg = logs[0]
+        statics = [s for s in lg.segments if s.kind == "static"]
+        if len(statics) < 2:
+            raise DataError(
+                f"{lg.source}: no second position: the log has {len(statics)} static segment(s) "
+                "and the data show fewer than two static stretches (kfjax inspect lists what it "
+                "finds); two-position calibration needs a log with two static positions (and the "
+                "rotation between them) or a second static log"
+            )
+        C1 = _segment_dcm(statics[0])
+        R = np.eye(3)
+        prev = statics[0]
+        for k, s in enumerate(statics):
+            if k > 0:
+                Ck = _segment_dcm(s)
+                if C1 is not None and Ck is not None:
+                    R = C1.T @ Ck
+                else:
+                    rots = [r for r in lg.segments if r.kind == "rotation"
+                            and r.start_s >= prev.end_s - 1e-9 and r.end_s <= s.start_s + 1e-9]
+                    if not rots or rots[0].axis is None or rots[0].angle_deg is None:
+                        raise ConfigError(f"{lg.source}: no nominal rotation between segments "
+                                          f"{prev.name!r} and {s.name!r}")
+                    for r in rots:
+                        R = R @ _relative_rotation(r.axis, r.angle_deg)
+            out.append((lg, s, R.copy()))
+            prev = s
+        return out
+    if rotations is not None and len(rotations) != len(logs) - 1:
+        raise ConfigError(f"{len(logs)} logs need {len(logs) - 1} relative rotation(s), got "
+                          f"{len(rotations)}")
+    R = np.eye(3)
+    prev_C = None
+    for j, lg in enumerate(logs):
+        statics = [s for s in lg.segments if s.kind == "static"]
+        seg = statics[0] if statics else None
+        C = _segment_dcm(seg)
+        if j > 0:
+            if rotations is not None:
+                R = R @ _relative_rotation(*rotations[j - 1])
+            elif prev_C is not None and C is not None:
+                R = R @ (prev_C.T @ C)
+            else:
+                raise ConfigError(
+                    f"{lg.source}: no nominal relative rotation from {logs[j - 1].source}; give "
+                    "it, e.g. --rotation y,180 for 'x axis up, then x axis down'"
+                )
+        out.append((lg, seg, R.copy()))
+        prev_C = C
+    return out
+
+
+def _position_means(lg: ImuLog, seg):
+    sl = lg if seg is None else lg.slice_time(seg.start_s, seg.end_s)
+    if sl.n_samples < MIN_POSITION_SAMPLES:
+        name = "log" if seg is None else f"segment {seg.name!r}"
+        raise DataError(f"{lg.source}: {name} has {sl.n_samples} samples; a static position "
+                        f"needs at least {MIN_POSITION_SAMPLES}")
+    w, f = sl.rates()
+    return np.asarray(w, np.float64).mean(0), np.asarray(f, np.float64).mean(0)
+
+
+def _solve_positions(ms, Rs, magnitude):
+    """Least squares ``m_k = R_k^T u + b``; non-separable directions resolved by ``|u| = magnitude``.
+    Returns ``(b, u, separable mask (3,))``."""
+    A = np.concatenate([np.hstack([R.T, np.eye(3)]) for R in Rs])
+    y = np.concatenate(ms)
+    U, s, Vt = np.linalg.svd(A)
+    tol = 1e-9 * s[0]
+    rank = int(np.sum(s > tol))
+    sol = Vt[:rank].T @ ((U[:, :rank].T @ y) / s[:rank])
+    null = Vt[rank:]  # rows: null-space directions (du, db) with db = -du
+    u, b = sol[:3], sol[3:]
+    sep = np.ones(3, bool)
+    if null.shape[0]:
+        if null.shape[0] > 1:
+            raise DataError("the static positions leave more than one bias direction "
+                            "unseparated; the positions must differ by a rotation")
+        a = null[0, :3] / np.linalg.norm(null[0, :3])
+        # u + t a with |u + t a| = magnitude; pick the root nearest the minimum-norm solution
+        # sign that matches the data (the measurements include u)
+        ua = u @ a
+        disc = ua**2 - (u @ u - magnitude**2)
+        disc = max(disc, 0.0)
+        roots = np.array([-ua + np.sqrt(disc), -ua - np.sqrt(disc)])
+        m_mean = np.mean([R @ m for R, m in zip(Rs, ms, strict=True)], axis=0)
+        t = roots[np.argmin(np.abs((u + roots[:, None] * a) @ a - m_mean @ a))]
+        u = u + t * a
+        b = np.mean([m - R.T @ u for R, m in zip(Rs, ms, strict=True)], axis=0)
+        sep = np.abs(a) < 1e-6
+    return b, u, sep
+
+
+def calibrate_analytic(logs, rotations=None) -> BiasEstimate:
+    """The classical analytic two-position (multi-position) calibration; see the module docstring.
+
+    **Arguments:** ``logs`` (one continuous log with two static segments, or several static logs),
+    ``rotations`` (for several logs: ``[(axis, angle_deg), ...]``).
+    **Returns:** :class:`BiasEstimate` (no sigma; ``separable_*`` says which components the
+    rotations separate; the others rely on the Earth model's |g| and |w_ie|).
+    """
+    t0 = time.perf_counter()
+    pos = static_positions(_positions_from_data(_as_list(logs)), rotations)
+    lg0 = pos[0][0]
+    with jax.enable_x64(True):
+        g = float(earth.normal_gravity(lg0.latitude_rad, lg0.height_m))
+    W = earth.OMEGA_IE_RAD_PER_S
+    ws, fs, Rs = [], [], []
+    for lg, seg, R in pos:
+        w, f = _position_means(lg, seg)
+        ws.append(w)
+        fs.append(f)
+        Rs.append(R)
+    bg, _, sep_g = _solve_positions(ws, Rs, W)
+    ba, _, sep_a = _solve_positions(fs, Rs, g)
+    return BiasEstimate(
+        method="two-position-analytic",
+        gyro_bias_deg_per_h=bg / DEG_PER_H,
+        accel_bias_ug=ba / UG,
+        separable_gyro=sep_g,
+        separable_accel=sep_a,
+        wall_time_s=time.perf_counter() - t0,
+    )
+
+
+def calibrate_kf(
+    logs,
+    init: str | None = None,
+    noise: KalmanNoise | None = None,
+    kf_rate_hz: float | None = 10.0,
+    rotations=None,
+    jump_sigma_deg: float = 0.0,
+    feedback: float = 1.0,
+    linearise: str = "nominal",
+    history: bool = False,
+    gyro_bias0_deg_per_h=None,
+    accel_bias0_ug=None,
+) -> BiasEstimate:
+    """Two-position calibration with the 12-state KF (:func:`kfjax.filter.kalman.kalman_filter`).
+
+    **Arguments:** ``logs`` (either kind of data), ``init`` (initial attitude: "truth", "coarse",
+    "fine" over the first static segment; None: truth for a simulated log, else fine),
+    ``noise`` (:class:`KalmanNoise`; default: from the data), ``kf_rate_hz`` (None: the IMU rate), ``rotations`` and
+    ``jump_sigma_deg`` (separate logs), ``feedback`` (1 closed loop, 0 open loop), ``linearise``,
+    ``history`` (keep per-step estimates in ``extra["history"]``), the initial bias compensation
+    (the prior mean).  ``noise=None`` takes the noise from the data's static stretches at the KF
+    rate (:func:`kfjax.filter.kf_noise.choose_kalman_noise`).  Every run is checked for consistency
+    (:mod:`kfjax.filter.consistency`): an inconsistent or diverged run warns (:class:`KfjaxWarning`)
+    and reports no sigma, or a rescaled one.
+    **Returns:** :class:`BiasEstimate` with 1-sigma; ``extra["result"]`` the :class:`KalmanResult`.
+    Raises :class:`NumericalError` naming the KF step if the filter goes non-finite.
+    """
+    from kfjax.filter.align import initial_attitude
+
+    t0 = time.perf_counter()
+    logs = _positions_from_data(_as_list(logs))
+    if len(logs) == 1:
+        static_positions(logs)  # "no second position" check
+    noise_info = {"source": "given",
+                  "arw_deg_per_sqrt_h": float(noise.arw) / DEG_PER_SQRT_H,
+                  "vrw_ug_per_sqrt_hz": float(noise.vrw) / UG_PER_SQRT_HZ} if noise else {}
+    if noise is None:
+        noise, noise_info = choose_kalman_noise(logs, kf_rate_hz=kf_rate_hz)
+    with jax.enable_x64(True):
+        C0 = initial_attitude(logs[0], init, noise=noise)
+        d = kf_decimation_for(logs[0].rate_hz, kf_rate_hz)
+        data = cal_data_from_logs(logs, d, C0, rotations, jump_sigma_deg)
+        cfg = KalmanConfig(kf_decimation=d, feedback=feedback, linearise=linearise,
+                           store_history=history)
+        bg0 = None if gyro_bias0_deg_per_h is None else np.asarray(gyro_bias0_deg_per_h) * DEG_PER_H
+        ba0 = None if accel_bias0_ug is None else np.asarray(accel_bias0_ug) * UG
+        res = kalman_filter_jit(data, noise, cfg, bg0, ba0)
+        check_finite(res, data, cfg, where=f"{logs[0].source}: calibration Kalman filter")
+        extra = {"result": res}
+        if history:
+            extra["history"] = jax.tree_util.tree_map(np.asarray, res.history)
+        est = np.concatenate([np.asarray(res.gyro_bias_rad_per_s) / DEG_PER_H,
+                              np.asarray(res.accel_bias_m_per_s2) / UG])
+        sig = np.concatenate([np.asarray(res.gyro_bias_sigma_rad_per_s) / DEG_PER_H,
+                              np.asarray(res.accel_bias_sigma_m_per_s2) / UG])
+        prior_mean = np.concatenate([np.zeros(3) if gyro_bias0_deg_per_h is None else
+                                     np.broadcast_to(gyro_bias0_deg_per_h, 3),
+                                     np.zeros(3) if accel_bias0_ug is None else
+                                     np.broadcast_to(accel_bias0_ug, 3)]).astype(np.float64)
+        prior_sig = np.concatenate([np.asarray(noise.gyro_bias0_sigma_rad_per_s) / DEG_PER_H,
+                                    np.asarray(noise.accel_bias0_sigma_m_per_s2) / UG])
+        note = ""
+        if "arw_deg_per_sqrt_h" in noise_info:
+            note = (f"ARW {noise_info['arw_deg_per_sqrt_h']:.3g} deg/sqrt(h), VRW "
+                    f"{noise_info['vrw_ug_per_sqrt_hz']:.3g} micro-g/sqrt(Hz) "
+                    f"({noise_info['source']})")
+        cons = assess(res.nis_sum, res.n_updates, est, prior_mean, prior_sig, noise_note=note,
+                      where=f"{logs[0].source}: calibration KF")
+        if not cons.trusted:
+            warnings.warn(KfjaxWarning(cons.message), stacklevel=2)
+        # a component whose posterior sigma stays above 0.9 of its prior is not determined by the
+        # data (e.g. eps_z and nab_z with a turn about z)
+        observable = sig < OBSERVABLE_SIGMA_RATIO * prior_sig
+        sig = sig * cons.sigma_scale
+        return BiasEstimate(
+            method="kf",
+            gyro_bias_deg_per_h=est[:3],
+            accel_bias_ug=est[3:],
+            gyro_bias_sigma_deg_per_h=sig[:3],
+            accel_bias_sigma_ug=sig[3:],
+            wall_time_s=time.perf_counter() - t0,
+            extra=extra,
+            consistency=cons,
+            observable_gyro=observable[:3],
+            observable_accel=observable[3:],
+            kf_rate_hz=rate_used_hz(logs[0].rate_hz, d),
+            noise=noise_info,
+        )

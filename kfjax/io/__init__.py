@@ -1,0 +1,9 @@
+"""Logs in and out: the :class:`~kfjax.io.data.ImuLog` container and its segments and truth
+(``data``), the one validated loading path (``load``), the checks every log passes (``validate``),
+kfjax's native MCAP format and its strict reader (``mcap``), ROS 2 ``sensor_msgs/msg/Imu`` MCAP
+(``ros2``), CSV / NumPy / PSINS importers (``importers``) and exporters (``exporters``), imucal's
+sessions (``imucal``) and atomic file writing (``files``).
+
+May import: ``kfjax.core``; ``load`` also resolves the name of a shipped data set through
+``kfjax.datasets`` (a known back-edge, inside the function that needs it).
+"""

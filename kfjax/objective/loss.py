@@ -1,0 +1,309 @@
+"""The KF-based numerical function F of the paper (Section 3.4, Algorithm 2; PIPELINE.md 2.4).
+
+``F(theta; D_cal, D_nav, config)`` -> horizontal position RMSE (m):
+
+1. **Calibration pass** over ``D_cal``: the bias compensation starts at ``x`` (theta's six biases in
+   scaled units, ``[eps (deg/h), nab (micro-g)]``, body axes) and the closed-loop two-position KF
+   (:func:`kfjax.filter.kalman.kalman_filter`) runs over the data; ``b(theta) = x + KF corrections``.
+   Skipped in the ``direct`` ablation (``b = x``).
+2. **Navigation pass** over ``D_nav``: the initial attitude by ``init`` -- ``"truth"`` (given),
+   ``"coarse"`` (TRIAD over the first ``align_samples`` samples, compensated by ``b``) or ``"fine"``
+   (the KF with biases held over that window, compensated by ``b``) -- then pure strapdown
+   navigation (:func:`kfjax.nav.strapdown.navigate`) compensated by ``b`` from the known static position
+   (from the first sample with ``"truth"``, from the end of the alignment window otherwise);
+   the residuals ``r_k = [dp_E, dp_N]`` (m) at every ``residual_stride``-th navigation step.
+3. ``F = sqrt(mean_k |r_k|^2)`` (our reading of the garbled eq. 17; what the paper's tables report).
+
+theta is a pytree: a (6,) array, or :class:`LossParams` with the biases and optional KF noise
+parameters in log form (``log_noise = {"arw": log(rad/sqrt(s)), "vrw": ..., "vel_meas_density": ...,
+"gyro_bias_rw": ..., "accel_bias_rw": ...}``, replacing those fields of the data's
+:class:`~kfjax.filter.kalman.KalmanNoise`), so noise stays positive by construction.
+
+Data are arrays (:class:`LossData`, a pytree: ``jax.vmap`` over data sets of equal length with
+``in_axes``), the configuration is static (:class:`LossConfig`).  ``loss`` is jit-able end to end,
+differentiable with ``jax.grad`` (both scans are checkpointed, nested sqrt(T)) and ``jax.jacfwd``.
+"""
+
+from __future__ import annotations
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from kfjax.core.errors import ConfigError, NumericalError
+from kfjax.core.scan import jit_scan_program
+from kfjax.core.units import DEG, DEG_PER_H, UG
+from kfjax.filter.align import coarse_align
+from kfjax.filter.cal_data import cal_data_from_logs, kf_decimation_for
+from kfjax.filter.kalman import (
+    CalData,
+    KalmanConfig,
+    KalmanNoise,
+    kalman_filter,
+)
+from kfjax.nav.strapdown import (
+    StrapdownConfig,
+    horizontal_rmse_m,
+    navigate,
+    require_float64,
+    static_state,
+)
+
+#: Noise fields theta may carry in log form.
+LOG_NOISE_FIELDS = ("arw", "vrw", "vel_meas_density", "gyro_bias_rw", "accel_bias_rw")
+#: Scale of x: deg/h (gyro) and micro-g (accelerometer) to SI.
+X_SCALE_SI = np.array([DEG_PER_H] * 3 + [UG] * 3)
+
+
+class LossParams(eqx.Module):
+    """theta: ``x`` (6,) biases in scaled units (deg/h, micro-g) and optional ``log_noise``."""
+
+    x: jax.Array
+    log_noise: dict | None = None
+
+
+class NavData(eqx.Module):
+    """Navigation data as arrays: increments (N, 3), ``dt_s``, the site, ``C_bn0`` (the truth
+    attitude for ``init="truth"``; ignored otherwise)."""
+
+    dtheta_rad: jax.Array
+    dv_m_per_s: jax.Array
+    dt_s: jax.Array
+    lat_rad: jax.Array
+    lon_rad: jax.Array
+    height_m: jax.Array
+    C_bn0: jax.Array
+
+
+class LossData(eqx.Module):
+    """Everything F reads: ``cal`` (:class:`CalData`), ``nav`` (:class:`NavData`), ``noise``
+    (:class:`KalmanNoise`), ``nav_align`` (:class:`CalData` of the navigation alignment window, for
+    ``init="fine"``; else None)."""
+
+    cal: CalData
+    nav: NavData
+    noise: KalmanNoise
+    nav_align: CalData | None = None
+
+
+class LossConfig(eqx.Module):
+    """Static configuration of F: ``kalman`` (:class:`KalmanConfig`), ``nav``
+    (:class:`StrapdownConfig`, its ``decimation`` the navigation rate), ``init`` ("truth", "coarse",
+    "fine"), ``direct`` (skip the calibration pass), ``align_samples`` (IMU samples of the
+    navigation alignment window), ``residual_stride`` (keep every n-th navigation step),
+    ``fine_kalman`` (:class:`KalmanConfig` of the fine alignment)."""
+
+    kalman: KalmanConfig = KalmanConfig(kf_decimation=20)
+    nav: StrapdownConfig = StrapdownConfig(decimation=20)
+    init: str = eqx.field(static=True, default="truth")
+    direct: bool = eqx.field(static=True, default=False)
+    align_samples: int = eqx.field(static=True, default=0)
+    residual_stride: int = eqx.field(static=True, default=1)
+    fine_kalman: KalmanConfig = KalmanConfig(kf_decimation=20, estimate_biases=False)
+
+    def __check_init__(self):
+        if self.init not in ("truth", "coarse", "fine"):
+            raise ConfigError(f"init must be truth, coarse or fine, got {self.init!r}")
+        if self.init != "truth" and self.align_samples < 2:
+            raise ConfigError("init coarse/fine needs align_samples >= 2 (the alignment window)")
+
+
+def _split_theta(theta):
+    if isinstance(theta, LossParams):
+        return jnp.asarray(theta.x), theta.log_noise
+    return jnp.asarray(theta), None
+
+
+def _apply_log_noise(noise: KalmanNoise, log_noise) -> KalmanNoise:
+    if not log_noise:
+        return noise
+    for k, v in log_noise.items():
+        if k not in LOG_NOISE_FIELDS:
+            raise ConfigError(f"log_noise: unknown field {k!r}; expected one of {LOG_NOISE_FIELDS}")
+        noise = eqx.tree_at(lambda m, k=k: getattr(m, k), noise, jnp.exp(v))
+    return noise
+
+
+def calibrated_biases(theta, data: LossData, config: LossConfig):
+    """``b(theta)``: the biases (SI, (3,), (3,)) after the calibration pass (or ``x`` if direct)."""
+    x, log_noise = _split_theta(theta)
+    b0 = x * X_SCALE_SI
+    if config.direct:
+        return b0[:3], b0[3:]
+    noise = _apply_log_noise(data.noise, log_noise)
+    res = kalman_filter(data.cal, noise, config.kalman, b0[:3], b0[3:])
+    return res.gyro_bias_rad_per_s, res.accel_bias_m_per_s2
+
+
+def _nav_attitude(bg, ba, data: LossData, config: LossConfig):
+    nav = data.nav
+    if config.init == "truth":
+        return nav.C_bn0
+    n = config.align_samples
+    dt = nav.dt_s
+    w = jnp.sum(nav.dtheta_rad[:n], 0) / (n * dt) - bg
+    f = jnp.sum(nav.dv_m_per_s[:n], 0) / (n * dt) - ba
+    C = coarse_align(f, w, nav.lat_rad, nav.height_m)
+    if config.init == "coarse":
+        return C
+    cal = eqx.tree_at(lambda c: c.C_bn0, data.nav_align, C)
+    noise = eqx.tree_at(lambda m: m.phi0_sigma_rad, data.noise, jnp.array([0.5, 0.5, 1.0]) * DEG)
+    res = kalman_filter(cal, noise, config.fine_kalman, bg, ba)
+    return res.C_bn
+
+
+def residuals(theta, data: LossData, config: LossConfig) -> jax.Array:
+    """Horizontal position errors ``r_k = [east, north]`` (m), shape (n_kept, 2)."""
+    bg, ba = calibrated_biases(theta, data, config)
+    C0 = _nav_attitude(bg, ba, data, config)
+    nav = data.nav
+    initial = static_state(C0, nav.lat_rad, nav.lon_rad, nav.height_m)
+    # coarse/fine: navigate from the end of the alignment window, as `kfjax navigate` does (a real
+    # quasi-static IMU's attitude averaged over the window is not its attitude at the start)
+    k = 0 if config.init == "truth" else config.align_samples
+    prev = None if k == 0 else (nav.dtheta_rad[k - 1], nav.dv_m_per_s[k - 1])
+    _, hist = navigate(nav.dtheta_rad[k:], nav.dv_m_per_s[k:], nav.dt_s, initial, bg, ba,
+                       config.nav, prev_increments=prev)
+    return hist.pos_en_m[config.residual_stride - 1 :: config.residual_stride]
+
+
+def residual_vector(theta, data: LossData, config: LossConfig) -> jax.Array:
+    """The residuals flattened and scaled by ``1/sqrt(n_kept)``, so ``sum(r^2) = F^2`` (m)."""
+    r = residuals(theta, data, config)
+    return r.reshape(-1) / jnp.sqrt(r.shape[0])
+
+
+def loss(theta, data: LossData, config: LossConfig) -> jax.Array:
+    """F(theta) = horizontal position RMSE (m) of the navigation pass; see the module docstring."""
+    return horizontal_rmse_m(residuals(theta, data, config))
+
+
+# jit with the scan-program compiler options (kfjax.core.scan.CPU_COMPILER_OPTIONS); the configuration
+# (argument 2) is static, theta and the data are traced
+loss_jit = jit_scan_program(loss, static_argnums=2)
+loss_and_grad_jit = jit_scan_program(jax.value_and_grad(loss), static_argnums=2)
+jacfwd_jit = jit_scan_program(jax.jacfwd(loss), static_argnums=2)
+residual_vector_jit = jit_scan_program(residual_vector, static_argnums=2)
+
+
+def build_loss_data(
+    cal_logs,
+    nav_log,
+    init: str | None = None,
+    kf_rate_hz: float | None = 10.0,
+    nav_rate_hz: float | None = 10.0,
+    noise: KalmanNoise | None = None,
+    rotations=None,
+    jump_sigma_deg: float = 0.0,
+    align_window_s: float = 300.0,
+    direct: bool = False,
+    residual_stride: int = 1,
+    feedback: float = 1.0,
+    cal_init: str | None = None,
+    checkpoint="auto",
+) -> tuple[LossData, LossConfig]:
+    """Arrays and static configuration of F from logs.
+
+    **Arguments:** ``cal_logs`` (one continuous two-position log or several static logs),
+    ``nav_log`` (a static navigation log), ``init`` (navigation initial attitude: "truth",
+    "coarse", "fine"; None: truth for a simulated log, else fine, :func:`kfjax.filter.align.default_init`),
+    ``kf_rate_hz`` / ``nav_rate_hz`` (None: the IMU rate), ``noise`` (KF noise,
+    default: from the calibration data's static stretches at the KF rate,
+    :func:`kfjax.filter.kf_noise.choose_kalman_noise`), ``rotations``/``jump_sigma_deg`` (separate logs),
+    ``align_window_s`` (navigation alignment window, s), ``direct``, ``residual_stride``,
+    ``feedback``, ``cal_init`` (initial attitude of the calibration pass, default ``init``),
+    ``checkpoint`` (both scans).
+    """
+    from kfjax.filter.align import default_init, initial_attitude
+    from kfjax.io.data import ImuLog
+
+    init = default_init(nav_log) if init is None else init
+    logs = [cal_logs] if isinstance(cal_logs, ImuLog) else list(cal_logs)
+    if noise is None:
+        from kfjax.filter.kf_noise import choose_kalman_noise
+
+        noise = choose_kalman_noise(logs, kf_rate_hz=kf_rate_hz)[0]
+    cal_init = init if cal_init is None else cal_init
+    with jax.enable_x64(True):
+        C_cal = initial_attitude(logs[0], cal_init, noise=noise)
+        d_kf = kf_decimation_for(logs[0].rate_hz, kf_rate_hz)
+        cal = cal_data_from_logs(logs, d_kf, C_cal, rotations, jump_sigma_deg)
+        d_nav = kf_decimation_for(nav_log.rate_hz, nav_rate_hz)
+        dth, dv = nav_log.increments()
+        n = (nav_log.n_samples // d_nav) * d_nav
+        # the truth attitude (only read by init="truth", which raises without a truth record)
+        has_truth = nav_log.truth is not None or init == "truth"
+        C_nav = initial_attitude(nav_log, "truth") if has_truth else np.eye(3)
+        nav = NavData(
+            dtheta_rad=jnp.asarray(dth[:n], jnp.float64),
+            dv_m_per_s=jnp.asarray(dv[:n], jnp.float64),
+            dt_s=jnp.asarray(nav_log.dt_s, jnp.float64),
+            lat_rad=jnp.asarray(nav_log.latitude_rad, jnp.float64),
+            lon_rad=jnp.asarray(nav_log.longitude_rad, jnp.float64),
+            height_m=jnp.asarray(nav_log.height_m, jnp.float64),
+            C_bn0=jnp.asarray(C_nav, jnp.float64),
+        )
+        align_samples = 0
+        nav_align = None
+        d_fine = kf_decimation_for(nav_log.rate_hz, kf_rate_hz)
+        if init != "truth":
+            align_samples = int(round(align_window_s * nav_log.rate_hz)) // d_fine * d_fine
+            if align_samples < 10 * d_fine or align_samples > n - 10 * d_nav:
+                from kfjax.core.errors import DataError
+
+                raise DataError(
+                    f"{nav_log.source}: too short to align and navigate: the {align_window_s:g} s "
+                    f"alignment window holds {align_samples} of {n} samples (need >= "
+                    f"{10 * d_fine}, and >= {10 * d_nav} samples left to navigate after it)"
+                )
+            if init == "fine":
+                m = align_samples // d_fine
+                hold = np.ones(m)
+                hold[0] = 0.0
+                nav_align = CalData(
+                    dtheta_rad=nav.dtheta_rad[:align_samples], dv_m_per_s=nav.dv_m_per_s[:align_samples],
+                    dt_s=nav.dt_s, lat_rad=nav.lat_rad, lon_rad=nav.lon_rad, height_m=nav.height_m,
+                    C_bn0=jnp.eye(3), hold=jnp.asarray(hold),
+                    jump=jnp.broadcast_to(jnp.eye(3), (m, 3, 3)), jump_phi_var_rad2=jnp.zeros(m),
+                )
+    config = LossConfig(
+        kalman=KalmanConfig(kf_decimation=d_kf, feedback=feedback, checkpoint=checkpoint),
+        nav=StrapdownConfig(decimation=d_nav, checkpoint=checkpoint),
+        init=init,
+        direct=direct,
+        align_samples=align_samples,
+        residual_stride=residual_stride,
+        fine_kalman=KalmanConfig(kf_decimation=d_fine, estimate_biases=False,
+                                 checkpoint=checkpoint),
+    )
+    return LossData(cal=cal, nav=nav, noise=noise, nav_align=nav_align), config
+
+
+def check_loss_inputs(theta, data: LossData) -> None:
+    """Precision checks of F's inputs (PrecisionError on float32 or x64 off)."""
+    x, _ = _split_theta(theta)
+    require_float64(x, data.cal.dtheta_rad, data.nav.dtheta_rad, what="loss F input")
+
+
+def evaluate(theta, data: LossData, config: LossConfig, gradient: bool = True):
+    """F and (optionally) its gradient with respect to ``x``, checked for finiteness.
+
+    Returns ``(loss_m, gradient (6,) or None)``; raises :class:`NumericalError` if either is
+    non-finite, naming the parameter.
+    """
+    check_loss_inputs(theta, data)
+    if gradient:
+        val, g = loss_and_grad_jit(theta, data, config)
+        g = np.asarray(g.x if isinstance(g, LossParams) else g)
+    else:
+        val, g = loss_jit(theta, data, config), None
+    val = float(val)
+    x, _ = _split_theta(theta)
+    if not np.isfinite(val) or (g is not None and not np.all(np.isfinite(g))):
+        raise NumericalError(
+            f"loss F at x = {np.asarray(x).tolist()} (deg/h, micro-g) is non-finite "
+            f"(F = {val}, gradient = {None if g is None else g.tolist()}): the calibration "
+            "filter or navigation diverged; check the data and x"
+        )
+    return val, g
