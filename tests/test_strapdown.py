@@ -263,12 +263,15 @@ def test_preintegration_equals_the_sample_by_sample_composition():
     from kfjax.nav.preintegrate import increments_at, preintegrate
     from kfjax.core.rotation import dcm_from_rotvec
 
+    ref = jax.jit(accumulate_increments_ref)
+    at = jax.jit(increments_at)
     rng = np.random.default_rng(3)
     dt = 0.01
     for d in (1, 2, 7, 20):
         n_steps = 5
         dth, dv = _turning_samples(n_steps * d, dt, rng)
-        pre = preintegrate(jnp.asarray(dth), jnp.asarray(dv), dt, d)
+        pre = jax.jit(lambda a, b, d=d: preintegrate(a, b, dt, d))(jnp.asarray(dth),
+                                                                    jnp.asarray(dv))
         # with a bias the linearisation leaves its second-order cross term b_g b_a T^2 (2e-11 here)
         for bias, tol in ((np.zeros(6), 1e-13), (np.r_[[5e-7, -3e-7, 2e-7], [1e-3, -2e-3, 5e-4]],
                                                   1e-10)):
@@ -278,12 +281,10 @@ def test_preintegration_equals_the_sample_by_sample_composition():
             for k in range(n_steps):
                 sl = slice(k * d, (k + 1) * d)
                 prev = (cth[0], cdv[0]) if k == 0 else (cth[k * d - 1], cdv[k * d - 1])
-                phi_ref, v_ref = accumulate_increments_ref(jnp.asarray(cth[sl]),
-                                                           jnp.asarray(cdv[sl]),
-                                                           jnp.asarray(prev[0]),
-                                                           jnp.asarray(prev[1]))
+                phi_ref, v_ref = ref(jnp.asarray(cth[sl]), jnp.asarray(cdv[sl]),
+                                     jnp.asarray(prev[0]), jnp.asarray(prev[1]))
                 pre_k = jax.tree_util.tree_map(lambda a, k=k: a[k], pre)
-                R, V = increments_at(pre_k, b)
+                R, V = at(pre_k, b)
                 np.testing.assert_allclose(R, dcm_from_rotvec(phi_ref), rtol=0, atol=tol)
                 np.testing.assert_allclose(V, v_ref, rtol=0, atol=tol)
 
@@ -295,13 +296,14 @@ def test_preintegration_jacobians_match_finite_differences():
     rng = np.random.default_rng(4)
     dt, d = 0.01, 10
     dth, dv = _turning_samples(3 * d, dt, rng)
-    pre = preintegrate(jnp.asarray(dth), jnp.asarray(dv), dt, d)
+    pre_jit = jax.jit(lambda a, b: preintegrate(a, b, dt, d))
+    pre = pre_jit(jnp.asarray(dth), jnp.asarray(dv))
     h = 1e-4
     for j in range(6):
         e = np.zeros(6)
         e[j] = h
-        plus = preintegrate(jnp.asarray(dth - e[:3] * dt), jnp.asarray(dv - e[3:] * dt), dt, d)
-        minus = preintegrate(jnp.asarray(dth + e[:3] * dt), jnp.asarray(dv + e[3:] * dt), dt, d)
+        plus = pre_jit(jnp.asarray(dth - e[:3] * dt), jnp.asarray(dv - e[3:] * dt))
+        minus = pre_jit(jnp.asarray(dth + e[:3] * dt), jnp.asarray(dv + e[3:] * dt))
         dV = (np.asarray(plus.dv_m_per_s) - np.asarray(minus.dv_m_per_s)) / (2 * h)
         jv = pre.dv_jac_gyro_m if j < 3 else pre.dv_jac_accel_s
         np.testing.assert_allclose(np.asarray(jv)[:, :, j % 3], dV, rtol=1e-6, atol=1e-12)
