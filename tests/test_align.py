@@ -8,11 +8,11 @@ import json
 import numpy as np
 import pytest
 
-from kfjax.filter.align import coarse_align_log, fine_align_log
-from kfjax.core.errors import DataError
-from kfjax.sim import ImuErrorModel, simulate_paper, simulate_static, simulate_two_position
-from kfjax.filter.two_position import calibrate_analytic
 from kfjax.cli import main
+from kfjax.core.errors import DataError
+from kfjax.filter.align import coarse_align_log, fine_align_log
+from kfjax.filter.two_position import calibrate_analytic
+from kfjax.sim import ImuErrorModel, simulate_paper, simulate_static, simulate_two_position
 
 GB = (0.01, -0.02, 0.03)
 AB = (100.0, -50.0, 70.0)

@@ -16,9 +16,9 @@ import numpy as np
 import pytest
 
 from kfjax import DataError
-from kfjax.noise import allan as A
-from kfjax.io.data import ImuLog
 from kfjax.core.units import DEG_PER_H, UG
+from kfjax.io.data import ImuLog
+from kfjax.noise import allan as A
 
 PSINS_IMU = "psins-lasergyro"  # the shipped data set, by name (kfjax.datasets)
 
@@ -182,8 +182,8 @@ def test_cli_bad_input_one_line(tmp_path, capsys):
 
 
 def test_psins_lasergyro_cli(tmp_path, capsys):
-    from kfjax.io.load import load_log
     from kfjax.cli import main
+    from kfjax.io.load import load_log
 
     out_json, out_png = tmp_path / "fit.json", tmp_path / "allan.png"
     assert main(["allan", str(PSINS_IMU), "--json", str(out_json), "--plot", str(out_png)]) == 0

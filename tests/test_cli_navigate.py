@@ -8,8 +8,8 @@ import os
 import numpy as np
 import pytest
 
-from kfjax.core import earth
 from kfjax.cli import main
+from kfjax.core import earth
 from kfjax.core.units import DEG, UG
 
 

@@ -15,10 +15,10 @@ import pytest
 
 import kfjax
 from kfjax import ImuErrorModel, KalmanNoise, KfjaxWarning
+from kfjax.cli import main
 from kfjax.filter.consistency import assess, nis_bounds
 from kfjax.filter.kf_noise import choose_kalman_noise, fit_noise_at_rate, white_noise_at_rate
 from kfjax.filter.navigation import BiasCompensation
-from kfjax.cli import main
 
 #: 1000x the KF's default noise (ARW 1e-4 deg/sqrt(h), VRW 1 micro-g/sqrt(Hz)); near the real
 #: ring-laser-gyro log of the issue (0.35 deg/sqrt(h), 420 micro-g/sqrt(Hz))

@@ -18,8 +18,8 @@ import pytest
 
 import kfjax
 from kfjax import ConfigError, FormatError, cli
-from kfjax.io.imucal import import_imucal
 from kfjax.datasets import HERE, dataset_path, list_datasets
+from kfjax.io.imucal import import_imucal
 
 IMUCAL = HERE / "imucal_ferraris"
 SHA256 = {  # of the original files (PROVENANCE.md)

@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 
 from kfjax.core.errors import DataError, KfjaxWarning
-from kfjax.sim import ImuErrorModel, simulate_paper, simulate_static
-from kfjax.noise.static_detect import nominal_rotation, with_detected_segments
-from kfjax.filter.two_position import calibrate_analytic, calibrate_kf
 from kfjax.core.units import DEG_PER_H, UG
+from kfjax.filter.two_position import calibrate_analytic, calibrate_kf
+from kfjax.noise.static_detect import nominal_rotation, with_detected_segments
+from kfjax.sim import ImuErrorModel, simulate_paper, simulate_static
 
 TRUE_X = np.array([0.01, -0.02, 0.03, 50.0, -40.0, 30.0])
 

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from kfjax import cli
-from kfjax.io.data import ImuLog, Segment
 from kfjax.core.errors import ConfigError
+from kfjax.io.data import ImuLog, Segment
 from kfjax.io.exporters import CSV_COLUMNS, export_csv
 from kfjax.io.importers import import_csv, import_npz
 from kfjax.io.mcap import read_log, write_log

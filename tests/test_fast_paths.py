@@ -16,6 +16,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from kfjax._landed import kalman_filter_ref, loss_ref, navigate_ref, strapdown_update_ref
+from kfjax.core.rotation import dcm_from_euler, dcm_from_rotvec
 from kfjax.filter.kalman import (
     KalmanConfig,
     KalmanNoise,
@@ -27,11 +29,15 @@ from kfjax.filter.kalman import (
     transition_matrix,
     transition_rows,
 )
-from kfjax._landed import kalman_filter_ref, loss_ref, navigate_ref, strapdown_update_ref
+from kfjax.nav.strapdown import (
+    StrapdownConfig,
+    _rodrigues,
+    navigate,
+    static_state,
+    strapdown_update,
+)
 from kfjax.objective.loss import build_loss_data, loss_and_grad_jit
-from kfjax.core.rotation import dcm_from_euler, dcm_from_rotvec
 from kfjax.sim import ImuErrorModel, simulate_paper
-from kfjax.nav.strapdown import StrapdownConfig, _rodrigues, navigate, static_state, strapdown_update
 
 
 def _rel(a, b):

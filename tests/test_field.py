@@ -8,13 +8,13 @@ import json
 import numpy as np
 import pytest
 
+from kfjax.cli import main
 from kfjax.core.earth import normal_gravity
+from kfjax.core.rotation import dcm_from_euler_np
+from kfjax.core.units import DEG, DEG_PER_H, UG
 from kfjax.filter.navigation import BiasCompensation, navigate_log
 from kfjax.nav.reference import reference_errors, reference_from_log
-from kfjax.core.rotation import dcm_from_euler_np
 from kfjax.sim import ImuErrorModel, paper_error_model, simulate_field
-from kfjax.core.units import DEG, DEG_PER_H, UG
-from kfjax.cli import main
 
 KEYS = ("rms_velocity_error_m_per_s", "max_velocity_error_m_per_s", "rms_position_error_m",
         "max_position_error_m")

@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 from corpus.make_corpus import base_log  # tests/corpus (tests/ is on sys.path)
 
-from kfjax.io.data import Segment, Truth
 from kfjax.core.errors import KfjaxError
+from kfjax.io.data import Segment, Truth
 from kfjax.io.load import load_log
 from kfjax.io.mcap import RecoveryWarning, write_log
 

@@ -10,12 +10,12 @@ import math
 import numpy as np
 import pytest
 
-from kfjax.io.data import ImuLog, Segment, Truth
+from kfjax.cli import main
 from kfjax.core.errors import ConfigError, DataError
+from kfjax.core.units import DEG, DEG_PER_SQRT_H, UG_PER_SQRT_HZ
+from kfjax.io.data import ImuLog, Segment, Truth
 from kfjax.io.load import save_log
 from kfjax.noise.static_detect import detect_static_segments, white_noise_estimate
-from kfjax.core.units import DEG, DEG_PER_SQRT_H, UG_PER_SQRT_HZ
-from kfjax.cli import main
 
 W_IE = 7.2921151467e-5  # rad/s
 LAT = 34.0 * DEG

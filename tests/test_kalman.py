@@ -12,8 +12,10 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from kfjax.filter.cal_data import cal_data_from_logs, kf_decimation_for
 from kfjax.core.errors import ConfigError, DataError, NumericalError
+from kfjax.core.rotation import dcm_from_euler_np
+from kfjax.core.units import DEG_PER_H, DEG_PER_SQRT_H, UG, UG_PER_SQRT_HZ
+from kfjax.filter.cal_data import cal_data_from_logs, kf_decimation_for
 from kfjax.filter.kalman import (
     KalmanConfig,
     KalmanNoise,
@@ -22,15 +24,13 @@ from kfjax.filter.kalman import (
     linear_filter,
     transition_matrix,
 )
-from kfjax.core.rotation import dcm_from_euler_np
+from kfjax.filter.two_position import calibrate_kf
 from kfjax.sim import (
     ImuErrorModel,
     simulate_paper,
     simulate_psins_two_position,
     simulate_static,
 )
-from kfjax.filter.two_position import calibrate_kf
-from kfjax.core.units import DEG_PER_H, DEG_PER_SQRT_H, UG, UG_PER_SQRT_HZ
 
 N_SEEDS = 20
 #: observable components with two positions (180 deg about z): eps_x, eps_y, nab_x, nab_y, nab_z

@@ -7,6 +7,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from helpers import central_difference_gradient, richardson_central_difference
 
 from kfjax.core.errors import DataError, PrecisionError
 from kfjax.filter.kalman import KalmanNoise
@@ -21,8 +22,6 @@ from kfjax.objective.loss import (
     residual_vector_jit,
 )
 from kfjax.sim import ImuErrorModel, simulate_paper
-
-from helpers import central_difference_gradient, richardson_central_difference
 
 TRUE_X = np.array([0.01, -0.02, 0.03, 50.0, -40.0, 30.0])  # deg/h, micro-g
 SPEC_X = np.array([0.01, 0.01, 0.01, 50.0, 50.0, 50.0])

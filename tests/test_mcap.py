@@ -15,11 +15,11 @@ import pytest
 from mcap.reader import make_reader
 from mcap.writer import Writer
 
-from kfjax.io.data import ImuLog, Segment, Truth
 from kfjax.core.errors import ConfigError, DataError, FormatError
+from kfjax.core.units import DEG
+from kfjax.io.data import ImuLog, Segment, Truth
 from kfjax.io.load import load_log, save_log
 from kfjax.io.mcap import RecoveryWarning, read_log, scan_mcap, write_log
-from kfjax.core.units import DEG
 
 W_IE = 7.2921151467e-5  # rad/s
 

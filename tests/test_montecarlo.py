@@ -11,8 +11,8 @@ import pytest
 from scipy.stats import chi2
 
 import kfjax
-from kfjax.studies.montecarlo import montecarlo_kf, simulate_scenario, summarise
 from kfjax.core.units import DEG_PER_H, UG
+from kfjax.studies.montecarlo import montecarlo_kf, simulate_scenario, summarise
 
 SHORT = dict(static1_s=60.0, rotation_s=20.0, static2_s=60.0)
 

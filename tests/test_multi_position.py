@@ -18,7 +18,6 @@ from conftest import SNAPSHOTS
 
 import kfjax
 from kfjax import DataError, cli
-from kfjax.filter.multi_position import calibrate_multi_position
 from kfjax.core.units import DEG_PER_H, DEG_PER_S
 from kfjax.datasets import (
     IMUCAL_ANNOTATED_ACCEL_COUNTS_PER_M_S2 as ACC_COUNTS,
@@ -26,6 +25,7 @@ from kfjax.datasets import (
 from kfjax.datasets import (
     IMUCAL_ANNOTATED_GYRO_COUNTS_PER_DEG_S as GYR_COUNTS,
 )
+from kfjax.filter.multi_position import calibrate_multi_position
 
 IMUCAL = json.loads((SNAPSHOTS / "example_cal.json").read_text())
 

@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 
 from kfjax._commands._calib_common import kalman_noise_for
+from kfjax.cli import main
+from kfjax.core.units import DEG_PER_SQRT_H, UG_PER_SQRT_HZ
 from kfjax.io.load import save_log
 from kfjax.sim import ImuErrorModel, simulate_static, simulate_two_position
-from kfjax.core.units import DEG_PER_SQRT_H, UG_PER_SQRT_HZ
-from kfjax.cli import main
 
 
 @pytest.fixture(scope="module")

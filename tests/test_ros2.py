@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 from kfjax import cli
-from kfjax.io.data import ImuLog, Segment
 from kfjax.core.errors import ConfigError, DataError, FormatError, KfjaxWarning
+from kfjax.io.data import ImuLog, Segment
 from kfjax.io.mcap import read_log, write_log
 from kfjax.io.ros2 import IMU_MSGDEF, IMU_TYPE, export_ros2, import_ros2, stamp_ns
 

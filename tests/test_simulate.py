@@ -20,6 +20,7 @@ from kfjax import cli
 from kfjax.core.earth import normal_gravity
 from kfjax.core.errors import ConfigError
 from kfjax.core.rotation import dcm_from_euler, dcm_from_rotvec, quat_to_dcm, rotvec_from_dcm
+from kfjax.core.units import ARCSEC, DEG, DEG_PER_H, DEG_PER_H_PER_SQRT_H, DEG_PER_SQRT_H, UG
 from kfjax.sim import (
     ImuErrorModel,
     analytic_allan_deviation,
@@ -33,7 +34,6 @@ from kfjax.sim import (
     simulate_static,
     simulate_two_position,
 )
-from kfjax.core.units import ARCSEC, DEG, DEG_PER_H, DEG_PER_H_PER_SQRT_H, DEG_PER_SQRT_H, UG
 
 OMEGA_IE = 7.2921151467e-5  # WGS-84, rad/s (external constant)
 NONE = ImuErrorModel.none()

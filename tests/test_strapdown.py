@@ -6,11 +6,13 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from helpers import central_difference_gradient, static_increments
 
 from kfjax.core import earth
-from kfjax.io.data import increments_from_rates
 from kfjax.core.errors import PrecisionError
 from kfjax.core.rotation import dcm_from_euler, euler_from_dcm
+from kfjax.core.units import DEG_PER_H, UG
+from kfjax.io.data import increments_from_rates
 from kfjax.nav.strapdown import (
     StrapdownConfig,
     history_lat_lon,
@@ -19,9 +21,6 @@ from kfjax.nav.strapdown import (
     navigate_jit,
     static_state,
 )
-from kfjax.core.units import DEG_PER_H, UG
-
-from helpers import central_difference_gradient, static_increments
 
 
 def test_error_free_static_pyins_case():
@@ -260,8 +259,8 @@ def test_preintegration_equals_the_sample_by_sample_composition():
     """A step of N samples preintegrated (at zero bias, then the bias through the Jacobians)
     against the plain sample-by-sample composition with the bias subtracted exactly."""
     from kfjax._landed import accumulate_increments_ref
-    from kfjax.nav.preintegrate import increments_at, preintegrate
     from kfjax.core.rotation import dcm_from_rotvec
+    from kfjax.nav.preintegrate import increments_at, preintegrate
 
     ref = jax.jit(accumulate_increments_ref)
     at = jax.jit(increments_at)
@@ -290,8 +289,8 @@ def test_preintegration_equals_the_sample_by_sample_composition():
 
 
 def test_preintegration_jacobians_match_finite_differences():
-    from kfjax.nav.preintegrate import preintegrate
     from kfjax.core.rotation import rotvec_from_dcm
+    from kfjax.nav.preintegrate import preintegrate
 
     rng = np.random.default_rng(4)
     dt, d = 0.01, 10

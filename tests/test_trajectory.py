@@ -11,9 +11,10 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from kfjax.core.rotation import dcm_from_euler_np
 from kfjax.io.load import load_log
 from kfjax.io.mcap import write_log
-from kfjax.core.rotation import dcm_from_euler_np
+from kfjax.nav.strapdown import navigate_jit, static_state
 from kfjax.sim import (
     PAPER_TABLE4,
     ImuErrorModel,
@@ -24,7 +25,6 @@ from kfjax.sim import (
     simulate_field,
     trajectory_from_profile,
 )
-from kfjax.nav.strapdown import navigate_jit, static_state
 
 sys.path.insert(0, os.path.dirname(__file__))
 

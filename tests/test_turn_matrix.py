@@ -24,10 +24,10 @@ import numpy as np
 import pytest
 
 from kfjax import ImuErrorModel, KalmanNoise, simulate_two_position
-from kfjax.filter.cal_data import cal_data_from_logs, kf_decimation_for
-from kfjax.filter.kalman import KalmanConfig, kalman_filter_jit
 from kfjax.core.rotation import dcm_from_euler_np
 from kfjax.core.units import DEG, DEG_PER_H, UG
+from kfjax.filter.cal_data import cal_data_from_logs, kf_decimation_for
+from kfjax.filter.kalman import KalmanConfig, kalman_filter_jit
 
 AXES = ["x", "y", "z", (1.0, -2.0, 0.5)]
 GYRO_DPH = np.array([0.01, -0.02, 0.015])

@@ -9,9 +9,9 @@ import time
 import numpy as np
 import pytest
 
-from kfjax.io.data import ImuLog, Segment
 from kfjax.core.errors import DataError, FormatError
 from kfjax.core.units import DEG, DEG_PER_S, G0_M_PER_S2
+from kfjax.io.data import ImuLog, Segment
 from kfjax.io.validate import validate_log
 
 W_IE = 7.2921151467e-5  # WGS-84 Earth rate, rad/s
