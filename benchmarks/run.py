@@ -55,6 +55,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from kfjax.core import whole_loop
+
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 sys.path.insert(0, str(HERE))
@@ -346,6 +348,9 @@ PARTS = {"F": part_F, "grad": part_grad, "batch": part_batch, "passes": part_pas
 def _run_child(part, spec, timeout_s):
     env = dict(os.environ)
     env["PYTHONPATH"] = str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")
+    if spec.get("whole_loop") is False:  # the same part without whole-loop compilation
+        env[whole_loop.ENV] = "0"
+        env["XLA_FLAGS"] = whole_loop.without_option(env.get("XLA_FLAGS", ""))
     if spec.get("host_devices"):
         env["XLA_FLAGS"] = (env.get("XLA_FLAGS", "") + " --xla_force_host_platform_device_count="
                             f"{int(spec['host_devices'])}").strip()
@@ -431,6 +436,24 @@ def headline(parts) -> tuple[dict, dict]:
         "montecarlo_within_3sigma": _get(parts, "montecarlo", "within_3sigma"),
         "montecarlo_nonfinite": _get(parts, "montecarlo", "nonfinite"),
     }
+    # whole-loop compilation on / off, side by side in this run (the *_plain parts: off)
+    for w in ("W1", "W2"):
+        for kind in ("F", "grad"):
+            on, off = parts.get(f"{kind}_{w}"), parts.get(f"{kind}_{w}_plain")
+            h[f"{kind}_{w}_whole_loop_off_s"] = _get(off, "time_s")
+            h[f"whole_loop_speedup_{kind}_{w}"] = _ratio(_get(off, "time_s"), _get(on, "time_s"))
+            h[f"compile_{kind}_{w}_whole_loop_off_s"] = _get(off, "compile_s")
+        fj_off = _get(parts, f"F_{w}_plain", "F_m")
+        fj_on = _get(parts, f"F_{w}", "F_m")
+        h[f"whole_loop_F_relative_difference_{w}"] = (
+            abs(fj_off - fj_on) / abs(fj_off) if fj_on is not None and fj_off is not None
+            else None)
+    for pas in ("kalman", "navigate"):
+        h[f"whole_loop_speedup_{pas}_pass_W1"] = _ratio(
+            _get(parts, "passes_W1_plain", f"{pas}_us_per_step" if pas == "kalman"
+                 else "navigate_us_per_step"),
+            _get(parts, "passes_W1", f"{pas}_us_per_step" if pas == "kalman"
+                 else "navigate_us_per_step"))
     for w in ("W1", "W2"):
         fj, fn = _get(parts, f"F_{w}", "F_m"), _get(parts, f"numpy_{w}", "F_m")
         h[f"numpy_F_relative_difference_{w}"] = (abs(fn - fj) / abs(fj)
@@ -511,6 +534,8 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     if args._part:
         res = PARTS[args._part[0]](json.loads(args._part[1]))
+        if isinstance(res, dict):
+            res["whole_loop"] = whole_loop.requested()
         print(RESULT_TAG + json.dumps(res), flush=True)
         return 0
 
@@ -570,6 +595,14 @@ def main(argv=None) -> int:
                 spec = {**base, **cache, "workload": w, "repeat": rep_grad}
                 plan.append((f"grad_{w}", "grad", spec))
                 plan.append((f"grad_{w}_cached", "grad", {**spec, "cached": True}))
+            # the same without whole-loop compilation (kfjax.core.whole_loop), no cache
+            if "F" in parts_wanted:
+                plan.append((f"F_{w}_plain", "F", {**base, "workload": w, "repeat": rep_F,
+                                                   "whole_loop": False}))
+            if "grad" in parts_wanted:
+                plan.append((f"grad_{w}_plain", "grad", {**base, "workload": w,
+                                                         "repeat": rep_grad,
+                                                         "whole_loop": False}))
         if "batch" in parts_wanted:
             plan.append(("batch_W1", "batch", {**base, "workload": "W1", "batch": 7,
                                                "repeat": rep_grad}))
@@ -580,6 +613,8 @@ def main(argv=None) -> int:
                                                "host_devices": os.cpu_count() or 1}))
         if "passes" in parts_wanted:
             plan.append(("passes_W1", "passes", {**base, "workload": "W1", "repeat": rep_F}))
+            plan.append(("passes_W1_plain", "passes", {**base, "workload": "W1",
+                                                       "repeat": rep_F, "whole_loop": False}))
         if "numpy" in parts_wanted or "kf_peers" in parts_wanted:
             plan.append(("numpy_W1", "numpy", {**base, "workload": "W1", "model": model}))
         if "numpy" in parts_wanted:
@@ -636,6 +671,10 @@ def main(argv=None) -> int:
             "compile_cached": "compile_*_cached_s: first call minus a later call in a process "
                               "that loads the program from the persistent compilation cache "
                               "(kfjax.enable_compile_cache; what remains is tracing and lowering)",
+            "whole_loop": "every part runs with whole-loop compilation (kfjax.core.whole_loop, "
+                          "set by import kfjax); the *_plain parts and the *_whole_loop_off_s "
+                          "figures run the same code with KFJAX_WHOLE_LOOP=0, in the same run; "
+                          "whole_loop_speedup_* = off / on",
             "grad_over_fd_vmap": "grad F (W1) over the 7 evaluations of one AdaGrad-FD step "
                                  "batched with vmap (W1)",
             "vmap128_per_eval_over_F": "128 bias vectors batched with vmap on W2, time per "

@@ -32,6 +32,10 @@ import sys as _sys
 from importlib.metadata import PackageNotFoundError as _PackageNotFoundError
 from importlib.metadata import version as _version
 
+# First, before anything of jax runs: each scan loop compiled as one kernel on the CPU (importing
+# the module sets the XLA option when it still can: kfjax.core.whole_loop)
+import kfjax.core.whole_loop as _whole_loop
+
 # Real data: the shipped data sets (kfjax.datasets), imucal's Ferraris sessions, multi-position
 # calibration from static poses, and the Allan helpers the notebooks use.
 from kfjax import datasets as datasets
@@ -161,7 +165,7 @@ from kfjax.studies.sweep import sweep_loss as sweep_loss
 
 for _name, _mod in (("earth", earth), ("rotation", rotation), ("units", units)):
     _sys.modules.setdefault(f"{__name__}.{_name}", _mod)
-del _sys, _name, _mod
+del _sys, _name, _mod, _whole_loop
 
 try:
     __version__ = _version("kfjax")
