@@ -35,8 +35,9 @@ sides of ``C_bn``).
 The bias.  The filter changes its bias compensation at every update, so the increments cannot be
 compensated once for all.  As in IMU preintegration (Lupton and Sukkarieh, IEEE T-RO 2012; Forster
 et al., IEEE T-RO 2017) the increments are computed once from the raw samples at zero bias, with the
-exact Jacobians of the discrete recursion (forward-mode autodiff), and the step applies the bias
-through them::
+exact Jacobians of the discrete recursion (propagated with it, :func:`_compose`; the right Jacobian
+of SO(3) carries a rotation-vector perturbation through each sample), and the step applies the
+bias through them::
 
     R(b)  = R(0) exp([J_R b_g x])
     dV(b) = dV(0) + J_vg b_g + J_va b_a
@@ -57,7 +58,7 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 
-from kfjax.core.rotation import dcm_from_rotvec, rodrigues, small_matmul
+from kfjax.core.rotation import rodrigues, small_matmul
 
 
 class Preintegrated(eqx.Module):
@@ -96,30 +97,92 @@ def two_sample_terms(dtheta, dv, prev_dtheta, prev_dv, coning_sculling: bool = T
     return phi, u
 
 
-def sample_terms(dtheta, dv, prev_dtheta, prev_dv, coning_sculling: bool = True):
-    """:func:`two_sample_terms` of a run of samples (N, 3), the sample before the first given as
-    ``prev_dtheta``/``prev_dv`` (3,)."""
-    pa = jnp.concatenate([prev_dtheta[None], dtheta[:-1]], axis=0)
-    pv = jnp.concatenate([prev_dv[None], dv[:-1]], axis=0)
-    return two_sample_terms(dtheta, dv, pa, pv, coning_sculling)
+def _mm(a, b):
+    """Batched ``a @ b`` of 3x3 matrices (..., 3, 3) (or a matrix and vectors (..., 3)) as a product
+    and a sum: XLA fuses it with its neighbours, where a batched ``dot`` of tiny matrices is a
+    library call of its own."""
+    if b.ndim == a.ndim - 1:
+        return jnp.sum(a * b[..., None, :], axis=-1)
+    return jnp.sum(a[..., :, :, None] * b[..., None, :, :], axis=-2)
 
 
-def _compose(phi, u, n_steps: int, decimation: int):
-    """``(R, dV)`` per step from the per-sample terms (n_steps * decimation, 3)."""
-    phi = jnp.swapaxes(phi.reshape(n_steps, decimation, 3), 0, 1)
-    u = jnp.swapaxes(u.reshape(n_steps, decimation, 3), 0, 1)
+def _skew(v):
+    z = jnp.zeros_like(v[..., 0])
+    x, y, w = v[..., 0], v[..., 1], v[..., 2]
+    return jnp.stack([jnp.stack([z, -w, y], -1), jnp.stack([w, z, -x], -1),
+                      jnp.stack([-y, x, z], -1)], -2)
 
-    def body(carry, inp):
-        R, V = carry
-        p, w = inp
-        V = V + jnp.einsum("nij,nj->ni", R, w)
-        R = jnp.einsum("nij,njk->nik", R, dcm_from_rotvec(p))
-        return (R, V), None
 
-    R0 = jnp.broadcast_to(jnp.eye(3, dtype=phi.dtype), (n_steps, 3, 3))
-    V0 = jnp.zeros((n_steps, 3), phi.dtype)
-    (R, V), _ = jax.lax.scan(body, (R0, V0), (phi, u))
-    return R, V
+def right_jacobian(phi):
+    """The right Jacobian of SO(3), ``J_r(phi) = I - (1 - cos a)/a^2 [phi x] + (a - sin a)/a^3
+    [phi x]^2`` (``a = |phi|``), with ``Exp(phi + d) = Exp(phi) Exp(J_r(phi) d)`` to first order;
+    ``phi`` (..., 3).  Series below ``a^2 = 1e-6``."""
+    a2 = jnp.sum(phi * phi, axis=-1)
+    small = a2 < 1e-6
+    a = jnp.sqrt(jnp.where(small, 1.0, a2))
+    c1 = jnp.where(small, 0.5 - a2 / 24.0 + a2**2 / 720.0, (1.0 - jnp.cos(a)) / (a * a))
+    c2 = jnp.where(small, 1.0 / 6.0 - a2 / 120.0 + a2**2 / 5040.0,
+                   (a - jnp.sin(a)) / (a * a * a))
+    K = _skew(phi)
+    eye = jnp.eye(3, dtype=phi.dtype)
+    return eye - c1[..., None, None] * K + c2[..., None, None] * _mm(K, K)
+
+
+def _sample_jacobians(th, v, pth, pv, dt, coning_sculling: bool):
+    """``(dphi/db_g, du/db_g, du/db_a)`` (..., 3, 3) of the per-sample terms (module docstring)
+    with respect to the bias (rad/s, m/s^2), at the raw increments ``th``/``v`` and the sample
+    before, ``pth``/``pv`` (every increment shifted by ``-b dt``)."""
+    eye = jnp.eye(3, dtype=th.dtype)
+    if not coning_sculling:
+        zero = jnp.zeros(th.shape + (3,), th.dtype)
+        return -dt * eye + zero, zero, -dt * eye + zero
+    Kt, Kp, Kv, Kvp = _skew(th), _skew(pth), _skew(v), _skew(pv)
+    Kh = _skew(0.5 * cross(th, v))
+    KtKt = _mm(Kt, Kt)
+    dphi_g = dt * (-eye + (Kt - Kp) / 12.0)
+    du_g = dt * (0.5 * Kv + (Kh + 0.5 * _mm(Kt, Kv)) / 3.0 + (Kv - Kvp) / 12.0)
+    du_a = -dt * (eye + 0.5 * Kt + KtKt / 6.0 + (Kp - Kt) / 12.0)
+    return dphi_g, du_g, du_a
+
+
+def _compose(dtheta, dv, prev_dtheta, prev_dv, dt, n_steps: int, decimation: int,
+             coning_sculling: bool):
+    """``(R, dV, J_R, J_vg, J_va)`` per step (leading axis ``n_steps``) from the raw increments
+    (n_steps * decimation, 3) and their predecessors (same shape): the recursion over the samples
+    of each step, its Jacobians with it::
+
+        d_i   = E_i^T d_{i-1} + J_r(phi_i) dphi_i/db_g     (R(b) = R Exp(d b_g), E_i = Exp(phi_i))
+        J_vg += -R_{i-1} [u_i x] d_{i-1} + R_{i-1} du_i/db_g,     J_va += R_{i-1} du_i/db_a
+
+    A scan over the steps, each a scan over its samples: both loops small enough to be compiled
+    whole on the CPU (:mod:`kfjax.core.whole_loop`; 0.36 us a sample measured, against 1.5 us for
+    the same recursion batched over the steps and 3.4 us for forward-mode autodiff of it).
+    """
+    xs = tuple(x.reshape(n_steps, decimation, 3) for x in (dtheta, dv, prev_dtheta, prev_dv))
+
+    def sample(carry, inp):
+        R, V, JR, Jg, Ja = carry
+        th, v, pth, pv = inp
+        phi, u = two_sample_terms(th, v, pth, pv, coning_sculling)
+        dphi_g, du_g, du_a = _sample_jacobians(th, v, pth, pv, dt, coning_sculling)
+        E = rodrigues(phi)
+        Jg = Jg + _mm(R, du_g - _mm(_skew(u), JR))
+        Ja = Ja + _mm(R, du_a)
+        V = V + _mm(R, u)
+        JR = _mm(E.T, JR) + _mm(right_jacobian(phi), dphi_g)
+        R = _mm(R, E)
+        return (R, V, JR, Jg, Ja), None
+
+    eye = jnp.eye(3, dtype=dtheta.dtype)
+    zero = jnp.zeros((3, 3), dtheta.dtype)
+    start = (eye, jnp.zeros(3, dtheta.dtype), zero, zero, zero)
+
+    def step(_, samples):
+        out, _ = jax.lax.scan(sample, start, samples)
+        return None, out
+
+    _, (R, V, JR, Jg, Ja) = jax.lax.scan(step, None, xs)
+    return R, V, JR, Jg, Ja
 
 
 def preintegrate(dtheta_rad, dv_m_per_s, dt_s, decimation: int, prev_increments=None,
@@ -142,23 +205,11 @@ def preintegrate(dtheta_rad, dv_m_per_s, dt_s, decimation: int, prev_increments=
         p_th = jnp.asarray(prev_increments[0])
         p_dv = jnp.asarray(prev_increments[1])
     dt = jnp.asarray(dt_s, dtheta.dtype)
-
-    def at_bias(bias):
-        bg, ba = bias[:3] * dt, bias[3:] * dt
-        phi, u = sample_terms(dtheta - bg, dv - ba, p_th - bg, p_dv - ba, coning_sculling)
-        return _compose(phi, u, n, d)
-
-    def with_value(bias):  # the increments as the function and as its value (aux), computed once
-        out = at_bias(bias)
-        return out, out
-
-    (dR, dV), (R, V) = jax.jacfwd(with_value, has_aux=True)(jnp.zeros(6, dtheta.dtype))
-    # J_R: R(0)^T dR/db_k is skew ([J_R[:, k] x]); its vee, antisymmetrised against rounding
-    A = jnp.einsum("nji,njkc->nikc", R, dR[..., :3])
-    rot_jac = 0.5 * jnp.stack([A[:, 2, 1] - A[:, 1, 2], A[:, 0, 2] - A[:, 2, 0],
-                               A[:, 1, 0] - A[:, 0, 1]], axis=1)
-    return Preintegrated(rot=R, dv_m_per_s=V, rot_jac_gyro_s=rot_jac,
-                         dv_jac_gyro_m=dV[..., :3], dv_jac_accel_s=dV[..., 3:])
+    pa = jnp.concatenate([p_th[None], dtheta[:-1]], axis=0)
+    pv = jnp.concatenate([p_dv[None], dv[:-1]], axis=0)
+    R, V, JR, Jg, Ja = _compose(dtheta, dv, pa, pv, dt, n, d, coning_sculling)
+    return Preintegrated(rot=R, dv_m_per_s=V, rot_jac_gyro_s=JR, dv_jac_gyro_m=Jg,
+                         dv_jac_accel_s=Ja)
 
 
 def increments_at(pre: Preintegrated, bias):
