@@ -225,7 +225,7 @@ def test_navigate_does_not_apply_what_the_result_marks_undetermined(tmp_path):
            "consistency": {"verdict": "conservative"}}
     p.write_text(json.dumps(res))
     b = BiasCompensation.from_json_file(p)
-    assert b.gyro_bias_deg_per_h == (1.0, 2.0, 0.0) and b.withheld == ("eps_z: unobservable",)
+    assert b.gyro_bias_deg_per_h == (1.0, 2.0, 0.0) and b.withheld == ("eps_z: not resolved",)
     res["consistency"]["verdict"] = "diverged"
     p.write_text(json.dumps(res))
     b = BiasCompensation.from_json_file(p)

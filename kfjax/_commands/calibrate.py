@@ -130,6 +130,10 @@ def run(args) -> int:
     if "loss_m" in out:
         line += f"; F = {out['loss_m']:.3f} m (navigation compensated by it: {out['nav_rmse_m']:.3f} m)"
     print(line)
+    if "resolution" in out:  # one line per component: resolved, weak or not resolved
+        for name, lab in out["resolution"].items():
+            print(f"  {name}: {lab} (posterior sigma {out['sigma_over_prior'][name]:.3g} of "
+                  "the prior)")
     if est.consistency is not None:
         print(f"consistency: {est.consistency.message}")
     if args.json:

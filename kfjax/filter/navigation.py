@@ -47,7 +47,7 @@ class BiasCompensation:
         Unless ``apply_all``, the components the result itself marks as not determined are
         applied as 0 and listed in ``withheld``: ``separable_gyro``/``separable_accel`` false (the
         analytic method), ``observable_gyro``/``observable_accel`` false (the KF: posterior sigma
-        above 0.9 of the prior), and every component of a KF run whose ``consistency`` verdict is
+        above 0.5 of the prior, :data:`kfjax.filter.two_position.RESOLVED_SIGMA_RATIO`), and every component of a KF run whose ``consistency`` verdict is
         ``diverged``."""
         path = Path(path)
         try:
@@ -73,8 +73,8 @@ class BiasCompensation:
         why = [""] * 6
         for mask_key, reason, sl in (("separable_gyro", "not separable", slice(0, 3)),
                                      ("separable_accel", "not separable", slice(3, 6)),
-                                     ("observable_gyro", "unobservable", slice(0, 3)),
-                                     ("observable_accel", "unobservable", slice(3, 6))):
+                                     ("observable_gyro", "not resolved", slice(0, 3)),
+                                     ("observable_accel", "not resolved", slice(3, 6))):
             m = data.get(mask_key)
             if isinstance(m, list) and len(m) == 3:
                 for i, ok in zip(range(6)[sl], m):

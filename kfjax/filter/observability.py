@@ -26,9 +26,9 @@ rows of ``O_j`` span dozens of orders of magnitude and a plain SVD of ``Q_s`` ca
 direction from rounding.  The rank is computed instead from the Krylov subspaces that ``O_j``
 spans, ``span{H^T, F^T H^T, ...}``, built with orthonormal bases (each new direction kept when its
 part outside the basis is above ``RANK_TOL`` of its length).  The SVD degree of observability is
-then computed on a scaled matrix: states in units of their prior 1-sigma (``state_sigma``) and
-time in units of ``time_unit_s``, each block ``H F_j^k`` normalised, so each row block weighs
-alike.
+then computed on a scaled matrix: states in units of their prior 1-sigma (``state_sigma``),
+measurements in units of their noise 1-sigma and time in units of ``time_unit_s``, each block
+``H F_j^k`` normalised, so each row block weighs alike.
 
 **Degree of observability of a state** ``k`` (0 to 1): with ``Q_s = U S V^T`` (scaled, rank ``r``),
 ``d_k = s_1^{-1} / sqrt(sum_{i <= r} V_ki^2 / s_i^2)`` if ``e_k`` lies in the row space of ``Q_s``
@@ -51,6 +51,9 @@ STATE_NAMES = ("phi_E", "phi_N", "phi_U", "dv_E", "dv_N", "dv_U",
                "eps_x", "eps_y", "eps_z", "nab_x", "nab_y", "nab_z")
 #: The measurement sets of the calibration filter.
 MEASUREMENTS = ("velocity", "velocity+earth-rate")
+#: ... and of the analysis, which also has the classic static-alignment model of the horizontal
+#: velocity only (its one-position rank 7 is the paper's figure).
+ANALYSIS_MEASUREMENTS = MEASUREMENTS + ("horizontal-velocity",)
 #: A direction counts as independent when its part outside the span of the others is above this
 #: fraction of its length.
 RANK_TOL = 1e-9
@@ -62,8 +65,8 @@ def _skew(v):
 
 
 def check_measurements(measurements: str) -> str:
-    if measurements not in MEASUREMENTS:
-        raise ConfigError(f"measurements must be one of {', '.join(MEASUREMENTS)}; got "
+    if measurements not in ANALYSIS_MEASUREMENTS:
+        raise ConfigError(f"measurements must be one of {', '.join(ANALYSIS_MEASUREMENTS)}; got "
                           f"{measurements!r}")
     return measurements
 
@@ -83,6 +86,8 @@ def static_model(C_bn, lat_rad: float, height_m: float = 0.0,
     F[3:6, 9:12] = C
     H = np.zeros((3, N))
     H[:, 3:6] = np.eye(3)
+    if measurements == "horizontal-velocity":
+        H = H[:2]
     if measurements == "velocity+earth-rate":
         Hw = np.zeros((3, N))
         Hw[:, 0:3] = C.T @ _skew(w)
@@ -136,12 +141,13 @@ def rank_of(pairs) -> int:
     return int(_krylov_basis(pairs).shape[0])
 
 
-def _scaled_som(pairs, state_sigma, time_unit_s) -> np.ndarray:
+def _scaled_som(pairs, state_sigma, time_unit_s, meas_sigma) -> np.ndarray:
     S = np.diag(state_sigma)
     blocks = []
     for F, H in pairs:
         Fs = np.linalg.solve(S, F @ S) * time_unit_s  # states in prior sigmas, time in units
-        M = np.asarray(H, np.float64) @ S
+        w = np.array([meas_sigma[0]] * 3 + [meas_sigma[1]] * 3)[: H.shape[0]]
+        M = (np.asarray(H, np.float64) / w[:, None]) @ S  # measurements in their noise sigma
         for _ in range(N):
             nrm = np.linalg.norm(M)
             blocks.append(M / nrm if nrm > 0 else M)
@@ -149,11 +155,14 @@ def _scaled_som(pairs, state_sigma, time_unit_s) -> np.ndarray:
     return np.vstack(blocks)
 
 
-def degree_of_observability(pairs, state_sigma, time_unit_s: float = 1.0) -> tuple[np.ndarray,
-                                                                                    np.ndarray]:
+def degree_of_observability(pairs, state_sigma, time_unit_s: float = 1.0,
+                            meas_sigma=None) -> tuple[np.ndarray, np.ndarray]:
     """``(degree (12,), singular values)`` of the scaled stripped observability matrix (module
-    docstring)."""
-    Q = _scaled_som(pairs, np.asarray(state_sigma, np.float64), time_unit_s)
+    docstring); ``meas_sigma``: the (velocity m/s, gyro rad/s) measurement 1-sigma over the time
+    unit (default :data:`DEFAULT_MEASUREMENT_DENSITY` over ``time_unit_s``)."""
+    if meas_sigma is None:
+        meas_sigma = DEFAULT_MEASUREMENT_DENSITY / np.sqrt(time_unit_s)
+    Q = _scaled_som(pairs, np.asarray(state_sigma, np.float64), time_unit_s, meas_sigma)
     _, s, Vt = np.linalg.svd(Q, full_matrices=False)
     # the row space from the well-conditioned Krylov basis (scaled the same way)
     S = np.diag(state_sigma)
@@ -216,6 +225,11 @@ DEFAULT_STATE_SIGMA = np.array([np.deg2rad(1.0)] * 3 + [0.1] * 3
                                + [np.deg2rad(0.1) / 3600.0] * 3 + [1000e-6 * 9.80665] * 3)
 
 
+#: Default measurement noise densities of the SVD's scaling: the filter's default zero-velocity
+#: noise (0.01 m/s at 100 Hz: 1e-3 m/s sqrt(s)) and gyro white noise (ARW 1e-4 deg/sqrt(h)).
+DEFAULT_MEASUREMENT_DENSITY = np.array([1e-3, np.deg2rad(1e-4) / 60.0])
+
+
 def analyse_positions(attitudes, lat_rad: float, height_m: float = 0.0,
                       measurements: str = "velocity", state_sigma=None,
                       time_unit_s: float = 100.0) -> ObservabilityResult:
@@ -243,3 +257,53 @@ def analyse_positions(attitudes, lat_rad: float, height_m: float = 0.0,
         n_positions=len(Cs),
         latitude_deg=float(np.rad2deg(lat_rad)),
     )
+
+
+def _level_attitude(log, seg) -> np.ndarray:
+    """The attitude of a static stretch from its data when its metadata has none: roll and pitch
+    from the mean specific force, the heading from Earth rate where it is usable (else 0: the
+    ranks and degrees depend on it only weakly)."""
+    from kfjax.core.rotation import dcm_from_euler_np
+    from kfjax.noise.static_detect import segment_attitude
+
+    sl = log if seg is None else log.slice_time(seg.start_s, seg.end_s)
+    w, f = sl.rates()
+    w, f = np.asarray(w, np.float64), np.asarray(f, np.float64)
+    roll, pitch, heading, _, _ = segment_attitude(f.mean(0), w.mean(0), log.latitude_rad,
+                                                  w.shape[0], float(np.std(w, axis=0).max()))
+    return dcm_from_euler_np(np.deg2rad(roll), np.deg2rad(pitch), np.deg2rad(heading or 0.0))
+
+
+def log_positions(logs, rotations=None) -> list[np.ndarray]:
+    """The body-to-navigation attitude (3, 3) of each static position of calibration data (one
+    log with static segments, detected when its metadata names fewer than two, or separate static
+    logs linked by ``rotations``), as the calibration uses them; a log with one static stretch
+    gives one position."""
+    from kfjax.core.errors import DataError
+    from kfjax.filter.cal_data import _segment_dcm
+    from kfjax.filter.two_position import _as_list, _positions_from_data, static_positions
+
+    logs = _positions_from_data(_as_list(logs))
+    try:
+        positions = static_positions(logs, rotations)
+    except DataError:
+        if len(logs) != 1:
+            raise
+        statics = [s for s in logs[0].segments if s.kind == "static"]
+        positions = [(logs[0], statics[0] if statics else None, np.eye(3))]
+    lg1, seg1, _ = positions[0]
+    C1 = _segment_dcm(seg1)
+    if C1 is None:
+        C1 = _level_attitude(lg1, seg1)
+    return [C1 @ R for _, _, R in positions]
+
+
+def analyse_logs(logs, rotations=None, measurements: str = "velocity",
+                 state_sigma=None) -> ObservabilityResult:
+    """:func:`analyse_positions` of the static positions of calibration data (see
+    :func:`log_positions`), at the first log's site."""
+    from kfjax.filter.two_position import _as_list
+
+    first = _as_list(logs)[0]
+    Cs = log_positions(logs, rotations)
+    return analyse_positions(Cs, first.latitude_rad, first.height_m, measurements, state_sigma)

@@ -46,9 +46,28 @@ from kfjax.filter.kalman import (
 from kfjax.filter.kf_noise import choose_kalman_noise
 from kfjax.io.data import ImuLog
 
-#: A KF bias component counts as observable when its posterior sigma is below this fraction of
-#: its prior sigma (the data reduced its variance by at least 19 %).
-OBSERVABLE_SIGMA_RATIO = 0.9
+#: A KF bias component is *resolved* by the data when its posterior sigma is at most this fraction
+#: of its prior sigma (the data carry at least three times the prior's information about it);
+#: ``observable_gyro``/``observable_accel`` flag the resolved components, and only those are
+#: applied by ``navigate --biases`` unless told otherwise.
+RESOLVED_SIGMA_RATIO = 0.5
+#: ... *weak* when at most this fraction (the data say something, not enough to apply it), and
+#: *not resolved* above it (e.g. eps_z and nab_z with a turn about z: at their prior).
+WEAK_SIGMA_RATIO = 0.9
+#: What ``observable_*`` means: resolved.
+OBSERVABLE_SIGMA_RATIO = RESOLVED_SIGMA_RATIO
+#: The six bias components, in the order of x.
+COMPONENTS = ("eps_x", "eps_y", "eps_z", "nab_x", "nab_y", "nab_z")
+
+
+def resolution(sigma_over_prior) -> list[str]:
+    """``"resolved"``, ``"weak"`` or ``"not resolved"`` per component from its posterior sigma over
+    its prior sigma (:data:`RESOLVED_SIGMA_RATIO`, :data:`WEAK_SIGMA_RATIO`)."""
+    out = []
+    for r in np.asarray(sigma_over_prior, np.float64):
+        out.append("resolved" if r <= RESOLVED_SIGMA_RATIO else
+                   "weak" if r <= WEAK_SIGMA_RATIO else "not resolved")
+    return out
 
 #: Fewest samples per static position the analytic method accepts.
 MIN_POSITION_SAMPLES = 10
@@ -77,6 +96,7 @@ class BiasEstimate:
     observable_accel: np.ndarray | None = None
     kf_rate_hz: float | None = None
     noise: dict | None = None
+    sigma_over_prior: np.ndarray | None = None
 
     @property
     def x_scaled(self) -> np.ndarray:
@@ -100,6 +120,13 @@ class BiasEstimate:
         if self.observable_gyro is not None:
             d["observable_gyro"] = [bool(v) for v in self.observable_gyro]
             d["observable_accel"] = [bool(v) for v in self.observable_accel]
+        if self.sigma_over_prior is not None:
+            r = np.asarray(self.sigma_over_prior, np.float64)
+            d["sigma_over_prior"] = dict(zip(COMPONENTS, (float(v) for v in r), strict=True))
+            d["resolution"] = dict(zip(COMPONENTS, resolution(r), strict=True))
+            d["resolution_rule"] = (f"resolved: posterior sigma <= {RESOLVED_SIGMA_RATIO} of the "
+                                    f"prior sigma; weak: <= {WEAK_SIGMA_RATIO}; not resolved "
+                                    "above (observable_* = resolved)")
         if self.kf_rate_hz is not None:
             d["kf_rate_hz"] = self.kf_rate_hz
         if self.noise is not None:
@@ -263,6 +290,25 @@ def calibrate_analytic(logs, rotations=None) -> BiasEstimate:
     )
 
 
+#: Static positions whose attitudes differ by less than this (deg) count as one position.
+DISTINCT_POSITION_DEG = 5.0
+
+
+def distinct_positions(logs, rotations=None) -> int:
+    """How many distinct static positions the calibration data hold (attitudes more than
+    :data:`DISTINCT_POSITION_DEG` apart), from :func:`static_positions`."""
+    try:
+        positions = static_positions(_as_list(logs), rotations)
+    except (DataError, ConfigError):
+        return 1
+    kept: list = []
+    for _, _, R in positions:
+        if all(np.degrees(np.arccos(np.clip((np.trace(K.T @ R) - 1.0) / 2.0, -1.0, 1.0)))
+               > DISTINCT_POSITION_DEG for K in kept):
+            kept.append(R)
+    return len(kept)
+
+
 def calibrate_kf(
     logs,
     init: str | None = None,
@@ -333,9 +379,23 @@ def calibrate_kf(
                       where=f"{logs[0].source}: calibration KF")
         if not cons.trusted:
             warnings.warn(KfjaxWarning(cons.message), stacklevel=2)
-        # a component whose posterior sigma stays above 0.9 of its prior is not determined by the
-        # data (e.g. eps_z and nab_z with a turn about z)
-        observable = sig < OBSERVABLE_SIGMA_RATIO * prior_sig
+        # resolved: posterior sigma at most RESOLVED_SIGMA_RATIO of the prior (before any
+        # inflation of the sigma by the consistency check)
+        ratio = sig / prior_sig
+        observable = ratio <= OBSERVABLE_SIGMA_RATIO
+        labels = resolution(ratio)
+        n_pos = distinct_positions(logs, rotations)
+        if n_pos == 1:  # e.g. two static stretches with no turn between them
+            unresolved = [f"{n} ({lab}, sigma {r:.2f} of its prior)"
+                          for n, lab, r in zip(COMPONENTS, labels, ratio, strict=True)
+                          if lab != "resolved"]
+            warnings.warn(KfjaxWarning(
+                f"{logs[0].source}: the calibration data hold one static position (no turn of "
+                f"more than {DISTINCT_POSITION_DEG:g} deg between their static stretches): a "
+                "single position cannot separate the horizontal biases from the attitude; "
+                + (f"not resolved: {', '.join(unresolved)}" if unresolved else
+                   "every component nevertheless reads as resolved, which one position cannot "
+                   "give: check the noise and the segments")), stacklevel=2)
         sig = sig * cons.sigma_scale
         return BiasEstimate(
             method="kf",
@@ -348,6 +408,7 @@ def calibrate_kf(
             consistency=cons,
             observable_gyro=observable[:3],
             observable_accel=observable[3:],
+            sigma_over_prior=ratio,
             kf_rate_hz=rate_used_hz(logs[0].rate_hz, d),
             noise=noise_info,
         )

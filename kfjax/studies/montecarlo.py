@@ -7,7 +7,7 @@ across devices by :func:`kfjax.studies.sweep.batched_map`) with the truth's whit
 (:func:`kfjax.filter.kf_noise.choose_kalman_noise` with ``use_truth=True``) and the truth's initial
 attitude, and compares the calibrated biases with the simulated ones:
 
-- **observable** components: posterior sigma below ``OBSERVABLE_SIGMA_RATIO`` (0.9) of the prior, as
+- **observable** components: posterior sigma at most ``OBSERVABLE_SIGMA_RATIO`` (0.5) of the prior, as
   :func:`kfjax.calibrate_kf` decides (with a turn about z, eps_z stays unobservable);
 - ``within_3sigma``: fraction of the observable (seed, component) pairs with
   ``|estimate - truth| <= 3 sigma`` (a consistent Gaussian filter: 0.9973);
@@ -220,7 +220,7 @@ def summarise(est, truth, P, x, bad, prior) -> dict:
     Pb = Ps_f[:, 6:, 6:]
     sig = np.sqrt(np.abs(np.diagonal(Pb, axis1=1, axis2=2)))
     err = est - truth
-    obs = sig < OBSERVABLE_SIGMA_RATIO * prior
+    obs = sig <= OBSERVABLE_SIGMA_RATIO * prior
     ok = finite[:, None] & obs
     within = float(np.mean((np.abs(err) <= 3.0 * sig)[ok])) if np.any(ok) else float("nan")
     nees = np.full(n_seeds, np.nan)
