@@ -10,7 +10,21 @@ from kfjax.filter.kf_noise import choose_kalman_noise, describe_noise
 from kfjax.filter.kf_noise import kalman_noise_for as kalman_noise_for
 
 
+MEASUREMENTS_HELP = ("the calibration KF's measurements: velocity (the paper's zero-velocity "
+                     "update; default) or velocity+earth-rate (also the static gyro output "
+                     "against the known Earth rate, which resolves the vertical gyro of each "
+                     "static position)")
+
+
+def add_measurements_option(p) -> None:
+    from kfjax.filter.kalman import MEASUREMENTS
+
+    p.add_argument("--measurements", choices=MEASUREMENTS, default="velocity",
+                   help=MEASUREMENTS_HELP)
+
+
 def add_noise_options(p) -> None:
+    add_measurements_option(p)
     p.add_argument("--kf-rate-hz", type=float, default=10.0,
                    help="KF rate (Hz; default 10): the nearest whole decimation of the IMU rate "
                         "is used (64.05 Hz gives 6 samples a step, 10.675 Hz) and reported")

@@ -51,6 +51,7 @@ def run_optimiser(args, t0: float) -> int:
     init = args.init or default_init(logs[0])
     noise, noise_info = noise_from_args(args, logs)
     common = dict(init=init, noise=noise, rotations=rotations, kf_rate_hz=args.kf_rate_hz,
+                  measurements=args.measurements,
                   nav_rate_hz=args.kf_rate_hz, align_window_s=args.align_s,
                   feedback=args.feedback)
     data, cfg = build_loss_data(logs, nav, direct=args.direct, **common)

@@ -96,6 +96,7 @@ def run(args) -> int:
         noise, noise_info = noise_from_args(args, logs)
     if args.method == "kf":
         est = calibrate_kf(logs, init=init, noise=noise, kf_rate_hz=args.kf_rate_hz,
+                           measurements=args.measurements,
                            rotations=rotations, feedback=args.feedback, history=bool(args.plot))
     else:
         est = calibrate_analytic(logs, rotations)
@@ -113,6 +114,7 @@ def run(args) -> int:
         for key, direct in (("loss_m", False), ("nav_rmse_m", True)):
             data, cfg = build_loss_data(logs, nav, init=init, noise=noise, rotations=rotations,
                                         kf_rate_hz=args.kf_rate_hz, nav_rate_hz=args.kf_rate_hz,
+                                        measurements=args.measurements,
                                         align_window_s=args.align_s, direct=direct)
             out[key], _ = evaluate(x, data, cfg, gradient=False)
     out["wall_time_s"] = time.perf_counter() - t0

@@ -28,6 +28,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, default=0, help="simulation seed (default 0)")
     p.add_argument("--quick", action="store_true",
                    help="short data (5 min calibration, 10 min navigation at 100 Hz) for a smoke run")
+    from kfjax._commands._calib_common import add_measurements_option
+
+    add_measurements_option(p)
     p.add_argument("--kf-rate-hz", type=float, default=10.0,
                    help="KF and F navigation rate (Hz, default 10; increments summed)")
     p.add_argument("--opt-steps", type=int, default=None, metavar="N",
@@ -89,7 +92,8 @@ def run(args) -> int:
     noise, noise_info = choose_kalman_noise(cal, kf_rate_hz=args.kf_rate_hz)  # a user's default
     print(f"{stamp()} {describe_noise(noise_info)}")
     analytic = calibrate_analytic([cal])
-    kf = calibrate_kf([cal], init="truth", noise=noise, kf_rate_hz=args.kf_rate_hz)
+    kf = calibrate_kf([cal], init="truth", noise=noise, kf_rate_hz=args.kf_rate_hz,
+                      measurements=args.measurements)
     print(f"{stamp()} calibrated (KF at {args.kf_rate_hz:g} Hz, {kf.wall_time_s:.1f} s)\n")
     print(f"  {'':<22} {'gyro bias (deg/h)':<34} {'accel bias (micro-g)':<28}")
     print(f"  {'truth':<22} {_fmt(x_true[:3], 4):<34} {_fmt(x_true[3:], 1):<28}")
@@ -104,7 +108,8 @@ def run(args) -> int:
 
     # 3. the KF-based loss F and its gradient
     data, cfg = build_loss_data(cal, nav, init="truth", kf_rate_hz=args.kf_rate_hz,
-                                nav_rate_hz=args.kf_rate_hz, noise=noise)
+                                nav_rate_hz=args.kf_rate_hz, noise=noise,
+                                measurements=args.measurements)
     t1 = time.perf_counter()
     F0, grad0 = evaluate(jnp.zeros(6), data, cfg, gradient=True)
     t_grad_first = time.perf_counter() - t1
@@ -201,7 +206,8 @@ def _optimisers(args, x_true, out, stamp) -> dict:
                      ("opt_navigation2", nav2)):
         save_log(out / f"{name}.mcap", lg)
     rate = QUICK_SCALE["kf_rate_hz"]
-    common = dict(init="truth", kf_rate_hz=rate, nav_rate_hz=rate, noise=study_noise(cal, "paper"))
+    common = dict(init="truth", kf_rate_hz=rate, nav_rate_hz=rate, noise=study_noise(cal, "paper"),
+                  measurements=args.measurements)
     data, cfg = build_loss_data(cal, nav, **common)
     cfg_in = dataclasses.replace(cfg, direct=True)  # the in-sample log navigated with given biases
     data_out, cfg_out = build_loss_data(cal, nav2, direct=True, **common)

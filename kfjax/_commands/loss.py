@@ -46,6 +46,7 @@ def run(args) -> int:
     init = args.init or default_init(nav)
     noise, noise_info = noise_from_args(args, cal)
     data, cfg = build_loss_data(cal, nav, init=init, noise=noise, kf_rate_hz=args.kf_rate_hz,
+                                measurements=args.measurements,
                                 nav_rate_hz=args.nav_rate_hz, align_window_s=args.align_s, direct=args.direct)
     val, g = evaluate(jnp.asarray(x, jnp.float64), data, cfg)
     out = {"loss_m": val, "gradient": g.tolist(), "x": x, "init": init,

@@ -101,6 +101,7 @@ def run(args) -> int:
     init = args.init or default_init(nav)
     noise, noise_info = noise_from_args(args, cal)
     data, cfg = build_loss_data(cal, nav, init=init, noise=noise, kf_rate_hz=args.kf_rate_hz,
+                                measurements=args.measurements,
                                 nav_rate_hz=args.nav_rate_hz, align_window_s=args.align_s,
                                 direct=args.direct)
     xs, axes = bias_grid(x0, spans, ns)

@@ -77,6 +77,45 @@ def hold_flags(log, kf_decimation: int, n_kf: int) -> np.ndarray:
     return hold
 
 
+#: A given rotation is contradicted when the gravity direction it predicts for a static position
+#: is this far (deg) from the measured one (an accelerometer bias of 50 milli-g tilts it by 3 deg).
+ROTATION_GRAVITY_TOL_DEG = 15.0
+
+
+def _up_axis(f) -> str:
+    """The body axis nearest the measured 'up' (the specific force), e.g. ``+z``."""
+    i = int(np.argmax(np.abs(f)))
+    return f"{'+' if f[i] > 0 else '-'}{'xyz'[i]}"
+
+
+def _mean_specific_force(log) -> np.ndarray:
+    """The mean specific force (body axes, m/s^2) of a (static) log."""
+    return np.asarray(log.rates()[1], np.float64).mean(axis=0)
+
+
+def check_rotation_against_gravity(f_first, f_k, R, given, first_source, source) -> float:
+    """Raise :class:`ConfigError` when the relative rotation ``R`` (body of the first position to
+    body of this one) contradicts the measured gravity: a static position's mean specific force
+    ``f_k`` (body axes, m/s^2) must equal ``R^T f_first`` up to :data:`ROTATION_GRAVITY_TOL_DEG`.
+    ``given``: the ``(axis, angle_deg)`` rotations that made ``R``, for the message (None: ``R``
+    came from the logs' segment attitudes).  Returns the angle (deg) between the predicted and
+    measured gravity directions."""
+    a = np.asarray(f_first, np.float64) / np.linalg.norm(f_first)
+    b = np.asarray(f_k, np.float64) / np.linalg.norm(f_k)
+    pred = R.T @ a
+    ang = float(np.degrees(np.arccos(np.clip(pred @ b, -1.0, 1.0))))
+    if ang > ROTATION_GRAVITY_TOL_DEG:
+        text = ("given rotation " + " then ".join(f"{ax},{float(deg):g}" for ax, deg in given)
+                if given else "rotation from the logs' segment attitudes")
+        raise ConfigError(
+            f"{source}: the {text} does not match the data: the measured gravity "
+            f"puts {_up_axis(a)} up in {first_source} and {_up_axis(b)} up here, where the "
+            f"rotation predicts {_up_axis(pred)} up ({ang:.0f} deg from what the data show); "
+            "give the rotation that turns the first position into this one (for 'x up, then x "
+            "down': y,180)")
+    return ang
+
+
 def cal_data_from_logs(
     logs,
     kf_decimation: int,
@@ -130,7 +169,9 @@ def cal_data_from_logs(
         if j > 0:
             if rotations is not None:
                 R = _relative_rotation(*rotations[j - 1])
+                given = [rotations[j - 1]]
             else:
+                given = None
                 prev_s = [s for s in logs[j - 1].segments if s.kind == "static"]
                 next_s = [s for s in lg.segments if s.kind == "static"]
                 C1 = _segment_dcm(prev_s[-1] if prev_s else None)
@@ -142,6 +183,9 @@ def cal_data_from_logs(
                         "--rotation y,180 for 'x axis up, then x axis down'"
                     )
                 R = C1.T @ C2
+            check_rotation_against_gravity(_mean_specific_force(logs[j - 1]),
+                                           _mean_specific_force(lg), R, given,
+                                           logs[j - 1].source, lg.source)
             jump[0] = R
             jvar[0] = (jump_sigma_deg * DEG) ** 2
             hold[0] = 0.0

@@ -15,7 +15,18 @@ Error dynamics (paper eqs. 4 and 8, ``G`` of eq. 9)::
     dv'  =  (f^n x) phi + C_bn nab + w_a                  [  (f^n x)   0    0    C_bn  ]
     eps' = w_eps,  nab' = w_nab                           [            0_{6x12}        ]
 
-Measurement: zero velocity, ``z = v^n_est = H x + v``, ``H = [0 I 0 0]`` (eq. 10).
+Measurement: zero velocity, ``z = v^n_est = H x + v``, ``H = [0 I 0 0]`` (eq. 10).  With
+``measurements="velocity+earth-rate"``, in every KF step inside a static segment (``hold``) also
+the step's mean gyro output against the known Earth rate, as the analytic two-position method uses
+it: with the estimated attitude ``C_bn_est = (I - [phi x]) C_bn``,
+
+    z_w = mean(w~) - b_g - C_bn_est^T w_ie^n = eps + C_bn^T [w_ie^n x] phi + v_w,
+    H_w = [C_bn^T (w_ie x), 0, I, 0],  R_w = arw^2 / T_kf I3
+
+(the same gyro white noise drives ``phi``; the correlation is not modelled: it couples through
+``w_ie ~ 7e-5 rad/s`` only).  It makes the vertical gyro of each static position observable, so an
+x-up / x-down pair resolves the x gyro as the analytic method does.  It relies on the site's
+latitude and on the gyro scale factor (a 1000 ppm scale error reads as 0.015 deg/h).
 
 **Where F is built.**  ``linearise="nominal"`` (default) latches ``C_bn`` at the first KF step of
 every static segment and holds it, with ``f^n = -g^n``, for the rest of that segment; during
@@ -92,6 +103,8 @@ from kfjax.nav.strapdown import (
 )
 
 N_STATES = 12
+#: The measurement sets of the filter.
+MEASUREMENTS = ("velocity", "velocity+earth-rate")
 #: Slices of the state vector.
 PHI, DV, EPS, NAB = slice(0, 3), slice(3, 6), slice(6, 9), slice(9, 12)
 
@@ -114,6 +127,9 @@ class KalmanConfig(eqx.Module):
     - ``record_gains``: also return the per-step gains (:class:`KalmanGains`, memory: 36 floats a
       step, 108 with partial feedback).
     - ``checkpoint``, ``unroll``: see :func:`kfjax.core.scan.checkpointed_scan`.
+    - ``measurements``: ``"velocity"`` (the paper's zero-velocity update) or
+      ``"velocity+earth-rate"`` (also the static gyro output against the known Earth rate, in the
+      steps inside a static segment; see the module docstring).
     """
 
     kf_decimation: int = eqx.field(static=True, default=1)
@@ -129,6 +145,8 @@ class KalmanConfig(eqx.Module):
     record_gains: bool = eqx.field(static=True, default=False)
     checkpoint: int | str | None = eqx.field(static=True, default="auto")
     unroll: int = eqx.field(static=True, default=1)
+    measurements: Literal["velocity", "velocity+earth-rate"] = eqx.field(static=True,
+                                                                       default="velocity")
 
     def __check_init__(self):
         if not (isinstance(self.kf_decimation, int) and self.kf_decimation >= 1):
@@ -139,6 +157,9 @@ class KalmanConfig(eqx.Module):
             raise ConfigError(f"unknown discretisation {self.discretisation!r}")
         if self.linearise not in ("nominal", "estimated"):
             raise ConfigError(f"linearise must be 'nominal' or 'estimated', got {self.linearise!r}")
+        if self.measurements not in MEASUREMENTS:
+            raise ConfigError(f"measurements must be one of {', '.join(MEASUREMENTS)}, got "
+                              f"{self.measurements!r}")
 
     def strapdown(self) -> StrapdownConfig:
         return StrapdownConfig(
@@ -281,7 +302,8 @@ class KalmanResult(eqx.Module):
     (``t_s``, ``bias`` (n, 6) SI, ``sigma`` (n, 12), ``vel_enu_m_per_s`` (n, 3), ``nis`` (n,));
     ``nis_sum``: the sum over the updates of the normalised innovation squared ``y^T S^-1 y``
     (3 degrees of freedom each; a consistent filter has a mean near 3) and ``n_updates`` their
-    number (:mod:`kfjax.filter.consistency` turns them into a verdict).
+    number (:mod:`kfjax.filter.consistency` turns them into a verdict); with the Earth-rate
+    measurement, ``earth_rate_nis_sum`` and ``n_earth_rate_updates`` the same of its updates.
     """
 
     gyro_bias_rad_per_s: jax.Array
@@ -297,6 +319,8 @@ class KalmanResult(eqx.Module):
     nis_sum: jax.Array = None
     n_updates: jax.Array = None
     gains: KalmanGains | None = None
+    earth_rate_nis_sum: jax.Array | None = None
+    n_earth_rate_updates: jax.Array | None = None
 
 
 # --------------------------------------------------------------------------------------------
@@ -439,6 +463,25 @@ def _update_velocity_fast(x, P, z, R, gain_mask=None):
     return x, P, y, S, S_inv, K
 
 
+def _update_rows(x, P, y, H, R, use, gain_mask=None):
+    """A Joseph-form update with a 3-row measurement ``H`` (3, 12), innovation ``y`` (3,) (before
+    subtracting ``H x``), noise ``R`` (3, 3); ``use`` 0/1 scales the gain (0: no update, ``P``
+    unchanged).  Returns ``(x, P, nis)`` (``nis`` 0 where not used)."""
+    PHt = _mm(P, H.T)
+    S = _mm(H, PHt) + R
+    S = 0.5 * (S + S.T)
+    S_inv = inv3_sym(S)
+    K = _mm(PHt, S_inv) * use
+    if gain_mask is not None:
+        K = K * gain_mask[:, None]
+    innov = y - _mm(H, x)
+    x = x + _mm(K, innov)
+    A = jnp.eye(N_STATES, dtype=P.dtype) - _mm(K, H)
+    P = _mm(A, _mm(P, A.T)) + _mm(K, _mm(R, K.T))
+    P = 0.5 * (P + P.T)
+    return x, P, use * jnp.sum(innov * _mm(S_inv, innov))
+
+
 # --------------------------------------------------------------------------------------------
 # the filter
 
@@ -563,12 +606,19 @@ def kalman_filter(
         steps = (data.dtheta_rad.reshape(n_kf, 1, 3), data.dv_m_per_s.reshape(n_kf, 1, 3))
         prev0 = (data.dtheta_rad[0] - bg0 * dt, data.dv_m_per_s[0] - ba0 * dt)
     phi_var_mask = jnp.concatenate([jnp.ones(3), jnp.zeros(9)])
+    earth_rate = config.measurements == "velocity+earth-rate"
+    if earth_rate:
+        # the mean raw gyro rate of each KF step (rad/s) and the Earth-rate measurement noise
+        gyro_mean = data.dtheta_rad.reshape(n_kf, d, 3).sum(axis=1) / T
+        R_w = jnp.eye(3) * noise.arw**2 / T
+    else:
+        gyro_mean = jnp.zeros((n_kf, 0), jnp.float64)
 
     record_L = config.record_gains and fb < 1.0
 
     def step(carry, inp):
-        nav, prev, x, P, bias, C_lin, k, bad, nis_sum = carry
-        inc, hold, jump, jvar = inp
+        nav, prev, x, P, bias, C_lin, k, bad, nis_sum, nis_w = carry
+        inc, hold, jump, jvar, w_mean = inp
         if d > 1:
             nav, f_meas, C_start = mechanise_preintegrated_step(nav, bias, inc, jump, T, sd)
             new_prev = prev
@@ -605,6 +655,14 @@ def kalman_filter(
         x = x + jnp.concatenate([_mm(L, x), jnp.zeros(6, x.dtype)])
         x, P, innov, S, S_inv, K = _update_velocity_fast(x, P, nav.vel_enu_m_per_s, R, gain_mask)
         nis = jnp.sum(innov * _mm(S_inv, innov))
+        if earth_rate:
+            # static steps: the gyro output against the known Earth rate (module docstring)
+            z3 = jnp.zeros((3, 3), x.dtype)
+            Hw = jnp.concatenate([_mm(C_lin.T, skew(w_ie)), z3, jnp.eye(3), z3], axis=1)
+            zw = w_mean - bias[:3] - _mm(nav.C_bn.T, w_ie)
+            x, P, nis_k = _update_rows(x, P, zw, Hw, R_w, (hold > 0.5).astype(x.dtype),
+                                       gain_mask)
+            nis_w = nis_w + nis_k
 
         # feedback
         if fb > 0.0:
@@ -613,7 +671,7 @@ def kalman_filter(
             x = x - u
         ok = _finite_all(x, P)
         bad = jnp.where((bad < 0) & ~ok, k, bad)
-        carry = (nav, new_prev, x, P, bias, C_lin, k + 1, bad, nis_sum + nis)
+        carry = (nav, new_prev, x, P, bias, C_lin, k + 1, bad, nis_sum + nis, nis_w)
         if config.store_history:
             out = dict(
                 bias=bias + x[6:],
@@ -630,11 +688,12 @@ def kalman_filter(
         return carry, (out or None)
 
     carry0 = (nav0, prev0, jnp.zeros(N_STATES), P0, bias0, nav0.C_bn,
-              jnp.asarray(0), jnp.asarray(-1), jnp.zeros((), jnp.float64))
-    xs = (steps, data.hold, data.jump, data.jump_phi_var_rad2)
+              jnp.asarray(0), jnp.asarray(-1), jnp.zeros((), jnp.float64),
+              jnp.zeros((), jnp.float64))
+    xs = (steps, data.hold, data.jump, data.jump_phi_var_rad2, gyro_mean)
     carry, hist = checkpointed_scan(step, carry0, xs, chunk=config.checkpoint,
                                     unroll=config.unroll)
-    nav, _, x, P, bias, _, _, bad, nis_sum = carry
+    nav, _, x, P, bias, _, _, bad, nis_sum, nis_w = carry
     # P is exactly symmetric (symmetrised every step; IEEE addition commutes), so P.T is P bit for
     # bit; returning it transposed lets XLA keep the loop's P column-major, the layout its body
     # runs fastest in: the loop step 8.0 -> 3.7 us when P is an output (measured, quick W1, CPU)
@@ -665,6 +724,8 @@ def kalman_filter(
         nis_sum=nis_sum,
         n_updates=jnp.asarray(n_kf),
         gains=gains,
+        earth_rate_nis_sum=nis_w if earth_rate else None,
+        n_earth_rate_updates=jnp.sum(data.hold > 0.5) if earth_rate else None,
     )
 
 

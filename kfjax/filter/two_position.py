@@ -33,6 +33,7 @@ from kfjax.filter.cal_data import (
     _relative_rotation,
     _segment_dcm,
     cal_data_from_logs,
+    check_rotation_against_gravity,
     kf_decimation_for,
     rate_used_hz,
 )
@@ -198,6 +199,7 @@ def static_positions(logs, rotations=None):
                           f"{len(rotations)}")
     R = np.eye(3)
     prev_C = None
+    f_first = None
     for j, lg in enumerate(logs):
         statics = [s for s in lg.segments if s.kind == "static"]
         seg = statics[0] if statics else None
@@ -212,6 +214,13 @@ def static_positions(logs, rotations=None):
                     f"{lg.source}: no nominal relative rotation from {logs[j - 1].source}; give "
                     "it, e.g. --rotation y,180 for 'x axis up, then x axis down'"
                 )
+        if rotations is not None:
+            f_k = _position_means(lg, seg)[1]
+            if j == 0:
+                f_first = f_k
+            else:
+                check_rotation_against_gravity(f_first, f_k, R, rotations[:j], logs[0].source,
+                                               lg.source)
         out.append((lg, seg, R.copy()))
         prev_C = C
     return out
@@ -321,6 +330,7 @@ def calibrate_kf(
     history: bool = False,
     gyro_bias0_deg_per_h=None,
     accel_bias0_ug=None,
+    measurements: str = "velocity",
 ) -> BiasEstimate:
     """Two-position calibration with the 12-state KF (:func:`kfjax.filter.kalman.kalman_filter`).
 
@@ -329,7 +339,8 @@ def calibrate_kf(
     ``noise`` (:class:`KalmanNoise`; default: from the data), ``kf_rate_hz`` (None: the IMU rate), ``rotations`` and
     ``jump_sigma_deg`` (separate logs), ``feedback`` (1 closed loop, 0 open loop), ``linearise``,
     ``history`` (keep per-step estimates in ``extra["history"]``), the initial bias compensation
-    (the prior mean).  ``noise=None`` takes the noise from the data's static stretches at the KF
+    (the prior mean), ``measurements`` (``"velocity"``, the paper's, or ``"velocity+earth-rate"``,
+    :class:`~kfjax.filter.kalman.KalmanConfig`).  ``noise=None`` takes the noise from the data's static stretches at the KF
     rate (:func:`kfjax.filter.kf_noise.choose_kalman_noise`).  Every run is checked for consistency
     (:mod:`kfjax.filter.consistency`): an inconsistent or diverged run warns (:class:`KfjaxWarning`)
     and reports no sigma, or a rescaled one.
@@ -352,7 +363,7 @@ def calibrate_kf(
         d = kf_decimation_for(logs[0].rate_hz, kf_rate_hz)
         data = cal_data_from_logs(logs, d, C0, rotations, jump_sigma_deg)
         cfg = KalmanConfig(kf_decimation=d, feedback=feedback, linearise=linearise,
-                           store_history=history)
+                           store_history=history, measurements=measurements)
         bg0 = None if gyro_bias0_deg_per_h is None else np.asarray(gyro_bias0_deg_per_h) * DEG_PER_H
         ba0 = None if accel_bias0_ug is None else np.asarray(accel_bias0_ug) * UG
         res = kalman_filter_jit(data, noise, cfg, bg0, ba0)

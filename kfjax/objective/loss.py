@@ -202,6 +202,7 @@ def build_loss_data(
     feedback: float = 1.0,
     cal_init: str | None = None,
     checkpoint="auto",
+    measurements: str = "velocity",
 ) -> tuple[LossData, LossConfig]:
     """Arrays and static configuration of F from logs.
 
@@ -213,7 +214,8 @@ def build_loss_data(
     :func:`kfjax.filter.kf_noise.choose_kalman_noise`), ``rotations``/``jump_sigma_deg`` (separate logs),
     ``align_window_s`` (navigation alignment window, s), ``direct``, ``residual_stride``,
     ``feedback``, ``cal_init`` (initial attitude of the calibration pass, default ``init``),
-    ``checkpoint`` (both scans).
+    ``checkpoint`` (both scans), ``measurements`` (the calibration KF's: ``"velocity"``, the
+    paper's, or ``"velocity+earth-rate"``).
     """
     from kfjax.filter.align import default_init, initial_attitude
     from kfjax.io.data import ImuLog
@@ -268,7 +270,8 @@ def build_loss_data(
                     jump=jnp.broadcast_to(jnp.eye(3), (m, 3, 3)), jump_phi_var_rad2=jnp.zeros(m),
                 )
     config = LossConfig(
-        kalman=KalmanConfig(kf_decimation=d_kf, feedback=feedback, checkpoint=checkpoint),
+        kalman=KalmanConfig(kf_decimation=d_kf, feedback=feedback, checkpoint=checkpoint,
+                            measurements=measurements),
         nav=StrapdownConfig(decimation=d_nav, checkpoint=checkpoint),
         init=init,
         direct=direct,

@@ -1,0 +1,72 @@
+"""Results a user can trust: a --rotation the data contradict is refused (the gravity of each
+static position against the rotation), and the Earth-rate measurement resolves what the analytic
+method resolves (x up / x down: the vertical gyro), within its sigma over seeds."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+
+from kfjax.cli import main
+from kfjax.core.errors import ConfigError, KfjaxWarning
+from kfjax.filter.two_position import calibrate_analytic, calibrate_kf
+from kfjax.io.load import save_log
+from kfjax.sim import ImuErrorModel, simulate_static
+
+
+def _err(seed):
+    rng = np.random.default_rng(500 + seed)
+    return ImuErrorModel(gyro_bias_deg_per_h=tuple(rng.normal(size=3) * 0.01),
+                         accel_bias_ug=tuple(rng.normal(size=3) * 50.0),
+                         arw_deg_per_sqrt_h=2e-3, vrw_ug_per_sqrt_hz=10.0)
+
+
+def _pair(seed, rolls=(90.0, -90.0), duration_s=120.0):
+    err = _err(seed)
+    return [simulate_static(errors=err, seed=10 * seed + k, duration_s=duration_s,
+                            roll_deg=rolls[k], heading_deg=20.0) for k in range(2)], err
+
+
+def test_a_rotation_the_gravity_contradicts_is_refused(tmp_path, capsys):
+    """z up then z down (a turn about a horizontal axis): z,180 keeps z up and is refused,
+    naming what was given and what the data show; y,180 and x,180 agree with gravity."""
+    logs, _ = _pair(0, rolls=(0.0, 180.0), duration_s=60.0)
+    with pytest.raises(ConfigError, match=r"z,180 does not match the data.*\+z up.*-z up here"):
+        calibrate_analytic(logs, rotations=[("z", 180.0)])
+    for ok in (("y", 180.0), ("x", 180.0)):
+        calibrate_analytic(logs, rotations=[ok])
+    a, b = tmp_path / "a.mcap", tmp_path / "b.mcap"
+    save_log(a, logs[0])
+    save_log(b, logs[1])
+    assert main(["calibrate", str(a), str(b), "--method", "kf", "--rotation", "z,180"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "z,180 does not match the data" in err[0]
+
+
+def test_earth_rate_resolves_the_vertical_gyro_of_x_up_x_down():
+    """Separate x-up / x-down logs: the velocity-only KF leaves the x gyro (vertical in both) at
+    its prior; with the Earth-rate measurement it is resolved, within 2 sigma of the analytic
+    estimate, and every resolved component is within 3 sigma of the truth (5 seeds)."""
+    dev_analytic, z_truth = [], []
+    for seed in range(5):
+        logs, err = _pair(seed)
+        truth = np.concatenate([err.gyro_bias_deg_per_h, err.accel_bias_ug])
+        analytic = calibrate_analytic(logs, rotations=[("y", 180.0)]).gyro_bias_deg_per_h[0]
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", KfjaxWarning)
+            vel = calibrate_kf(logs, rotations=[("y", 180.0)], kf_rate_hz=10.0).to_dict()
+            est = calibrate_kf(logs, rotations=[("y", 180.0)], kf_rate_hz=10.0,
+                               measurements="velocity+earth-rate")
+        d = est.to_dict()
+        assert vel["resolution"]["eps_x"] == "not resolved"
+        assert d["resolution"]["eps_x"] == "resolved"
+        sig = np.concatenate([est.gyro_bias_sigma_deg_per_h, est.accel_bias_sigma_ug])
+        dev_analytic.append((est.gyro_bias_deg_per_h[0] - analytic) / sig[0])
+        resolved = np.array([d["resolution"][n] == "resolved" for n in d["resolution"]])
+        z_truth.extend(((est.x_scaled - truth) / sig)[resolved].tolist())
+    print("x gyro - analytic (sigma):", np.round(dev_analytic, 2))
+    print("resolved components - truth (sigma): max", np.max(np.abs(z_truth)))
+    assert np.all(np.abs(dev_analytic) <= 2.0)
+    assert np.all(np.abs(z_truth) <= 3.0)
