@@ -138,6 +138,12 @@ def test_cli_calibrate_loss_align(files, capsys):
     assert abs(al["heading_deg"] - 360.0 * round(al["heading_deg"] / 360.0)) < 3 * max(
         al["heading_sigma_deg"], 1e-3)
     capsys.readouterr()
-    assert main(["calibrate", str(d / "nav.mcap"), "--method", "kf"]) == 2
+    assert main(["calibrate", str(d / "nav.mcap"), "--method", "two-position-analytic"]) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("kfjax: ") and "no second position" in err and "\n" not in err
+    # the KF calibrates one position, with one warning line naming what it cannot resolve
+    assert main(["calibrate", str(d / "nav.mcap"), "--method", "kf"]) == 0
+    cap = capsys.readouterr()
+    warn = [ln for ln in cap.err.splitlines() if "one static position" in ln]
+    assert len(warn) == 1 and warn[0].startswith("kfjax: warning: ")
+    assert "eps_x: not resolved" in cap.out

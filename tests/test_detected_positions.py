@@ -83,8 +83,13 @@ def test_kf_on_a_bare_log_agrees_with_the_metadata_one(logs):
     assert np.all(np.abs(got.x_scaled - truth)[obs] < 3 * sig[obs])
 
 
-def test_one_static_log_still_has_no_second_position():
+def test_one_static_log_calibrates_as_one_position():
+    """A static log without segment metadata: the data show one static stretch; the KF
+    calibrates it as one position and warns, naming what one position cannot resolve; the
+    analytic method, which needs two, refuses."""
     one = simulate_static(duration_s=60.0, errors=ImuErrorModel.none())
     bare = dataclasses.replace(one, segments=())
-    with pytest.raises(DataError, match="no second position.*fewer than two static"):
+    with pytest.warns(KfjaxWarning, match="one static position.*not resolved: eps_x"):
         calibrate_kf(bare)
+    with pytest.raises(DataError, match="no second position.*fewer than two static"):
+        calibrate_analytic(bare)

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from kfjax.core.errors import ConfigError, DataError, NumericalError
+from kfjax.core.errors import ConfigError, KfjaxWarning, NumericalError
 from kfjax.core.rotation import dcm_from_euler_np
 from kfjax.core.units import DEG_PER_H, DEG_PER_SQRT_H, UG, UG_PER_SQRT_HZ
 from kfjax.filter.cal_data import cal_data_from_logs, kf_decimation_for
@@ -282,8 +282,11 @@ def test_separate_static_logs_and_feedback_options():
 
 def test_bad_input_errors(psins_base):
     one = simulate_static(duration_s=60.0, errors=ImuErrorModel.none())
-    with pytest.raises(DataError, match="no second position"):
-        calibrate_kf(one)
+    with pytest.warns(KfjaxWarning, match="one static position.*not resolved: eps_x"):
+        res = calibrate_kf(one)  # one position calibrates, saying what it cannot resolve
+    res = res.to_dict()["resolution"]
+    assert res["nab_z"] == "resolved" and res["eps_z"] == "not resolved"
+    assert res["nab_x"] != "resolved" and res["nab_y"] != "resolved"
     bare = dataclasses.replace(one, segments=())
     with pytest.raises(ConfigError, match="no nominal relative rotation"):
         calibrate_kf([one, bare])

@@ -351,8 +351,8 @@ def calibrate_kf(
 
     t0 = time.perf_counter()
     logs = _positions_from_data(_as_list(logs))
-    if len(logs) == 1:
-        static_positions(logs)  # "no second position" check
+    # one position (one static stretch) calibrates too: what it cannot resolve stays at its prior,
+    # and the warning after the run names it
     noise_info = {"source": "given",
                   "arw_deg_per_sqrt_h": float(noise.arw) / DEG_PER_SQRT_H,
                   "vrw_ug_per_sqrt_hz": float(noise.vrw) / UG_PER_SQRT_HZ} if noise else {}
@@ -401,8 +401,8 @@ def calibrate_kf(
                           for n, lab, r in zip(COMPONENTS, labels, ratio, strict=True)
                           if lab != "resolved"]
             warnings.warn(KfjaxWarning(
-                f"{logs[0].source}: the calibration data hold one static position (no turn of "
-                f"more than {DISTINCT_POSITION_DEG:g} deg between their static stretches): a "
+                f"{logs[0].source}: the calibration data hold one static position (one static "
+                f"stretch, or no turn of more than {DISTINCT_POSITION_DEG:g} deg between them): a "
                 "single position cannot separate the horizontal biases from the attitude; "
                 + (f"not resolved: {', '.join(unresolved)}" if unresolved else
                    "every component nevertheless reads as resolved, which one position cannot "
