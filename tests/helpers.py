@@ -10,7 +10,7 @@ from kfjax.core.rotation import dcm_from_euler
 
 
 def static_increments(roll_deg, pitch_deg, heading_deg, lat_deg, height_m, dt_s, n):
-    """Exact increments of a perfect static IMU (PIPELINE.md 3: C_bn^T w_ie^n and C_bn^T [0,0,g]).
+    """Exact increments of a perfect static IMU (C_bn^T w_ie^n and C_bn^T [0,0,g]).
 
     Returns ``(C_bn, dtheta (n,3), dv (n,3))`` as float64 JAX arrays.
     """

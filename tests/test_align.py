@@ -146,4 +146,6 @@ def test_cli_calibrate_loss_align(files, capsys):
     cap = capsys.readouterr()
     warn = [ln for ln in cap.err.splitlines() if "one static position" in ln]
     assert len(warn) == 1 and warn[0].startswith("kfjax: warning: ")
-    assert "eps_x: not resolved" in cap.out
+    lines = [ln.strip() for ln in cap.out.splitlines() if ln.strip().startswith(("eps_", "nab_"))]
+    assert len(lines) == 6 and any(": not resolved" in ln for ln in lines)
+    assert next(ln for ln in lines if ln.startswith("nab_z")).startswith("nab_z: resolved")

@@ -96,7 +96,7 @@ def test_psins_consistency_20_seeds(psins_base):
     Hz with the simulator's ARW/VRW.
 
     The simulated base is truly at rest, so the zero-velocity "measurement" has no noise of its own:
-    with PSINS' R (0.01 m/s at 100 Hz) the filter is conservative (sigmas as PIPELINE.md 2.3
+    with PSINS' R (0.01 m/s at 100 Hz) the filter is conservative (sigmas as measured on the PSINS scenario
     measured, NEES below its dof); with a model-matched small R (1e-3 m/s at 100 Hz) the NEES is
     consistent with chi-square.  Either way >= 99% of observable components fall within 3 sigma."""
     truth, DTH, DV = _noisy_batch(psins_base, N_SEEDS, 0.01, 100.0, 1e-4, 1.0)
@@ -111,7 +111,7 @@ def test_psins_consistency_20_seeds(psins_base):
     assert within.mean() >= 0.99, within.mean()
     assert nees.sum() <= hi, nees.mean()
     s = _scaled_sigma(sig).mean(0)
-    # PIPELINE 2.3: eps_x,y ~0.0012 deg/h, nab_x 0.22, nab_y 0.58, nab_z 0.09 micro-g, eps_z ~prior
+    # measured on the PSINS scenario: eps_x,y ~0.0012 deg/h, nab_x 0.22, nab_y 0.58, nab_z 0.09 micro-g, eps_z ~prior
     np.testing.assert_allclose(s[[0, 1]], 0.0012, rtol=0.15)
     np.testing.assert_allclose(s[[3, 4, 5]], [0.22, 0.58, 0.09], rtol=0.15)
     assert s[2] > 0.9 * 0.1
@@ -181,7 +181,7 @@ def test_observability_one_vs_two_positions(psins_base):
 
 def test_estimated_linearisation_gives_false_information():
     """Building F at the (noisy) estimated attitude on ONE position lets noise pose as attitude
-    change and 'observes' nab_E; the nominal linearisation keeps it at the prior (PIPELINE 2.3)."""
+    change and 'observes' nab_E; the nominal linearisation keeps it at the prior."""
     one = simulate_static(duration_s=300.0, errors=ImuErrorModel(arw_deg_per_sqrt_h=1e-3,
                                                                  vrw_ug_per_sqrt_hz=10.0))
     r_nom, _ = _normalised_posterior(one, "nominal")

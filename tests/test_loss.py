@@ -40,7 +40,7 @@ def noise_free():
 
 
 def test_noise_free_true_biases_below_1m(noise_free):
-    """PIPELINE 2.4: noise off and biases only: F(true) < 1 m, F(0) tens of metres (the KF calibrates
+    """Noise off and biases only: F(true) < 1 m, F(0) tens of metres (the KF calibrates
     the observable biases; eps_z stays unobservable), direct F(true) ~ 0, direct F(0) hundreds."""
     _, _, data, cfg, data_d, cfg_d = noise_free
     F0 = float(loss_jit(jnp.zeros(6), data, cfg))

@@ -32,7 +32,7 @@ def test_fit_sets_the_kf_process_noise(fit_json):
     vrw = np.sqrt(np.mean(np.square(fit["vrw_ug_per_sqrt_hz"])))
     assert float(noise.arw) == pytest.approx(arw * DEG_PER_SQRT_H, rel=1e-12)
     assert float(noise.vrw) == pytest.approx(vrw * UG_PER_SQRT_HZ, rel=1e-12)
-    # and the fit recovered what was simulated (10%: PIPELINE.md 3 / issue 4)
+    # and the fit recovered what was simulated (to 10%)
     assert arw == pytest.approx(0.003, rel=0.1)
     assert vrw == pytest.approx(20.0, rel=0.1)
 

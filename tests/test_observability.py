@@ -101,8 +101,13 @@ def test_cli_scenario_json_and_separate_logs(tmp_path, capsys):
     assert main(["observability", str(static), "--json", str(out)]) == 0
     res = json.loads(out.read_text())
     assert res["rank"] == 9 and res["rank_per_position"] == [9]
-    # two separate static logs, x up then x down, linked by --rotation y,180
-    assert main(["observability", str(static), str(static), "--rotation", "y,180",
+    # two separate static logs, z up then z down, linked by --rotation y,180 (and z,180, which
+    # the gravity of the second log contradicts, refused)
+    flipped = tmp_path / "flipped.mcap"
+    assert main(["simulate", "static", "--out", str(flipped), "--set", "duration_s=60",
+                 "--set", "roll_deg=180", "--set", "errors=none"]) == 0
+    assert main(["observability", str(static), str(flipped), "--rotation", "z,180"]) == 2
+    assert main(["observability", str(static), str(flipped), "--rotation", "y,180",
                  "--json", str(out)]) == 0
     res = json.loads(out.read_text())
     assert res["rank"] == 12 and res["rank_per_position"] == [9, 9]

@@ -201,7 +201,7 @@ def test_non_finite_loss_stops_with_best_iterate(method):
 
 
 def test_non_finite_gauss_newton_through_the_kf_stops_cleanly(noisy):
-    """An undamped Gauss-Newton step through the KF diverges (PIPELINE.md 2.4): the solver stops
+    """An undamped Gauss-Newton step through the KF diverges: the solver stops
     and returns its best finite iterate."""
     data, cfg, _ = noisy
     res = minimise_loss(data, cfg, "gauss-newton", max_steps=20)

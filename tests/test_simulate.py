@@ -1,7 +1,7 @@
 """IMU simulator: exact error-free physics, turntable kinematics, noise statistics, CLI.
 
-External facts used: WGS-84 Earth rate 7.2921151467e-5 rad/s and normal gravity (PIPELINE.md 3,
-pyins' Somigliana gravity), the rotation composition of strapdown increments, the Allan deviation
+External facts used: WGS-84 Earth rate 7.2921151467e-5 rad/s and normal gravity
+(pyins' Somigliana gravity), the rotation composition of strapdown increments, the Allan deviation
 of each noise type (IEEE 952; allantools as the reference estimator), Student-t kurtosis.
 """
 

@@ -1,4 +1,4 @@
-"""Strapdown navigation against external facts (PIPELINE.md 3) and against pyins."""
+"""Strapdown navigation against external facts (WGS-84, the Schuler period) and against pyins."""
 
 from __future__ import annotations
 
@@ -71,7 +71,7 @@ def test_schuler_oscillation_north_accel_bias():
     k = np.argmax(mag)
     assert mag[k] == pytest.approx(2 * r_m * nab / g, rel=5e-3)
     assert t[k] == pytest.approx(np.pi / w_s, rel=5e-3)
-    assert 1265 < mag[k] < 1275  # PIPELINE.md 3: 1270.7 m measured at 34 N
+    assert 1265 < mag[k] < 1275  # 1270.7 m measured at 34 N
 
 
 def test_east_gyro_bias_short_term_growth():

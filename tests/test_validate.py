@@ -1,4 +1,4 @@
-"""validate_log: every bad-input case of PIPELINE.md section 5 gives a one-line, specific error."""
+"""validate_log: every bad-input case gives a one-line, specific error."""
 
 from __future__ import annotations
 

@@ -145,8 +145,8 @@ def run(args) -> int:
     for label, r in results.items():
         print(f"  {label:<24} {r['horizontal_rmse_m']:10.1f} {r['horizontal_max_m']:10.1f}")
     print("\n  With the paper's angle random walk (0.002 deg/sqrt(h)) the noise alone drifts hundreds "
-          "of metres in an hour,\n  so the true biases need not beat x = 0 on one log (PIPELINE.md "
-          "2.4): judge a calibration on the truth.")
+          "of metres in an hour,\n  so the true biases need not beat x = 0 on one log: judge a "
+          "calibration on the truth.")
 
     # 5. calibration by minimising F, judged in sample and on a second navigation log
     opt = _optimisers(args, x_true, out, stamp)

@@ -6,7 +6,7 @@ one per kernel of the loop body, so a filter or navigation step costs its kernel
 arithmetic.  XLA's CPU backend has a pass that compiles a small ``while`` loop as one kernel instead
 (``xla_cpu_small_while_loop_byte_threshold``: loops whose state is below that many bytes are
 hoisted).  Raising the threshold hoists every loop of kfjax: F on the quick workload runs about 3x
-faster, the navigation step about 5x, with the same values to rounding (tested to 1e-12 relative in
+faster, the navigation step about 5x, with the same values to rounding (tested to 1e-11 relative in
 ``tests/test_whole_loop.py``; ``benchmarks/run.py`` measures both settings side by side).
 
 Limits.  XLA reads the option once, when its CPU backend starts (the first computation of the

@@ -38,6 +38,7 @@ from kfjax.filter.kalman import (
     KalmanConfig,
     KalmanNoise,
     check_finite,
+    kalman_filter,
     kalman_filter_jit,
 )
 
@@ -235,3 +236,70 @@ def initial_attitude(log, init: str | None, window_s=None, noise=None,
     if init == "fine":
         return fine_align_log(log, None, window_s, noise=noise, kf_rate_hz=kf_rate_hz).C_bn
     raise ConfigError(f"init must be truth, coarse or fine, got {init!r}")
+
+
+# --------------------------------------------------------------------------------------------
+# the alignment of a navigation: one function for navigate, F, calibrate --nav and the studies
+
+#: Prior attitude 1-sigma (deg: level, level, heading) of a navigation's fine alignment, about the
+#: coarse attitude it starts from.
+NAV_FINE_PHI0_SIGMA_DEG = (0.5, 0.5, 1.0)
+
+
+def alignment_samples(log, window_s: float, kf_decimation: int) -> int:
+    """IMU samples of a navigation's alignment window: ``window_s`` (capped by the log's first
+    static segment) at the log's rate, a whole number of fine-alignment KF steps.  Navigation
+    starts at the next sample."""
+    window = float(window_s)
+    statics = log.static_segments()
+    if statics:
+        window = min(window, statics[0].end_s - (float(log.t_s[0]) - log.dt_s))
+    d = int(kf_decimation)
+    return int(round(window * log.rate_hz)) // d * d
+
+
+def navigation_align_noise(nav_log, kf_rate_hz=None) -> KalmanNoise:
+    """The noise of a navigation's fine alignment, the same for `kfjax navigate` and F: the
+    filter's defaults (:meth:`KalmanNoise.from_human`, a navigation-grade IMU).  Not the noise
+    from the log's data: on a real log vehicle sway and dither read as white noise (the PSINS
+    laser-gyro log: 0.5 deg/sqrt(h) from the data, a fine alignment that navigates to 39 km in
+    25 min against 2.6 km with the defaults)."""
+    return KalmanNoise.from_human()
+
+
+def window_attitude(init: str, dtheta_rad, dv_m_per_s, dt_s, lat_rad, lon_rad, height_m,
+                    n_align: int, fine_config: KalmanConfig, noise: KalmanNoise, bg, ba,
+                    bias_sigma=None):
+    """The attitude ``C_bn`` at the end of a navigation's alignment window (traceable; used by
+    :func:`kfjax.filter.navigation.navigate_log` and by F alike, so both start from the same
+    attitude for the same log, init and window).
+
+    The window is the first ``n_align`` samples of the increments (N, 3), compensated by the biases
+    ``bg`` (rad/s) and ``ba`` (m/s^2).  ``"coarse"``: TRIAD of the window's mean specific force and
+    rate.  ``"fine"``: the KF over the window with the biases held (:data:`NAV_FINE_PHI0_SIGMA_DEG`
+    about the coarse attitude as the attitude prior), ``noise`` its noise, and ``bias_sigma`` (6,)
+    (SI: gyro rad/s, accelerometer m/s^2), when given, the 1-sigma the held biases keep (the
+    calibration's posterior: the data were compensated by them), else ``noise``'s bias prior.
+    """
+    n = int(n_align)
+    w = jnp.sum(dtheta_rad[:n], 0) / (n * dt_s) - bg
+    f = jnp.sum(dv_m_per_s[:n], 0) / (n * dt_s) - ba
+    C = coarse_align(f, w, lat_rad, height_m)
+    if init == "coarse":
+        return C
+    d = fine_config.kf_decimation
+    m = n // d
+    hold = jnp.ones(m).at[0].set(0.0)
+    cal = CalData(dtheta_rad=dtheta_rad[:n], dv_m_per_s=dv_m_per_s[:n], dt_s=dt_s,
+                  lat_rad=lat_rad, lon_rad=lon_rad, height_m=height_m, C_bn0=C, hold=hold,
+                  jump=jnp.broadcast_to(jnp.eye(3), (m, 3, 3)), jump_phi_var_rad2=jnp.zeros(m))
+    noise = eqx.tree_at(lambda k: k.phi0_sigma_rad, noise,
+                        jnp.asarray(NAV_FINE_PHI0_SIGMA_DEG) * DEG)
+    if bias_sigma is not None:
+        s = jnp.asarray(bias_sigma)
+        noise = eqx.tree_at(lambda k: (k.gyro_bias0_sigma_rad_per_s, k.accel_bias0_sigma_m_per_s2),
+                            noise, (s[:3], s[3:]))
+    return kalman_filter(cal, noise, fine_config, bg, ba).C_bn
+
+
+window_attitude_jit = eqx.filter_jit(window_attitude)

@@ -33,6 +33,21 @@ class BiasCompensation:
     #: components of the result file not applied (set to 0), with the reason, e.g.
     #: ``("nab_z: not separable",)``
     withheld: tuple[str, ...] = ()
+    #: the 1-sigma of each applied component (deg/h x3, micro-g x3) from the result file, None
+    #: where unknown (a withheld component, a result without sigma): a fine alignment of the
+    #: compensated data holds the biases at these
+    sigma: tuple | None = None
+
+    def sigma_si(self, default_sigma_si):
+        """The biases' 1-sigma (6,) SI: :attr:`sigma` where known, ``default_sigma_si`` (6,)
+        elsewhere."""
+        out = np.asarray(default_sigma_si, np.float64).copy()
+        if self.sigma is not None:
+            scale = np.array([DEG_PER_H] * 3 + [UG] * 3)
+            for i, v in enumerate(self.sigma):
+                if v is not None:
+                    out[i] = float(v) * scale[i]
+        return out
 
     def si(self):
         """``(gyro rad/s, accel m/s^2)`` as float64 arrays."""
@@ -66,8 +81,12 @@ class BiasCompensation:
                     "'kfjax calibrate --json')"
                 )
             vals[key] = tuple(float(a) for a in v)
-        if apply_all or not isinstance(data, dict):
+        if not isinstance(data, dict):
             return cls(**vals)
+        if apply_all:
+            data = {k: v for k, v in data.items()
+                    if k not in ("separable_gyro", "separable_accel", "observable_gyro",
+                                 "observable_accel", "consistency")}
         names = ("eps_x", "eps_y", "eps_z", "nab_x", "nab_y", "nab_z")
         keep = np.ones(6, bool)
         why = [""] * 6
@@ -90,7 +109,15 @@ class BiasCompensation:
         x = np.concatenate([vals["gyro_bias_deg_per_h"], vals["accel_bias_ug"]])
         x = np.where(keep, x, 0.0)
         withheld = tuple(f"{names[i]}: {why[i]}" for i in range(6) if not keep[i])
-        return cls(tuple(float(v) for v in x[:3]), tuple(float(v) for v in x[3:]), withheld)
+        sig = []
+        for key in ("gyro_bias_sigma_deg_per_h", "accel_bias_sigma_ug"):
+            v = data.get(key)
+            v = v if isinstance(v, list) and len(v) == 3 else [None] * 3
+            sig += [float(a) if isinstance(a, (int, float)) and math.isfinite(a) and a > 0
+                    else None for a in v]
+        sig = [s if keep[i] else None for i, s in enumerate(sig)]
+        return cls(tuple(float(v) for v in x[:3]), tuple(float(v) for v in x[3:]), withheld,
+                   tuple(sig) if any(s is not None for s in sig) else None)
 
 
 def initial_C_bn(log: ImuLog, init: str, *, window_s: float | None = None):
@@ -134,6 +161,7 @@ def navigate_log(
     biases: BiasCompensation | None = None,
     config: StrapdownConfig = StrapdownConfig(),
     align_window_s: float = DEFAULT_ALIGN_WINDOW_S,
+    kf_rate_hz: float | None = 10.0,
 ) -> tuple[NavHistory, NavigationSummary]:
     """Pure-inertial navigation over a static ``log`` from rest at its site.
 
@@ -144,6 +172,10 @@ def navigate_log(
     vehicle the attitude settles by milliradians over half an hour, so an attitude averaged over a
     long window is not the attitude at the start (measured on the PSINS laser-gyro log: fine
     alignment over the first 300 s gives 2.4 km after 25 min, the whole-log window tens of km).
+    The alignment is F's (:func:`kfjax.filter.align.window_attitude`: the window's samples
+    compensated by ``biases``, the fine KF at ``kf_rate_hz`` with the filter's default noise and the
+    biases held at their 1-sigma from the result file, ``biases.sigma``, else the default prior),
+    so `kfjax navigate` and F start from the same attitude for the same log, init and window.
 
     Returns the per-update history (times from the navigation start) and its error summary
     (horizontal position error against the start, velocity error against zero), whose
@@ -159,14 +191,8 @@ def navigate_log(
     elif init == "truth":
         C0 = initial_C_bn(log, init)
     else:
-        window = float(align_window_s)
-        statics = log.static_segments()
-        if statics:
-            window = min(window, statics[0].end_s - (float(log.t_s[0]) - log.dt_s))
-        # align on the data as they will be navigated: compensated by the biases given
-        C0 = initial_C_bn(_compensated(log, biases), init, window_s=window)
-        start_s = window
-        k = int(np.count_nonzero(log.t_s <= float(log.t_s[0]) - log.dt_s + window))
+        C0, k = _window_alignment(log, init, biases, align_window_s, kf_rate_hz)
+        start_s = k * log.dt_s
     dth, dv = log.increments()
     prev = None if k == 0 else (jnp.asarray(dth[k - 1]), jnp.asarray(dv[k - 1]))
     dth, dv = dth[k:], dv[k:]
@@ -180,17 +206,42 @@ def navigate_log(
     return hist, summarise(hist, log.dt_s * config.decimation, start_s)
 
 
-def _compensated(log: ImuLog, biases: BiasCompensation | None) -> ImuLog:
-    """``log`` with the bias compensation subtracted from its samples (rates, or increments
-    over one sample interval)."""
-    if biases is None:
-        return log
-    bg, ba = biases.si()
-    if not (np.any(bg) or np.any(ba)):
-        return log
-    f = log.dt_s if log.kind == "increment" else 1.0
-    return dataclasses.replace(log, gyro=np.asarray(log.gyro) - bg * f,
-                               accel=np.asarray(log.accel) - ba * f)
+def _window_alignment(log, init, biases, align_window_s, kf_rate_hz):
+    """``(C_bn, k)``: the attitude at the end of the alignment window and the number of samples
+    it holds (navigation starts at sample ``k``), exactly as F computes them."""
+    from kfjax.core.errors import DataError
+    from kfjax.filter.align import (
+        alignment_samples,
+        navigation_align_noise,
+        window_attitude_jit,
+    )
+    from kfjax.filter.cal_data import kf_decimation_for
+
+    if init not in INIT_CHOICES:
+        raise ConfigError(f"unknown initialisation {init!r}; choose one of {', '.join(INIT_CHOICES)}")
+    d_fine = kf_decimation_for(log.rate_hz, kf_rate_hz)
+    k = alignment_samples(log, align_window_s, d_fine)
+    if k < 10 * d_fine:
+        raise DataError(f"{log.source}: too short to align: the {float(align_window_s):g} s "
+                        f"alignment window holds {k} samples (need >= {10 * d_fine})")
+    dth, dv = log.increments()
+    bg, ba = (biases or BiasCompensation()).si()
+    noise = navigation_align_noise(log, kf_rate_hz)
+    sig = None
+    if init == "fine":
+        prior = np.concatenate([np.asarray(noise.gyro_bias0_sigma_rad_per_s),
+                                np.asarray(noise.accel_bias0_sigma_m_per_s2)])
+        sig = jnp.asarray((biases or BiasCompensation()).sigma_si(prior))
+    from kfjax.filter.kalman import KalmanConfig
+
+    C = window_attitude_jit(init, jnp.asarray(dth[:k]), jnp.asarray(dv[:k]),
+                            jnp.asarray(log.dt_s, jnp.float64),
+                            jnp.asarray(log.latitude_rad, jnp.float64),
+                            jnp.asarray(log.longitude_rad, jnp.float64),
+                            jnp.asarray(log.height_m, jnp.float64), k,
+                            KalmanConfig(kf_decimation=d_fine, estimate_biases=False),
+                            noise, jnp.asarray(bg), jnp.asarray(ba), sig)
+    return C, k
 
 
 def summarise(hist: NavHistory, nav_dt_s: float, nav_start_s: float = 0.0) -> NavigationSummary:

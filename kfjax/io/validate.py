@@ -1,7 +1,7 @@
 """The one validation every loaded or imported log goes through: :func:`validate_log`.
 
 Every error is one line naming the source file, the channel (gyro/accel/time/metadata), the sample
-index and time where it applies, what is wrong and the fix (PIPELINE.md section 5).  Metadata
+index and time where it applies, what is wrong and the fix.  Metadata
 problems raise :class:`FormatError`; problems in the samples raise :class:`DataError`.  All checks
 are O(N) NumPy (about 0.1 s for 10^6 samples).
 
@@ -294,7 +294,7 @@ def _check_saturation(log: ImuLog, omega: np.ndarray, f: np.ndarray) -> None:
 
 
 def validate_log(log: ImuLog) -> ImuLog:
-    """Check ``log`` for the bad-input cases of PIPELINE.md section 5; return it (float64).
+    """Check ``log`` for the bad-input cases of the module docstring; return it (float64).
 
     Raises :class:`FormatError` (metadata, shapes) or :class:`DataError` (samples) with a
     one-line message naming the source, channel, sample index and time, the problem and the fix.

@@ -1,6 +1,6 @@
 """Strapdown inertial navigation in ``jax.lax.scan`` (ENU navigation frame, RFU body frame).
 
-The mechanisation (PIPELINE.md 2.1; Savage, *Strapdown Analytics*, ch. 7):
+The mechanisation (Savage, *Strapdown Analytics*, ch. 7):
 
 * **Increments**: one sample at a time with the two-sample (current + previous sample) coning and
   sculling terms, ``phi = dtheta + dtheta_prev x dtheta / 12`` and

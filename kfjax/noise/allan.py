@@ -573,7 +573,7 @@ class ImuAllan:
 def check_uniform_time(log: ImuLog) -> None:
     """Raise :class:`DataError` if the log's time stamps are not uniform at its nominal rate.
 
-    Gaps over 1.5 sample periods, duplicate or backward stamps (PIPELINE.md 5) break the Allan
+    Gaps over 1.5 sample periods, duplicate or backward stamps (what validation refuses) break the Allan
     analysis, which assumes uniform sampling.
     """
     t = np.asarray(log.t_s, dtype=np.float64)

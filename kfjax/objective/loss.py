@@ -1,4 +1,4 @@
-"""The KF-based numerical function F of the paper (Section 3.4, Algorithm 2; PIPELINE.md 2.4).
+"""The KF-based numerical function F of the paper (Section 3.4, Algorithm 2).
 
 ``F(theta; D_cal, D_nav, config)`` -> horizontal position RMSE (m):
 
@@ -33,8 +33,8 @@ import numpy as np
 
 from kfjax.core.errors import ConfigError, NumericalError
 from kfjax.core.scan import jit_scan_program
-from kfjax.core.units import DEG, DEG_PER_H, UG
-from kfjax.filter.align import coarse_align
+from kfjax.core.units import DEG_PER_H, UG
+from kfjax.filter.align import alignment_samples, navigation_align_noise, window_attitude
 from kfjax.filter.cal_data import cal_data_from_logs, kf_decimation_for
 from kfjax.filter.kalman import (
     CalData,
@@ -78,13 +78,14 @@ class NavData(eqx.Module):
 
 class LossData(eqx.Module):
     """Everything F reads: ``cal`` (:class:`CalData`), ``nav`` (:class:`NavData`), ``noise``
-    (:class:`KalmanNoise`), ``nav_align`` (:class:`CalData` of the navigation alignment window, for
-    ``init="fine"``; else None)."""
+    (:class:`KalmanNoise` of the calibration pass), ``align_noise`` (the noise of the navigation's fine alignment,
+    the one `kfjax navigate` uses, :func:`kfjax.filter.align.navigation_align_noise`; None:
+    ``noise``)."""
 
     cal: CalData
     nav: NavData
     noise: KalmanNoise
-    nav_align: CalData | None = None
+    align_noise: KalmanNoise | None = None
 
 
 class LossConfig(eqx.Module):
@@ -125,38 +126,39 @@ def _apply_log_noise(noise: KalmanNoise, log_noise) -> KalmanNoise:
     return noise
 
 
-def calibrated_biases(theta, data: LossData, config: LossConfig):
-    """``b(theta)``: the biases (SI, (3,), (3,)) after the calibration pass (or ``x`` if direct)."""
+def calibrated_biases(theta, data: LossData, config: LossConfig, with_sigma: bool = False):
+    """``b(theta)``: the biases (SI, (3,), (3,)) after the calibration pass (or ``x`` if direct).
+    ``with_sigma``: also their posterior 1-sigma (6,) SI (None if direct)."""
     x, log_noise = _split_theta(theta)
     b0 = x * X_SCALE_SI
     if config.direct:
-        return b0[:3], b0[3:]
+        return (b0[:3], b0[3:], None) if with_sigma else (b0[:3], b0[3:])
     noise = _apply_log_noise(data.noise, log_noise)
     res = kalman_filter(data.cal, noise, config.kalman, b0[:3], b0[3:])
+    if with_sigma:
+        sig = jnp.concatenate([res.gyro_bias_sigma_rad_per_s, res.accel_bias_sigma_m_per_s2])
+        return res.gyro_bias_rad_per_s, res.accel_bias_m_per_s2, sig
     return res.gyro_bias_rad_per_s, res.accel_bias_m_per_s2
 
 
-def _nav_attitude(bg, ba, data: LossData, config: LossConfig):
+def _nav_attitude(bg, ba, data: LossData, config: LossConfig, bias_sigma=None):
+    """The navigation pass's initial attitude: :func:`kfjax.filter.align.window_attitude` (the
+    one `kfjax navigate` uses), its fine alignment holding the biases at ``bias_sigma`` (the
+    calibration's posterior) and with the alignment noise `kfjax navigate` uses
+    (``data.align_noise``, :func:`kfjax.filter.align.navigation_align_noise`)."""
     nav = data.nav
     if config.init == "truth":
         return nav.C_bn0
-    n = config.align_samples
-    dt = nav.dt_s
-    w = jnp.sum(nav.dtheta_rad[:n], 0) / (n * dt) - bg
-    f = jnp.sum(nav.dv_m_per_s[:n], 0) / (n * dt) - ba
-    C = coarse_align(f, w, nav.lat_rad, nav.height_m)
-    if config.init == "coarse":
-        return C
-    cal = eqx.tree_at(lambda c: c.C_bn0, data.nav_align, C)
-    noise = eqx.tree_at(lambda m: m.phi0_sigma_rad, data.noise, jnp.array([0.5, 0.5, 1.0]) * DEG)
-    res = kalman_filter(cal, noise, config.fine_kalman, bg, ba)
-    return res.C_bn
+    noise = data.noise if data.align_noise is None else data.align_noise
+    return window_attitude(config.init, nav.dtheta_rad, nav.dv_m_per_s, nav.dt_s, nav.lat_rad,
+                           nav.lon_rad, nav.height_m, config.align_samples, config.fine_kalman,
+                           noise, bg, ba, bias_sigma)
 
 
 def residuals(theta, data: LossData, config: LossConfig) -> jax.Array:
     """Horizontal position errors ``r_k = [east, north]`` (m), shape (n_kept, 2)."""
-    bg, ba = calibrated_biases(theta, data, config)
-    C0 = _nav_attitude(bg, ba, data, config)
+    bg, ba, sig = calibrated_biases(theta, data, config, with_sigma=True)
+    C0 = _nav_attitude(bg, ba, data, config, sig)
     nav = data.nav
     initial = static_state(C0, nav.lat_rad, nav.lon_rad, nav.height_m)
     # coarse/fine: navigate from the end of the alignment window, as `kfjax navigate` does (a real
@@ -247,10 +249,10 @@ def build_loss_data(
             C_bn0=jnp.asarray(C_nav, jnp.float64),
         )
         align_samples = 0
-        nav_align = None
+        align_noise = None
         d_fine = kf_decimation_for(nav_log.rate_hz, kf_rate_hz)
         if init != "truth":
-            align_samples = int(round(align_window_s * nav_log.rate_hz)) // d_fine * d_fine
+            align_samples = alignment_samples(nav_log, align_window_s, d_fine)
             if align_samples < 10 * d_fine or align_samples > n - 10 * d_nav:
                 from kfjax.core.errors import DataError
 
@@ -260,15 +262,7 @@ def build_loss_data(
                     f"{10 * d_fine}, and >= {10 * d_nav} samples left to navigate after it)"
                 )
             if init == "fine":
-                m = align_samples // d_fine
-                hold = np.ones(m)
-                hold[0] = 0.0
-                nav_align = CalData(
-                    dtheta_rad=nav.dtheta_rad[:align_samples], dv_m_per_s=nav.dv_m_per_s[:align_samples],
-                    dt_s=nav.dt_s, lat_rad=nav.lat_rad, lon_rad=nav.lon_rad, height_m=nav.height_m,
-                    C_bn0=jnp.eye(3), hold=jnp.asarray(hold),
-                    jump=jnp.broadcast_to(jnp.eye(3), (m, 3, 3)), jump_phi_var_rad2=jnp.zeros(m),
-                )
+                align_noise = navigation_align_noise(nav_log, kf_rate_hz)
     config = LossConfig(
         kalman=KalmanConfig(kf_decimation=d_kf, feedback=feedback, checkpoint=checkpoint,
                             measurements=measurements),
@@ -280,7 +274,7 @@ def build_loss_data(
         fine_kalman=KalmanConfig(kf_decimation=d_fine, estimate_biases=False,
                                  checkpoint=checkpoint),
     )
-    return LossData(cal=cal, nav=nav, noise=noise, nav_align=nav_align), config
+    return LossData(cal=cal, nav=nav, noise=noise, align_noise=align_noise), config
 
 
 def check_loss_inputs(theta, data: LossData) -> None:

@@ -1,4 +1,4 @@
-"""Minimising F: the paper's finite-difference AdaGrad and the solvers beyond it (PIPELINE.md 2.5).
+"""Minimising F: the paper's finite-difference AdaGrad and the solvers beyond it.
 
 One solver a file behind one interface (:mod:`._base`), one entry point, :func:`minimise_loss`.
 """

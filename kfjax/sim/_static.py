@@ -276,7 +276,7 @@ def _generate(
 #: Paper (Wen et al. 2021): navigation-grade RLG 0.01 deg/h, accelerometer 50 micro-g (1 sigma).
 PAPER_GYRO_BIAS_SIGMA_DEG_PER_H = 0.01
 PAPER_ACCEL_BIAS_SIGMA_UG = 50.0
-#: Default navigation-grade white noise (PIPELINE.md 2.4 uses ARW 0.002 deg/sqrt(h)).
+#: Default navigation-grade white noise (the paper's IMU: ARW 0.002 deg/sqrt(h)).
 PAPER_ARW_DEG_PER_SQRT_H = 0.002
 PAPER_VRW_UG_PER_SQRT_HZ = 5.0
 #: PSINS test_align_two_position.m IMU errors.
@@ -573,7 +573,7 @@ def simulate_psins_two_position(
     sample_kind: str = "increment",
     truth_rate_hz: float = 10.0,
 ) -> ImuLog:
-    """PSINS ``test_align_two_position.m`` (PIPELINE.md section 3): 100 Hz at 34 N, 116 E, 480 m;
+    """PSINS ``test_align_two_position.m`` (the scenario the PSINS comparison tests use): 100 Hz at 34 N, 116 E, 480 m;
     140 s static, a 180 deg yaw turn in 20 s (about body z, level attitude, heading 0), 140 s
     static.
 

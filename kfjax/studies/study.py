@@ -1,4 +1,4 @@
-"""The paper's Table 3 study, in sample and held out (PIPELINE.md 2.4-2.5).
+"""The paper's Table 3 study, in sample and held out (its Section 4).
 
 - :func:`table3_study`: on one calibration + navigation data set, the in-sample loss F after 0, 10,
   100, 200, 1000, 2000 and 5000 iterations of gradient descent, line search, AdaGrad-FD and
