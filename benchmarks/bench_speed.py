@@ -4,7 +4,7 @@ W1 (issue 9): 20 min two-position calibration + 1 h static navigation at 200 Hz,
 navigation at 200 Hz (``simulate_paper(0)``, ``build_loss_data(cal, nav, init="truth",
 kf_rate_hz=None, nav_rate_hz=None)``: 240k KF steps, 720k navigation steps).
 
-- "landed": ``kfjax._landed.loss_ref`` (the pre-issue-9 KF and navigation bodies, kept verbatim)
+- "landed": ``tests/_landed.py: loss_ref`` (the pre-issue-9 KF and navigation bodies, kept verbatim)
   under a plain ``jax.jit``, as ``kfjax.objective.loss.loss_jit`` was;
 - "new": ``kfjax.objective.loss.loss_jit`` / ``loss_and_grad_jit`` (block-structured KF step, fused
   navigation step, ``kfjax.core.scan.CPU_COMPILER_OPTIONS``).
@@ -31,6 +31,9 @@ import tempfile
 import time
 from pathlib import Path
 
+# the yardstick (the landed scan bodies) lives with the tests, not in the package
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+
 IMPLS = ("landed", "new")
 
 
@@ -50,7 +53,7 @@ def _functions(impl, what):
     import jax
 
     from kfjax.objective.loss import loss_and_grad_jit, loss_jit
-    from kfjax._landed import loss_ref
+    from _landed import loss_ref
 
     if impl == "landed":
         f = loss_ref if what == "F" else jax.value_and_grad(loss_ref)
@@ -120,7 +123,7 @@ def _child_passes(cal_path, nav_path, repeat):
     import numpy as np
 
     from kfjax.filter.kalman import kalman_filter
-    from kfjax._landed import kalman_filter_ref, navigate_ref
+    from _landed import kalman_filter_ref, navigate_ref
     from kfjax.core.scan import CPU_COMPILER_OPTIONS
     from kfjax.nav.strapdown import navigate, static_state
 
@@ -233,7 +236,7 @@ def main(argv=None):
                  "n_kf_steps": passes["n_kf_steps"],
                  "n_nav_steps": passes["n_nav_steps"],
                  "repeat": args.repeat},
-        "note": "landed = kfjax._landed.loss_ref (pre-issue-9 scan bodies) under jax.jit; "
+        "note": "landed = tests/_landed.py loss_ref (pre-issue-9 scan bodies) under jax.jit; "
                 "new = kfjax.objective.loss.loss_jit / loss_and_grad_jit; one fresh subprocess per "
                 "(impl, F/grad); "
                 "time = min of repeat calls after compile (shared machine); *_us_per_step "

@@ -1,4 +1,4 @@
-"""The fast scan bodies (issue 9) against the landed ones kept in kfjax/_landed.py.
+"""The fast scan bodies (issue 9) against the landed ones kept in tests/_landed.py.
 
 Tolerances.  The fast paths do the same mathematics with reassociated sums (the block form of
 ``Phi P Phi^T + Q``, ``Phi (P + T Qc / 2) Phi^T + T Qc / 2`` instead of two sandwiches, 3x3 products
@@ -16,7 +16,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from kfjax._landed import kalman_filter_ref, loss_ref, navigate_ref, strapdown_update_ref
+from _landed import kalman_filter_ref, loss_ref, navigate_ref, strapdown_update_ref
 from kfjax.core.rotation import dcm_from_euler, dcm_from_rotvec
 from kfjax.filter.kalman import (
     KalmanConfig,

@@ -44,7 +44,7 @@ def _subpackage(module: str) -> str | None:
 
 def test_every_module_lives_in_a_subpackage():
     top = sorted(p.name for p in PKG.glob("*.py"))
-    assert top == ["__init__.py", "_landed.py", "cli.py"], top
+    assert top == ["__init__.py", "cli.py"], top
 
 
 def test_imports_run_one_way():

@@ -258,7 +258,7 @@ def _turning_samples(n, dt, rng):
 def test_preintegration_equals_the_sample_by_sample_composition():
     """A step of N samples preintegrated (at zero bias, then the bias through the Jacobians)
     against the plain sample-by-sample composition with the bias subtracted exactly."""
-    from kfjax._landed import accumulate_increments_ref
+    from _landed import accumulate_increments_ref
     from kfjax.core.rotation import dcm_from_rotvec
     from kfjax.nav.preintegrate import increments_at, preintegrate
 

@@ -197,7 +197,8 @@ def strapdown_update(state: NavState, phi, dv_sf, interval_s, config: StrapdownC
 
     Written for few operations per scan step (issue 9): the site terms from one sine/cosine, the
     3x3 products as fused elementwise sums, Rodrigues without a matrix product.  Equal to the landed
-    version (:func:`kfjax._landed.strapdown_update_ref`) up to rounding (reassociated sums)."""
+    version (``strapdown_update_ref`` of the tests' yardstick, ``tests/_landed.py``) up to
+    rounding (reassociated sums)."""
     T = interval_s
     C, v = state.C_bn, state.vel_enu_m_per_s
     lat, h = state.lat_rad, state.height_m
