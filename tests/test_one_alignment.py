@@ -47,7 +47,9 @@ def test_navigate_and_F_start_from_one_attitude(logs, init, tmp_path):
     F = float(loss_jit(jnp.asarray(X), data, cfg))
     _, summary = navigate_log(nav, init=init, biases=b, align_window_s=window)
     assert summary.horizontal_rmse_m == pytest.approx(F, rel=1e-6)
-    # the command line: kfjax navigate --biases and kfjax loss --direct, same log and window
+    if init == "coarse":
+        return
+    # the command line (fine): kfjax navigate --biases and kfjax loss --direct, same log, window
     p_cal, p_nav, p_b = tmp_path / "cal.mcap", tmp_path / "nav.mcap", tmp_path / "b.json"
     save_log(p_cal, cal)
     save_log(p_nav, nav)

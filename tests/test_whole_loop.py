@@ -8,37 +8,45 @@ import json
 import os
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from kfjax.core import whole_loop
 
-# F, grad F and vmap F on a small paper-geometry log with fine alignment (the KF at 2 Hz on 10 Hz
-# data: preintegrated steps; the navigation at 10 Hz: one-sample steps), printed as JSON with the
-# option's state.
-SCRIPT = r"""
-import json, os, sys
-import kfjax
-from kfjax.core import whole_loop
-import jax, jax.numpy as jnp
-jax.config.update("jax_enable_x64", True)
-from kfjax.objective.loss import build_loss_data, loss
-from kfjax.sim import ImuErrorModel, simulate_paper
-err = ImuErrorModel(gyro_bias_deg_per_h=(0.01, -0.02, 0.03), accel_bias_ug=(50, -40, 30),
-                    arw_deg_per_sqrt_h=0.003, vrw_ug_per_sqrt_hz=20.0)
-cal, nav = simulate_paper(3, errors=err, rate_hz=10.0, static1_s=60.0, rotation_s=18.0,
-                          static2_s=60.0, navigation_duration_s=120.0)
-out = {"status": whole_loop.STATUS, "flags": os.environ.get("XLA_FLAGS", "")}
-for init in ("fine",):
-    data, cfg = build_loss_data(cal, nav, init=init, kf_rate_hz=2.0, nav_rate_hz=10.0,
+
+def compute() -> dict:
+    """F, grad F and vmap F on a small paper-geometry log with fine alignment (the KF at 2 Hz on
+    10 Hz data: preintegrated steps; the navigation at 10 Hz: one-sample steps), with the option's
+    state; run here and, without the option, in a subprocess."""
+    import jax
+    import jax.numpy as jnp
+
+    from kfjax.objective.loss import build_loss_data, loss
+    from kfjax.sim import ImuErrorModel, simulate_paper
+
+    jax.config.update("jax_enable_x64", True)
+    err = ImuErrorModel(gyro_bias_deg_per_h=(0.01, -0.02, 0.03), accel_bias_ug=(50, -40, 30),
+                        arw_deg_per_sqrt_h=0.003, vrw_ug_per_sqrt_hz=20.0)
+    cal, nav = simulate_paper(3, errors=err, rate_hz=10.0, static1_s=60.0, rotation_s=18.0,
+                              static2_s=60.0, navigation_duration_s=120.0)
+    data, cfg = build_loss_data(cal, nav, init="fine", kf_rate_hz=2.0, nav_rate_hz=10.0,
                                 align_window_s=30.0)
     x = jnp.array([0.005, -0.01, 0.02, 30.0, -20.0, 10.0])
-    f, g = jax.jit(jax.value_and_grad(loss))(x, data, cfg)
+    f, g = jax.jit(jax.value_and_grad(loss), static_argnums=2)(x, data, cfg)
     xs = x[None] * jnp.linspace(0.0, 2.0, 4)[:, None]
-    v = jax.jit(jax.vmap(loss, in_axes=(0, None, None)))(xs, data, cfg)
-    out[init] = {"F": float(f), "grad": [float(a) for a in g], "vmap": [float(a) for a in v]}
-print("RESULT " + json.dumps(out))
+    v = jax.jit(jax.vmap(loss, in_axes=(0, None, None)), static_argnums=2)(xs, data, cfg)
+    return {"status": whole_loop.STATUS, "flags": os.environ.get("XLA_FLAGS", ""),
+            "fine": {"F": float(f), "grad": [float(a) for a in g], "vmap": [float(a) for a in v]}}
+
+
+SCRIPT = f"""
+import json, sys
+import kfjax
+sys.path.insert(0, {str(Path(__file__).resolve().parent)!r})
+from test_whole_loop import compute
+print("RESULT " + json.dumps(compute()))
 """
 
 
@@ -58,9 +66,12 @@ def _result(proc):
 
 @pytest.mark.slow
 def test_same_values_with_and_without_whole_loop_compilation():
-    procs = [_start({}), _start({whole_loop.ENV: "0"})]  # side by side
-    on, off = (_result(p) for p in procs)
-    assert on["status"] == "set" and whole_loop.OPTION in on["flags"]
+    """The suite's own process has the option (kfjax was imported before jax computed); a
+    subprocess with ``KFJAX_WHOLE_LOOP=0`` runs without it, at the same time."""
+    proc = _start({whole_loop.ENV: "0"})
+    on = compute()
+    off = _result(proc)
+    assert on["status"] in ("set", "given") and whole_loop.OPTION in on["flags"]
     assert off["status"] == "disabled" and whole_loop.OPTION not in off["flags"]
     for key in ("F", "grad", "vmap"):
         a, b = np.asarray(on["fine"][key]), np.asarray(off["fine"][key])
