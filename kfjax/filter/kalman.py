@@ -23,10 +23,13 @@ it: with the estimated attitude ``C_bn_est = (I - [phi x]) C_bn``,
     z_w = mean(w~) - b_g - C_bn_est^T w_ie^n = eps + C_bn^T [w_ie^n x] phi + v_w,
     H_w = [C_bn^T (w_ie x), 0, I, 0],  R_w = arw^2 / T_kf I3
 
-(the same gyro white noise drives ``phi``; the correlation is not modelled: it couples through
-``w_ie ~ 7e-5 rad/s`` only).  It makes the vertical gyro of each static position observable, so an
-x-up / x-down pair resolves the x gyro as the analytic method does.  It relies on the site's
-latitude and on the gyro scale factor (a 1000 ppm scale error reads as 0.015 deg/h).
+(the same gyro white noise drives ``phi``; that correlation is not modelled).  It makes the
+vertical gyro of each static position observable, so an x-up / x-down pair resolves the x gyro as
+the analytic method does.  It relies on the site's latitude and on the gyro scale factor (a 1000
+ppm scale error reads as 0.015 deg/h).  It is not the default: through ``C^T (w_ie x) phi`` it
+also reads the tilt at the gyro-bias level, and on a turn about a horizontal axis the filter then
+calls the rotation axis's accelerometer bias resolved at 0.38 of its prior with a 400 micro-g
+error (``benchmarks/bench_earth_rate.py``).
 
 **Where F is built.**  ``linearise="nominal"`` (default) latches ``C_bn`` at the first KF step of
 every static segment and holds it, with ``f^n = -g^n``, for the rest of that segment; during
