@@ -17,9 +17,16 @@ Earth rate (``H_w = [C_j^T (w_ie x), 0, I, 0]``, :mod:`kfjax.filter.kalman`).
 observability matrix ``O_j = [H; H F_j; ...; H F_j^11]``; the sequence has the stripped
 observability matrix ``Q_s = [O_1; O_2; ...]``, whose rank equals that of the total one when the
 null space of each ``O_j`` lies in the null space of ``F_j`` (true of this model: an unobservable
-state of a static position does not move the velocity).  The paper's figures: one position rank 7
-(eps_E, eps_N, eps_U, nab_E, nab_N not separated from the attitude), two positions rank 11 (eps_U,
-the rotation axis of a turn about the vertical, stays unobservable).
+state of a static position does not move the velocity).
+
+**Against the paper.**  It gives rank 7 for one position (eps_E, eps_N, eps_U, nab_E, nab_N not
+separated from the attitude) and 11 for two, "except eps_U".  The exact ranks here
+(``tests/test_observability.py``): one position 7 with the horizontal velocity measured (the
+classic static-alignment model, ``measurements="horizontal-velocity"``) and 9 with the filter's
+full zero-velocity update (dv_U and nab_U added), the same five states of degree 0; two positions
+turned about the vertical 12, eps_z observable only through the Earth rate's slow rotation of the
+attitude error and the weakest gyro bias by its degree.  The paper's two figures do not come
+from one model.
 
 **Numerics.**  The powers of ``F_j`` mix g ~ 10 m/s^2 with the Earth rate ~7e-5 rad/s, so the
 rows of ``O_j`` span dozens of orders of magnitude and a plain SVD of ``Q_s`` cannot tell a weak
