@@ -122,19 +122,6 @@ def ecef_to_geodetic(xyz_m, iterations: int = 6):
     return lat, lon, h
 
 
-def horizontal_offset_m(lat_rad, lon_rad, lat0_rad, lon0_rad, height_m=0.0):
-    """Horizontal position offset ``[east, north]`` in metres of (lat, lon) from (lat0, lon0).
-
-    Uses the local radii at ``lat0``: ``east = (lon - lon0)(R_N + h) cos L0``,
-    ``north = (lat - lat0)(R_M + h)``; exact to first order, which is what a navigation error of a
-    few km needs (relative error ~ offset / R).
-    """
-    r_m, r_n = radii(lat0_rad)
-    east = (lon_rad - lon0_rad) * (r_n + height_m) * jnp.cos(lat0_rad)
-    north = (lat_rad - lat0_rad) * (r_m + height_m)
-    return jnp.stack([east, north], axis=-1)
-
-
 def schuler_angular_frequency(lat_rad, height_m=0.0):
     """Schuler angular frequency ``sqrt(g / R)`` rad/s with ``R = sqrt(R_M R_N) + h``."""
     r_m, r_n = radii(lat_rad)

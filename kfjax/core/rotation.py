@@ -123,16 +123,6 @@ def quat_mul(p, q):
     )
 
 
-def quat_conj(q):
-    """Conjugate (inverse of a unit quaternion)."""
-    return q * jnp.array([1.0, -1.0, -1.0, -1.0], dtype=q.dtype)
-
-
-def quat_normalize(q):
-    """Scale to unit norm."""
-    return q / jnp.linalg.norm(q, axis=-1, keepdims=True)
-
-
 def quat_to_dcm(q):
     """DCM of a unit quaternion (``q_bn -> C_bn``)."""
     w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]

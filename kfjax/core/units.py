@@ -39,33 +39,3 @@ M_PER_S_PER_SQRT_H = 1.0 / math.sqrt(HOUR_S)
 DEG_PER_H_PER_SQRT_H = DEG_PER_H / math.sqrt(HOUR_S)
 #: micro-g*sqrt(Hz) -> m/s^2/sqrt(s)  (accelerometer rate random walk: micro-g per sqrt(s)).
 UG_PER_SQRT_S = UG
-
-
-def deg_per_h_to_rad_per_s(x):
-    """Gyro bias: deg/h -> rad/s."""
-    return x * DEG_PER_H
-
-
-def rad_per_s_to_deg_per_h(x):
-    """Gyro bias: rad/s -> deg/h."""
-    return x / DEG_PER_H
-
-
-def ug_to_m_per_s2(x):
-    """Accelerometer bias: micro-g (g = G0_M_PER_S2) -> m/s^2."""
-    return x * UG
-
-
-def m_per_s2_to_ug(x):
-    """Accelerometer bias: m/s^2 -> micro-g (g = G0_M_PER_S2)."""
-    return x / UG
-
-
-def arw_deg_per_sqrt_h_to_rad_per_sqrt_s(x):
-    """Angle random walk: deg/sqrt(h) -> rad/sqrt(s)."""
-    return x * DEG_PER_SQRT_H
-
-
-def vrw_ug_per_sqrt_hz_to_si(x):
-    """Velocity random walk: micro-g/sqrt(Hz) -> m/s^2/sqrt(Hz) (= m/s/sqrt(s))."""
-    return x * UG_PER_SQRT_HZ

@@ -749,13 +749,3 @@ def check_finite(result: KalmanResult, data: CalData, config: KalmanConfig, wher
                 f"non-finite at KF step {int(b)} (t = {t:.3f} s after the start); check the input "
                 "for NaN/Inf or huge values and the noise parameters"
             )
-
-
-def check_cal_data(data: CalData) -> None:
-    """Precision and shape checks of a :class:`CalData` (raises PrecisionError / ConfigError)."""
-    require_float64(data.dtheta_rad, data.dv_m_per_s, data.C_bn0, what="calibration data")
-    n = data.dtheta_rad.shape[-2]
-    if n % data.hold.shape[-1] != 0:
-        raise ConfigError(
-            f"calibration data: {n} samples are not a multiple of {data.hold.shape[-1]} KF steps"
-        )

@@ -13,7 +13,6 @@ Axes are body axes x Right, y Forward, z Up (RFU).
 from __future__ import annotations
 
 import dataclasses
-import math
 from typing import Any, Literal
 
 import numpy as np
@@ -164,9 +163,3 @@ def increments_from_rates(rate: np.ndarray, dt_s: float) -> np.ndarray:
     inc[0] = rate[0] * dt_s
     inc[1:] = 0.5 * (rate[1:] + rate[:-1]) * dt_s
     return inc
-
-
-def nominal_dt(rate_hz: float) -> float:
-    if not (rate_hz > 0 and math.isfinite(rate_hz)):
-        raise ValueError(f"sample rate must be positive and finite, got {rate_hz}")
-    return 1.0 / rate_hz

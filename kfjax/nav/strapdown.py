@@ -33,7 +33,6 @@ from typing import Literal
 import equinox as eqx
 import jax
 import jax.numpy as jnp
-import numpy as np
 
 from kfjax.core import earth as earth
 from kfjax.core.errors import ConfigError, PrecisionError
@@ -361,9 +360,3 @@ def horizontal_rmse_m(pos_en_m) -> jax.Array:
 
 
 navigate_jit = eqx.filter_jit(navigate)
-
-
-def log_increments(log) -> tuple[np.ndarray, np.ndarray]:
-    """``(dtheta, dv)`` float64 arrays of an :class:`~kfjax.ImuLog` (rates times dt if needed)."""
-    dth, dv = log.increments()
-    return np.asarray(dth, np.float64), np.asarray(dv, np.float64)
