@@ -62,8 +62,10 @@ class BiasCompensation:
         Unless ``apply_all``, the components the result itself marks as not determined are
         applied as 0 and listed in ``withheld``: ``separable_gyro``/``separable_accel`` false (the
         analytic method), ``observable_gyro``/``observable_accel`` false (the KF: posterior sigma
-        above 0.5 of the prior, :data:`kfjax.filter.two_position.RESOLVED_SIGMA_RATIO`), and every component of a KF run whose ``consistency`` verdict is
-        ``diverged``."""
+        above 0.5 of the prior, :data:`kfjax.filter.two_position.RESOLVED_SIGMA_RATIO`), and
+        every component of a KF run whose ``consistency`` verdict is ``diverged``.  The result's
+        1-sigma (``gyro_bias_sigma_deg_per_h``, ``accel_bias_sigma_ug``) of the applied
+        components is kept as :attr:`sigma`."""
         path = Path(path)
         try:
             data = json.loads(path.read_text())
