@@ -52,6 +52,7 @@ import numpy as np
 
 from kfjax.core import earth as earth
 from kfjax.core.errors import ConfigError
+from kfjax.core.rotation import skew_batch
 
 #: The filter's state names, in order.
 STATE_NAMES = ("phi_E", "phi_N", "phi_U", "dv_E", "dv_N", "dv_U",
@@ -65,10 +66,6 @@ ANALYSIS_MEASUREMENTS = MEASUREMENTS + ("horizontal-velocity",)
 #: fraction of its length.
 RANK_TOL = 1e-9
 N = 12
-
-
-def _skew(v):
-    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
 
 
 def check_measurements(measurements: str) -> str:
@@ -87,9 +84,9 @@ def static_model(C_bn, lat_rad: float, height_m: float = 0.0,
     w = np.asarray(earth.earth_rate_n(lat_rad), np.float64)
     f = -np.asarray(earth.gravity_n(lat_rad, height_m), np.float64)
     F = np.zeros((N, N))
-    F[0:3, 0:3] = -_skew(w)
+    F[0:3, 0:3] = -skew_batch(w)
     F[0:3, 6:9] = -C
-    F[3:6, 0:3] = _skew(f)
+    F[3:6, 0:3] = skew_batch(f)
     F[3:6, 9:12] = C
     H = np.zeros((3, N))
     H[:, 3:6] = np.eye(3)
@@ -97,7 +94,7 @@ def static_model(C_bn, lat_rad: float, height_m: float = 0.0,
         H = H[:2]
     if measurements == "velocity+earth-rate":
         Hw = np.zeros((3, N))
-        Hw[:, 0:3] = C.T @ _skew(w)
+        Hw[:, 0:3] = C.T @ skew_batch(w)
         Hw[:, 6:9] = np.eye(3)
         H = np.vstack([H, Hw])
     return F, H

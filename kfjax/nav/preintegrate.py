@@ -58,7 +58,7 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 
-from kfjax.core.rotation import rodrigues, small_matmul
+from kfjax.core.rotation import rodrigues, skew, small_matmul
 
 
 class Preintegrated(eqx.Module):
@@ -97,50 +97,34 @@ def two_sample_terms(dtheta, dv, prev_dtheta, prev_dv, coning_sculling: bool = T
     return phi, u
 
 
-def _mm(a, b):
-    """Batched ``a @ b`` of 3x3 matrices (..., 3, 3) (or a matrix and vectors (..., 3)) as a product
-    and a sum: XLA fuses it with its neighbours, where a batched ``dot`` of tiny matrices is a
-    library call of its own."""
-    if b.ndim == a.ndim - 1:
-        return jnp.sum(a * b[..., None, :], axis=-1)
-    return jnp.sum(a[..., :, :, None] * b[..., None, :, :], axis=-2)
-
-
-def _skew(v):
-    z = jnp.zeros_like(v[..., 0])
-    x, y, w = v[..., 0], v[..., 1], v[..., 2]
-    return jnp.stack([jnp.stack([z, -w, y], -1), jnp.stack([w, z, -x], -1),
-                      jnp.stack([-y, x, z], -1)], -2)
-
-
 def right_jacobian(phi):
     """The right Jacobian of SO(3), ``J_r(phi) = I - (1 - cos a)/a^2 [phi x] + (a - sin a)/a^3
     [phi x]^2`` (``a = |phi|``), with ``Exp(phi + d) = Exp(phi) Exp(J_r(phi) d)`` to first order;
-    ``phi`` (..., 3).  Series below ``a^2 = 1e-6``."""
+    ``phi`` (3,).  Series below ``a^2 = 1e-6``."""
     a2 = jnp.sum(phi * phi, axis=-1)
     small = a2 < 1e-6
     a = jnp.sqrt(jnp.where(small, 1.0, a2))
     c1 = jnp.where(small, 0.5 - a2 / 24.0 + a2**2 / 720.0, (1.0 - jnp.cos(a)) / (a * a))
     c2 = jnp.where(small, 1.0 / 6.0 - a2 / 120.0 + a2**2 / 5040.0,
                    (a - jnp.sin(a)) / (a * a * a))
-    K = _skew(phi)
+    K = skew(phi)
     eye = jnp.eye(3, dtype=phi.dtype)
-    return eye - c1[..., None, None] * K + c2[..., None, None] * _mm(K, K)
+    return eye - c1[..., None, None] * K + c2[..., None, None] * small_matmul(K, K)
 
 
 def _sample_jacobians(th, v, pth, pv, dt, coning_sculling: bool):
-    """``(dphi/db_g, du/db_g, du/db_a)`` (..., 3, 3) of the per-sample terms (module docstring)
+    """``(dphi/db_g, du/db_g, du/db_a)`` (3, 3) of the per-sample terms (module docstring)
     with respect to the bias (rad/s, m/s^2), at the raw increments ``th``/``v`` and the sample
     before, ``pth``/``pv`` (every increment shifted by ``-b dt``)."""
     eye = jnp.eye(3, dtype=th.dtype)
     if not coning_sculling:
         zero = jnp.zeros(th.shape + (3,), th.dtype)
         return -dt * eye + zero, zero, -dt * eye + zero
-    Kt, Kp, Kv, Kvp = _skew(th), _skew(pth), _skew(v), _skew(pv)
-    Kh = _skew(0.5 * cross(th, v))
-    KtKt = _mm(Kt, Kt)
+    Kt, Kp, Kv, Kvp = skew(th), skew(pth), skew(v), skew(pv)
+    Kh = skew(0.5 * cross(th, v))
+    KtKt = small_matmul(Kt, Kt)
     dphi_g = dt * (-eye + (Kt - Kp) / 12.0)
-    du_g = dt * (0.5 * Kv + (Kh + 0.5 * _mm(Kt, Kv)) / 3.0 + (Kv - Kvp) / 12.0)
+    du_g = dt * (0.5 * Kv + (Kh + 0.5 * small_matmul(Kt, Kv)) / 3.0 + (Kv - Kvp) / 12.0)
     du_a = -dt * (eye + 0.5 * Kt + KtKt / 6.0 + (Kp - Kt) / 12.0)
     return dphi_g, du_g, du_a
 
@@ -166,11 +150,11 @@ def _compose(dtheta, dv, prev_dtheta, prev_dv, dt, n_steps: int, decimation: int
         phi, u = two_sample_terms(th, v, pth, pv, coning_sculling)
         dphi_g, du_g, du_a = _sample_jacobians(th, v, pth, pv, dt, coning_sculling)
         E = rodrigues(phi)
-        Jg = Jg + _mm(R, du_g - _mm(_skew(u), JR))
-        Ja = Ja + _mm(R, du_a)
-        V = V + _mm(R, u)
-        JR = _mm(E.T, JR) + _mm(right_jacobian(phi), dphi_g)
-        R = _mm(R, E)
+        Jg = Jg + small_matmul(R, du_g - small_matmul(skew(u), JR))
+        Ja = Ja + small_matmul(R, du_a)
+        V = V + small_matmul(R, u)
+        JR = small_matmul(E.T, JR) + small_matmul(right_jacobian(phi), dphi_g)
+        R = small_matmul(R, E)
         return (R, V, JR, Jg, Ja), None
 
     eye = jnp.eye(3, dtype=dtheta.dtype)
