@@ -9,7 +9,6 @@ from kfjax.core.units import DEG_PER_H, UG
 from kfjax.filter.kf_noise import choose_kalman_noise, describe_noise
 from kfjax.filter.kf_noise import kalman_noise_for as kalman_noise_for
 
-
 MEASUREMENTS_HELP = ("the calibration KF's measurements: velocity (the paper's zero-velocity "
                      "update; default) or velocity+earth-rate (also the static gyro output "
                      "against the known Earth rate, which resolves the vertical gyro of each "

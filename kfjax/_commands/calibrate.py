@@ -38,8 +38,8 @@ def register(sub) -> None:
     p.add_argument("--nav", metavar="NAV.mcap", help="static navigation log: report loss_m")
     p.add_argument("--init", choices=("truth", "coarse", "fine"), default=None,
                    help="initial attitude of the calibration and navigation passes (default truth "
-                        "for simulated data, else fine: the one default of navigate, calibrate "
-                        "and loss)")
+                        "when every log is simulated, else fine: the one default of navigate, "
+                        "calibrate and loss)")
     p.add_argument("--method", required=True, metavar="METHOD",
                    help="kf | two-position-analytic | multi-position | " + " | ".join(METHODS))
     p.add_argument("--max-steps", type=int, default=None, metavar="N",
@@ -89,14 +89,15 @@ def run(args) -> int:
 
         return run_optimiser(args, t0)
     logs = [load_input(p, args) for p in args.cal]
+    nav = load_input(args.nav, args) if args.nav else None
     rotations = None if args.rotation is None else [parse_rotation(r) for r in args.rotation]
-    init = args.init or default_init(logs[0])
+    init = args.init or default_init(*logs, *([nav] if nav is not None else []))
     noise = noise_info = None
     if args.method == "kf" or args.nav:
         noise, noise_info = noise_from_args(args, logs)
     if args.method == "kf":
         est = calibrate_kf(logs, init=init, noise=noise, kf_rate_hz=args.kf_rate_hz,
-                           measurements=args.measurements,
+                           measurements=args.measurements, noise_info=noise_info,
                            rotations=rotations, feedback=args.feedback, history=bool(args.plot))
     else:
         est = calibrate_analytic(logs, rotations)
@@ -109,7 +110,6 @@ def run(args) -> int:
 
         from kfjax.objective.loss import build_loss_data, evaluate
 
-        nav = load_input(args.nav, args)
         x = jnp.asarray(est.x_scaled)
         for key, direct in (("loss_m", False), ("nav_rmse_m", True)):
             data, cfg = build_loss_data(logs, nav, init=init, noise=noise, rotations=rotations,
@@ -136,7 +136,8 @@ def run(args) -> int:
         for name, lab in out["resolution"].items():
             print(f"  {name}: {lab} (posterior sigma {out['sigma_over_prior'][name]:.3g} of "
                   "the prior)")
-    if est.consistency is not None:
+    if est.consistency is not None and est.consistency.trusted:
+        # (an untrusted verdict is the library's warning, printed once as 'kfjax: warning: ...')
         print(f"consistency: {est.consistency.message}")
     if args.json:
         write_json(args.json, out)

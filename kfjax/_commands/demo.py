@@ -93,7 +93,7 @@ def run(args) -> int:
     print(f"{stamp()} {describe_noise(noise_info)}")
     analytic = calibrate_analytic([cal])
     kf = calibrate_kf([cal], init="truth", noise=noise, kf_rate_hz=args.kf_rate_hz,
-                      measurements=args.measurements)
+                      measurements=args.measurements, noise_info=noise_info)
     print(f"{stamp()} calibrated (KF at {args.kf_rate_hz:g} Hz, {kf.wall_time_s:.1f} s)\n")
     print(f"  {'':<22} {'gyro bias (deg/h)':<34} {'accel bias (micro-g)':<28}")
     print(f"  {'truth':<22} {_fmt(x_true[:3], 4):<34} {_fmt(x_true[3:], 1):<28}")
@@ -104,7 +104,8 @@ def run(args) -> int:
     print(f"  {'KF 1-sigma':<22} {_fmt(kf.gyro_bias_sigma_deg_per_h, 4):<34} "
           f"{_fmt(kf.accel_bias_sigma_ug, 1):<28}")
     print("  (eps_z, the up gyro, is unobservable in a turn about the vertical: it keeps its prior)")
-    print(f"  {kf.consistency.message}")
+    if kf.consistency.trusted:  # (an untrusted verdict was the library's warning)
+        print(f"  {kf.consistency.message}")
 
     # 3. the KF-based loss F and its gradient
     data, cfg = build_loss_data(cal, nav, init="truth", kf_rate_hz=args.kf_rate_hz,

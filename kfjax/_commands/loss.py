@@ -43,7 +43,7 @@ def run(args) -> int:
     t0 = time.perf_counter()
     x = parse_floats(args.x, 6, "--x")
     cal, nav = load_input(args.cal, args), load_input(args.nav, args)
-    init = args.init or default_init(nav)
+    init = args.init or default_init(cal, nav)
     noise, noise_info = noise_from_args(args, cal)
     data, cfg = build_loss_data(cal, nav, init=init, noise=noise, kf_rate_hz=args.kf_rate_hz,
                                 measurements=args.measurements,

@@ -98,7 +98,7 @@ def run(args) -> int:
 
         raise ConfigError(f"--chunk {args.chunk}: must be a positive number of points")
     cal, nav = load_input(args.cal, args), load_input(args.nav, args)
-    init = args.init or default_init(nav)
+    init = args.init or default_init(cal, nav)
     noise, noise_info = noise_from_args(args, cal)
     data, cfg = build_loss_data(cal, nav, init=init, noise=noise, kf_rate_hz=args.kf_rate_hz,
                                 measurements=args.measurements,

@@ -211,9 +211,13 @@ def fine_align_log(log, start_s=None, window_s=None, heading_deg=None,
 DEFAULT_INIT = "fine"
 
 
-def default_init(log) -> str:
-    """``"truth"`` for a log that carries its truth (simulated), else :data:`DEFAULT_INIT`."""
-    return "truth" if getattr(log, "truth", None) is not None else DEFAULT_INIT
+def default_init(*logs) -> str:
+    """``"truth"`` when every one of ``logs`` carries its truth (simulated), else
+    :data:`DEFAULT_INIT`: a log without truth (a user's, or one exported and re-imported) never
+    gets ``"truth"`` by default, whichever other logs of the run do."""
+    if logs and all(getattr(lg, "truth", None) is not None for lg in logs):
+        return "truth"
+    return DEFAULT_INIT
 
 
 def initial_attitude(log, init: str | None, window_s=None, noise=None,

@@ -93,6 +93,59 @@ def _mean_specific_force(log) -> np.ndarray:
     return np.asarray(log.rates()[1], np.float64).mean(axis=0)
 
 
+def check_rotation_count(logs, rotations) -> None:
+    """Raise :class:`ConfigError` unless ``rotations`` (None, or one per gap between separate logs)
+    fits ``logs``; the message says what to give instead."""
+    if rotations is None or len(rotations) == len(logs) - 1:
+        return
+    if len(logs) == 1:
+        raise ConfigError(
+            f"{logs[0].source}: --rotation is the turn between separate static logs; this is one "
+            "continuous log, whose positions and the turn between them come from its segments "
+            "(its metadata, or found in the data): omit --rotation (or split the log into one "
+            "log per position and give one --rotation per gap)")
+    raise ConfigError(f"{len(logs)} separate logs need {len(logs) - 1} --rotation (one per gap "
+                      f"between consecutive logs, e.g. --rotation y,180), got {len(rotations)}")
+
+
+#: The noise margin of :func:`static_bias_lower_bounds`, in white 1-sigma of a stretch's mean.
+BOUND_NOISE_SIGMAS = 5.0
+
+
+def _static_stretches(log) -> list[tuple[float, float]]:
+    """``(start_s, end_s)`` of each static segment of ``log`` (the whole log without any)."""
+    segs = [(s.start_s, s.end_s) for s in log.segments if s.kind == "static"]
+    return segs or [(float(log.t_s[0]), float(log.t_s[-1]))]
+
+
+def static_bias_lower_bounds(logs) -> tuple[float, float]:
+    """What the static data alone say about the size of the biases: ``(gyro_rad_per_s,
+    accel_m_per_s2)``, lower bounds on the magnitude of the gyro and accelerometer bias vectors.
+
+    At rest the gyro measures the Earth rate plus its bias and the accelerometer the local gravity
+    plus its bias, whatever the attitude, so by the triangle inequality ``|bias| >= | |mean| -
+    reference | - |noise of the mean|``.  Per static stretch the noise of the mean is bounded by
+    :data:`BOUND_NOISE_SIGMAS` x its white 1-sigma (the samples' scatter over sqrt(n), all three axes;
+    vibration and sway inflate the scatter and so the margin); the bound is the median over the
+    stretches (a bias is in every stretch, motion only in some), floored at 0.  Evidence, not an
+    estimate: it does not say which component."""
+    from kfjax.core.earth import OMEGA_IE_RAD_PER_S, normal_gravity
+
+    per = {"g": [], "a": []}
+    for lg in ([logs] if isinstance(logs, ImuLog) else list(logs)):
+        omega, f = (np.asarray(a, np.float64) for a in lg.rates())
+        g = float(normal_gravity(float(lg.latitude_rad), float(lg.height_m)))
+        for a, b in _static_stretches(lg):
+            m = (lg.t_s >= a) & (lg.t_s <= b)
+            n = int(m.sum())
+            if n < 10:
+                continue
+            for key, x, ref in (("g", omega[m], OMEGA_IE_RAD_PER_S), ("a", f[m], g)):
+                noise = BOUND_NOISE_SIGMAS * float(np.sqrt(np.sum(x.var(axis=0)) / n))
+                per[key].append(abs(float(np.linalg.norm(x.mean(axis=0))) - ref) - noise)
+    return tuple(max(0.0, float(np.median(v))) if v else 0.0 for v in (per["g"], per["a"]))
+
+
 def check_rotation_against_gravity(f_first, f_k, R, given, first_source, source) -> float:
     """Raise :class:`ConfigError` when the relative rotation ``R`` (body of the first position to
     body of this one) contradicts the measured gravity: a static position's mean specific force
@@ -147,9 +200,7 @@ def cal_data_from_logs(
     d = int(kf_decimation)
     base = logs[0]
     check_same_rate(logs)
-    if rotations is not None and len(rotations) != len(logs) - 1:
-        raise ConfigError(f"{len(logs)} logs need {len(logs) - 1} relative rotation(s), got "
-                          f"{len(rotations)}")
+    check_rotation_count(logs, rotations)
     dth_all, dv_all, hold_all, jump_all, jvar_all = [], [], [], [], []
     for j, lg in enumerate(logs):
         n_kf = lg.n_samples // d

@@ -22,6 +22,19 @@ the two-sided 95 % bounds ``chi2.ppf(0.025 | 0.975, 3 n) / n``.
   mean (or is not finite): no sigma is reported, and a warning says so.
 
 ``prior_z`` is ``(estimate - prior mean) / prior sigma`` per bias component (6,).
+
+**The likely cause** of an untrusted run is chosen from the evidence, in this order:
+
+1. biases beyond the prior, when the static data show it (``beyond_prior``: a component that the
+   static means bound from below, see :func:`kfjax.filter.cal_data.static_bias_lower_bounds`, at
+   more than :data:`EVIDENCE_PRIOR_SIGMA` prior sigma): widen ``--bias-prior``;
+2. the noise, when the mean NIS is above its bound: what to do depends on where the noise came
+   from (``noise_source``): noise the user gave (``"options"``, ``"allan-fit"``) is raised or
+   omitted; noise measured from the data (``"data"``, ``"truth"``, ``"default"``) is not the user's
+   to omit, so the advice is the zero-velocity tolerance (``--vel-noise``: the base moved) and the
+   static segments (``kfjax inspect``);
+3. otherwise (innovations within their bounds, an estimate far from its prior) biases beyond the
+   prior.
 """
 
 from __future__ import annotations
@@ -41,6 +54,23 @@ SEVERE_NIS_FACTOR = 10.0
 PRIOR_Z_LIMIT = 10.0
 
 VERDICTS = ("consistent", "conservative", "inconsistent", "diverged")
+
+#: A bias component that the static data bound from below at more than this many prior sigma is
+#: evidence that the biases lie beyond the prior.
+EVIDENCE_PRIOR_SIGMA = 3.0
+
+#: Noise sources (``info["source"]`` of :func:`kfjax.filter.kf_noise.choose_kalman_noise`) that
+#: the user chose, and so can raise or omit.
+USER_NOISE_SOURCES = ("options", "allan-fit", "given")
+
+
+def _noise_advice(noise_source: str | None) -> str:
+    if noise_source in USER_NOISE_SOURCES or noise_source is None:
+        return ("the assumed noise is below the data's: raise --arw/--vrw (or omit --arw/--vrw/"
+                "--noise to take the noise from the data)")
+    return ("the innovations exceed the noise measured from the data's static stretches: the "
+            "base moved during a static stretch or a segment holds motion; raise --vel-noise, or "
+            "check the segments with `kfjax inspect`")
 
 
 def nis_bounds(n_updates: int, dof: int = NIS_DOF, confidence: float = NIS_CONFIDENCE):
@@ -85,11 +115,15 @@ class Consistency:
 
 
 def assess(nis_sum, n_updates, estimate, prior_mean, prior_sigma, *, noise_note: str = "",
-           where: str = "calibration KF") -> Consistency:
+           where: str = "calibration KF", noise_source: str | None = None,
+           beyond_prior: str | None = None) -> Consistency:
     """The verdict of a KF run from its summed NIS over ``n_updates`` updates and its bias
     ``estimate`` (6,) against the ``prior_mean`` (6,) and ``prior_sigma`` (6,) (any one unit per
-    component).  ``noise_note`` describes the assumed noise for the warning (e.g. "ARW 1e-4
-    deg/sqrt(h), VRW 1 micro-g/sqrt(Hz) (the defaults)")."""
+    component).  ``noise_note`` describes the assumed noise for the message (e.g. "ARW 1e-4
+    deg/sqrt(h), VRW 1 micro-g/sqrt(Hz) (the defaults)"); ``noise_source`` says where it came from
+    (``info["source"]`` of :func:`kfjax.filter.kf_noise.choose_kalman_noise`; None: unknown, taken as
+    the caller's); ``beyond_prior`` is the static data's evidence of biases beyond the prior (one
+    phrase, None when there is none).  The advice follows the module docstring's order."""
     n = int(n_updates)
     nis_mean = float(nis_sum) / max(n, 1)
     lo, hi = nis_bounds(n)
@@ -97,28 +131,30 @@ def assess(nis_sum, n_updates, estimate, prior_mean, prior_sigma, *, noise_note:
     z = (est - np.asarray(prior_mean, np.float64)) / np.asarray(prior_sigma, np.float64)
     names = ["eps_x", "eps_y", "eps_z", "nab_x", "nab_y", "nab_z"]
     assumed = f" with {noise_note}" if noise_note else ""
+    widen = "widen the prior with --bias-prior DEG_PER_H,UG"
+    if beyond_prior:
+        cause = f"likely cause: biases beyond the prior ({beyond_prior}); {widen}"
+    elif nis_mean > hi:
+        cause = "likely cause: " + _noise_advice(noise_source)
+    else:
+        cause = f"likely cause: biases larger than the prior; {widen}"
     if not (np.all(np.isfinite(est)) and math.isfinite(nis_mean)):
         verdict, scale = "diverged", math.inf
-        msg = (f"{where}: the estimate is not finite: the filter diverged{assumed}; check the "
-               "input (`kfjax inspect`) and the noise (omit --arw/--vrw/--noise to take it from "
-               "the data)")
+        msg = (f"{where}: the estimate is not finite: the filter diverged{assumed}; "
+               + (cause if beyond_prior else "check the input with `kfjax inspect`; "
+                  + _noise_advice(noise_source)))
     elif np.max(np.abs(z)) > PRIOR_Z_LIMIT:
         k = int(np.argmax(np.abs(z)))
         verdict, scale = "diverged", math.inf
         msg = (f"{where}: diverged: {names[k]} lies {abs(z[k]):.3g} prior sigma from its prior "
-               f"(mean NIS {nis_mean:.3g}, 95% bounds {lo:.3g}-{hi:.3g}){assumed}; likely cause: "
-               + ("the assumed noise is far below the data's (omit --arw/--vrw/--noise to take "
-                  "it from the data)" if nis_mean > hi else
-                  "biases larger than the prior (widen it with --bias-prior)")
-               + "; no 1-sigma is reported")
+               f"(mean NIS {nis_mean:.3g}, 95% bounds {lo:.3g}-{hi:.3g}){assumed}; {cause}; "
+               "no 1-sigma is reported")
     elif nis_mean > hi:
         verdict = "inconsistent"
         severe = nis_mean > SEVERE_NIS_FACTOR * NIS_DOF
         scale = math.inf if severe else math.sqrt(nis_mean / NIS_DOF)
         msg = (f"{where}: inconsistent: mean NIS {nis_mean:.3g} above its 95% bound {hi:.3g} "
-               f"(expected {NIS_DOF}){assumed}: the process or measurement noise is too small "
-               "for the data; omit --arw/--vrw/--noise to take it from the data, or raise them "
-               "(or --vel-noise if the base moves); "
+               f"(expected {NIS_DOF}){assumed}; {cause}; "
                + ("no 1-sigma is reported" if severe else
                   f"the 1-sigma are scaled by {scale:.3g}"))
     elif nis_mean < lo:

@@ -34,6 +34,7 @@ from kfjax.filter.cal_data import (
     _segment_dcm,
     cal_data_from_logs,
     check_rotation_against_gravity,
+    check_rotation_count,
     kf_decimation_for,
     rate_used_hz,
 )
@@ -81,7 +82,8 @@ class BiasEstimate:
     covariance does not describe its errors, see :mod:`kfjax.filter.consistency`), the method, which
     components the data separate (analytic), the wall time (s), extras (KF result, history), and
     for the KF its :class:`~kfjax.filter.consistency.Consistency`, the KF rate used (Hz) and the noise
-    it assumed with its source."""
+    it assumed with its source; ``detected_segments``, the segments found in the data of a log whose
+    metadata named none (:func:`kfjax.noise.static_detect.with_detected_segments`)."""
 
     method: str
     gyro_bias_deg_per_h: np.ndarray
@@ -98,6 +100,7 @@ class BiasEstimate:
     kf_rate_hz: float | None = None
     noise: dict | None = None
     sigma_over_prior: np.ndarray | None = None
+    detected_segments: tuple | None = None
 
     @property
     def x_scaled(self) -> np.ndarray:
@@ -128,6 +131,8 @@ class BiasEstimate:
             d["resolution_rule"] = (f"resolved: posterior sigma <= {RESOLVED_SIGMA_RATIO} of the "
                                     f"prior sigma; weak: <= {WEAK_SIGMA_RATIO}; not resolved "
                                     "above (observable_* = resolved)")
+        if self.detected_segments is not None:
+            d["detected_segments"] = [seg.to_dict() for seg in self.detected_segments]
         if self.kf_rate_hz is not None:
             d["kf_rate_hz"] = self.kf_rate_hz
         if self.noise is not None:
@@ -194,9 +199,7 @@ def static_positions(logs, rotations=None):
             out.append((lg, s, R.copy()))
             prev = s
         return out
-    if rotations is not None and len(rotations) != len(logs) - 1:
-        raise ConfigError(f"{len(logs)} logs need {len(logs) - 1} relative rotation(s), got "
-                          f"{len(rotations)}")
+    check_rotation_count(logs, rotations)
     R = np.eye(3)
     prev_C = None
     f_first = None
@@ -318,6 +321,32 @@ def distinct_positions(logs, rotations=None) -> int:
     return len(kept)
 
 
+#: How an untrusted run's message names the source of its noise.
+NOISE_SOURCE_TEXT = {"data": "from the data", "allan-fit": "from the Allan fit",
+                     "truth": "from the simulated truth", "options": "given",
+                     "given": "given", "default": "the defaults"}
+
+
+def _beyond_prior_evidence(logs, prior_mean, prior_sigma) -> str | None:
+    """A phrase when the static data bound a bias beyond the prior, else None (see
+    :func:`kfjax.filter.cal_data.static_bias_lower_bounds`: the bound on the vector over sqrt(3)
+    bounds its largest component; compared with the widest prior of that sensor, around the
+    prior mean)."""
+    from kfjax.filter.cal_data import static_bias_lower_bounds
+    from kfjax.filter.consistency import EVIDENCE_PRIOR_SIGMA
+
+    lo_g, lo_a = static_bias_lower_bounds(logs)
+    out = []
+    for lo, scale, unit, name, sl in ((lo_g, DEG_PER_H, "deg/h", "a gyro", slice(0, 3)),
+                                      (lo_a, UG, "micro-g", "an accelerometer", slice(3, 6))):
+        comp = lo / scale / np.sqrt(3.0) - float(np.max(np.abs(prior_mean[sl])))
+        sig = float(np.max(prior_sigma[sl]))
+        if comp > EVIDENCE_PRIOR_SIGMA * sig:
+            out.append(f"the static data put {name} bias component at >= {comp:.3g} {unit}, "
+                       f"{comp / sig:.3g} times the prior sigma {sig:.3g} {unit}")
+    return "; ".join(out) or None
+
+
 def calibrate_kf(
     logs,
     init: str | None = None,
@@ -331,6 +360,7 @@ def calibrate_kf(
     gyro_bias0_deg_per_h=None,
     accel_bias0_ug=None,
     measurements: str = "velocity",
+    noise_info: dict | None = None,
 ) -> BiasEstimate:
     """Two-position calibration with the 12-state KF (:func:`kfjax.filter.kalman.kalman_filter`).
 
@@ -340,8 +370,11 @@ def calibrate_kf(
     ``jump_sigma_deg`` (separate logs), ``feedback`` (1 closed loop, 0 open loop), ``linearise``,
     ``history`` (keep per-step estimates in ``extra["history"]``), the initial bias compensation
     (the prior mean), ``measurements`` (``"velocity"``, the paper's, or ``"velocity+earth-rate"``,
-    :class:`~kfjax.filter.kalman.KalmanConfig`).  ``noise=None`` takes the noise from the data's static stretches at the KF
-    rate (:func:`kfjax.filter.kf_noise.choose_kalman_noise`).  Every run is checked for consistency
+    :class:`~kfjax.filter.kalman.KalmanConfig`).  ``noise=None`` takes the noise from the data's
+    static stretches at the KF rate (:func:`kfjax.filter.kf_noise.choose_kalman_noise`);
+    ``noise_info`` is the ``info`` of that function for a ``noise`` chosen by it (where the noise
+    came from decides the advice of an untrusted run; without it a given ``noise`` counts as the
+    caller's).  Every run is checked for consistency
     (:mod:`kfjax.filter.consistency`): an inconsistent or diverged run warns (:class:`KfjaxWarning`)
     and reports no sigma, or a rescaled one.
     **Returns:** :class:`BiasEstimate` with 1-sigma; ``extra["result"]`` the :class:`KalmanResult`.
@@ -350,12 +383,15 @@ def calibrate_kf(
     from kfjax.filter.align import initial_attitude
 
     t0 = time.perf_counter()
-    logs = _positions_from_data(_as_list(logs))
+    given = _as_list(logs)
+    logs = _positions_from_data(given)
+    detected = logs[0].segments if logs[0] is not given[0] else None
     # one position (one static stretch) calibrates too: what it cannot resolve stays at its prior,
     # and the warning after the run names it
-    noise_info = {"source": "given",
-                  "arw_deg_per_sqrt_h": float(noise.arw) / DEG_PER_SQRT_H,
-                  "vrw_ug_per_sqrt_hz": float(noise.vrw) / UG_PER_SQRT_HZ} if noise else {}
+    if noise is not None and noise_info is None:
+        noise_info = {"source": "given",
+                      "arw_deg_per_sqrt_h": float(noise.arw) / DEG_PER_SQRT_H,
+                      "vrw_ug_per_sqrt_hz": float(noise.vrw) / UG_PER_SQRT_HZ}
     if noise is None:
         noise, noise_info = choose_kalman_noise(logs, kf_rate_hz=kf_rate_hz)
     with jax.enable_x64(True):
@@ -385,9 +421,11 @@ def calibrate_kf(
         if "arw_deg_per_sqrt_h" in noise_info:
             note = (f"ARW {noise_info['arw_deg_per_sqrt_h']:.3g} deg/sqrt(h), VRW "
                     f"{noise_info['vrw_ug_per_sqrt_hz']:.3g} micro-g/sqrt(Hz) "
-                    f"({noise_info['source']})")
+                    f"({NOISE_SOURCE_TEXT.get(noise_info.get('source'), 'given')})")
         cons = assess(res.nis_sum, res.n_updates, est, prior_mean, prior_sig, noise_note=note,
-                      where=f"{logs[0].source}: calibration KF")
+                      where=f"{logs[0].source}: calibration KF",
+                      noise_source=noise_info.get("source"),
+                      beyond_prior=_beyond_prior_evidence(logs, prior_mean, prior_sig))
         if not cons.trusted:
             warnings.warn(KfjaxWarning(cons.message), stacklevel=2)
         # resolved: posterior sigma at most RESOLVED_SIGMA_RATIO of the prior (before any
@@ -422,4 +460,5 @@ def calibrate_kf(
             sigma_over_prior=ratio,
             kf_rate_hz=rate_used_hz(logs[0].rate_hz, d),
             noise=noise_info,
+            detected_segments=detected,
         )

@@ -31,6 +31,7 @@ needs.  Pure NumPy, O(N).
 
 from __future__ import annotations
 
+import collections
 import dataclasses
 import math
 
@@ -266,6 +267,10 @@ def _axis_angle(S: np.ndarray):
     return tuple(float(v) for v in axis), angle
 
 
+#: Up to this many detected static stretches the warning lists each; beyond, it summarises.
+DETAIL_SEGMENTS = 4
+
+
 def with_detected_segments(log: ImuLog) -> tuple[ImuLog, str | None]:
     """``log`` with its positions found in the data when its metadata names fewer than two.
 
@@ -298,9 +303,18 @@ def with_detected_segments(log: ImuLog) -> tuple[ImuLog, str | None]:
                 turns.append(f"not a multiple of 90 deg about a body axis ({err:.1f} deg off)")
         segs.append(Segment(name=f"detected static {k + 1}", kind="static", start_s=d.start_s,
                             end_s=d.end_s, roll_deg=d.roll_deg, pitch_deg=d.pitch_deg))
-    spans = ", ".join(f"{d.start_s:.1f}-{d.end_s:.1f} s" for d in found)
-    msg = (f"{log.source}: no static segments in its metadata; {len(found)} found in the data "
-           f"({spans}); rotations between them from the gyro: {'; '.join(turns)}")
+    if len(found) <= DETAIL_SEGMENTS:
+        spans = ", ".join(f"{d.start_s:.1f}-{d.end_s:.1f} s" for d in found)
+        msg = (f"{log.source}: no static segments in its metadata; {len(found)} found in the "
+               f"data ({spans}); rotations between them from the gyro: {'; '.join(turns)}")
+    else:  # one short line; every span and turn is in the log's segments (the result JSON)
+        kinds = collections.Counter(t.split(" (")[0] for t in turns)
+        total = sum(d.end_s - d.start_s for d in found)
+        msg = (f"{log.source}: no static segments in its metadata; {len(found)} found in the "
+               f"data ({total:.0f} s static in all, {found[0].start_s:.1f}-{found[-1].end_s:.1f} "
+               "s); turns between them from the gyro: "
+               + ", ".join(f"{n} x {k}" for k, n in kinds.most_common())
+               + " (each span and turn: detected_segments in the result JSON)")
     return dataclasses.replace(log, segments=tuple(segs)), msg
 
 

@@ -210,7 +210,8 @@ def build_loss_data(
 
     **Arguments:** ``cal_logs`` (one continuous two-position log or several static logs),
     ``nav_log`` (a static navigation log), ``init`` (navigation initial attitude: "truth",
-    "coarse", "fine"; None: truth for a simulated log, else fine, :func:`kfjax.filter.align.default_init`),
+    "coarse", "fine"; None: truth when every log is simulated, else fine,
+    :func:`kfjax.filter.align.default_init`),
     ``kf_rate_hz`` / ``nav_rate_hz`` (None: the IMU rate), ``noise`` (KF noise,
     default: from the calibration data's static stretches at the KF rate,
     :func:`kfjax.filter.kf_noise.choose_kalman_noise`), ``rotations``/``jump_sigma_deg`` (separate logs),
@@ -222,8 +223,8 @@ def build_loss_data(
     from kfjax.filter.align import default_init, initial_attitude
     from kfjax.io.data import ImuLog
 
-    init = default_init(nav_log) if init is None else init
     logs = [cal_logs] if isinstance(cal_logs, ImuLog) else list(cal_logs)
+    init = default_init(*logs, nav_log) if init is None else init
     if noise is None:
         from kfjax.filter.kf_noise import choose_kalman_noise
 
