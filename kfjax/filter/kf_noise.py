@@ -3,11 +3,13 @@ an Allan fit, a simulated log's truth, or given numbers (shared by the library a
 
 **From the data** (:func:`white_noise_at_rate`): the samples are averaged to the KF rate (the
 nearest whole decimation) over every static stretch (the logs' static segments, else the KF steps
-whose mean rate stays below 0.5 deg/s), a straight line is removed per axis and stretch, and the
-pooled residual variance ``s^2`` of a KF step of length ``T`` gives the density ``s sqrt(T)``
--- what the filter sees at its rate, whatever the sensor does faster: a dithered ring-laser gyro's
-quantisation, white at the IMU rate, falls off at the KF rate.  The KF's Q is isotropic: the RMS
-over the axes.
+whose mean rate stays below 0.5 deg/s, in both cases only where the static detector of ``kfjax
+inspect`` finds no motion), and the smaller of the variance of the step means about a line and
+their Allan variance at the KF period ``T``, pooled, gives the density ``sqrt(var T)``
+(:func:`kfjax.noise.static_detect.white_noise_estimate`) -- what the filter sees at its rate,
+whatever the sensor does faster (a dithered ring-laser gyro's quantisation, white at the IMU rate,
+falls off at the KF rate), and blind to what is slower (sway of the base, drift).  The KF's Q is
+isotropic: the RMS over the axes.
 
 **From an Allan fit** (``--noise FIT.json``): the fit's white-noise densities ``N`` plus its
 quantisation ``q`` (the increment quantum, ``q = sqrt(12) Q``) as the white noise of the same
@@ -72,13 +74,34 @@ def _static_stretches_s(log, d: int, n_kf: int):
             for a, b in zip(edges[::2], edges[1::2]) if b - a >= MIN_NOISE_STEPS]
 
 
+def _within_detected(log, stretches, min_s: float):
+    """The parts of ``stretches`` that :func:`kfjax.noise.static_detect.detect_static_segments`
+    also finds static (the detector that ``kfjax inspect`` uses: a segment named static in the
+    metadata may hold motion), of at least ``min_s``; ``stretches`` when the detector finds none."""
+    from kfjax.noise.static_detect import detect_static_segments
+
+    found = detect_static_segments(log)
+    if not found:
+        return stretches
+    out = []
+    for a, b in stretches:
+        for d in found:
+            lo, hi = max(a, d.start_s), min(b, d.end_s)
+            if hi - lo >= min_s:
+                out.append((lo, hi))
+    return out
+
+
 def white_noise_at_rate(logs, kf_rate_hz: float | None = 10.0) -> dict | None:
     """White-noise densities (per axis) that a KF at ``kf_rate_hz`` sees in the static stretches
     of ``logs`` (one log or several of one IMU; the stretches the filter holds static, of at least
     :data:`MIN_NOISE_STEPS` KF steps; the statistics are
     :func:`kfjax.noise.static_detect.white_noise_estimate`'s, pooled over the logs by sample count).
     None when no stretch qualifies.  Returns ``arw_deg_per_sqrt_h`` (3,), ``vrw_ug_per_sqrt_hz``
-    (3,), ``kf_rate_hz`` (the rate used), ``n_steps`` and ``n_stretches``."""
+    (3,), ``kf_rate_hz`` (the rate used), ``n_steps`` and ``n_stretches``.  The stretches are those
+    parts of the filter's static steps that the static detector also finds static, so that this
+    and ``kfjax inspect``'s ``white_noise`` (the same estimator over the detected stretches) agree
+    on the same data."""
     from kfjax.core.errors import DataError
     from kfjax.filter.cal_data import kf_decimation_for, rate_used_hz
     from kfjax.io.data import ImuLog
@@ -93,6 +116,7 @@ def white_noise_at_rate(logs, kf_rate_hz: float | None = 10.0) -> dict | None:
             continue  # left to the filter's own non-finite report
         n_kf = lg.n_samples // d
         stretches = _static_stretches_s(lg, d, n_kf) if n_kf >= MIN_NOISE_STEPS else []
+        stretches = _within_detected(lg, stretches, MIN_NOISE_STEPS * d * float(lg.dt_s))
         if not stretches:
             continue
         try:

@@ -318,6 +318,10 @@ def with_detected_segments(log: ImuLog) -> tuple[ImuLog, str | None]:
     return dataclasses.replace(log, segments=tuple(segs)), msg
 
 
+#: How :func:`white_noise_estimate` turns static samples into a white-noise density.
+WHITE_NOISE_ESTIMATOR = "min(variance about a line, Allan variance) of the step means"
+
+
 def _bounds(seg) -> tuple[float, float]:
     if isinstance(seg, (StaticSegment, Segment)):
         return float(seg.start_s), float(seg.end_s)
@@ -341,9 +345,17 @@ def white_noise_estimate(log: ImuLog, segments=None, rate_hz: float | None = Non
     **Returns:** a dict with ``arw_deg_per_sqrt_h`` (3 floats, gyro x, y, z),
     ``vrw_ug_per_sqrt_hz`` (3 floats, accel x, y, z), ``rate_hz`` (the rate actually used, Hz),
     ``n_samples`` (samples at that rate that entered the statistics), ``segments_used``
-    (``[start_s, end_s]`` pairs) and ``decimation`` (k).  The density of an axis is
-    ``s * sqrt(k dt)`` with ``s`` the pooled std of the k-sample means about a straight line in
-    each segment.  Raises :class:`DataError` when no static data are found.
+    (``[start_s, end_s]`` pairs), ``decimation`` (k) and ``estimator``.
+
+    **The estimator** (:data:`WHITE_NOISE_ESTIMATOR`), per axis, pooled over the segments: the
+    smaller of two variances of the k-sample means ``m_j`` (period ``tau = k dt``), times ``tau``
+    under the square root: the variance about a straight line per segment, and the Allan variance
+    ``<(m_j+1 - m_j)^2> / 2``.  For white noise of density ``N`` both give ``N``.  Motion slower
+    than ``tau`` -- a base that sways or rocks with period ``P``, thermal drift -- inflates the
+    first by its whole variance and the second only by ``(pi tau / P)^2`` of it, so sway does not
+    read as white noise.  Quantisation makes consecutive differences share an end-point error
+    (the Allan variance 3/2 of the per-step variance the filter sees), where the first is right.
+    Raises :class:`DataError` when no static data are found.
     """
     dt = float(log.dt_s)
     if rate_hz is None:
@@ -361,7 +373,8 @@ def white_noise_estimate(log: ImuLog, segments=None, rate_hz: float | None = Non
     omega, f = log.rates()
     x = np.concatenate([omega, f], axis=1)
     ss = np.zeros(6)
-    dof = 0
+    ss_allan = np.zeros(6)
+    dof = dof_allan = 0
     n_used = 0
     used = []
     for seg in segments:
@@ -375,17 +388,19 @@ def white_noise_estimate(log: ImuLog, segments=None, rate_hz: float | None = Non
         tt = np.arange(nb, dtype=np.float64)
         tt -= tt.mean()
         resid = xs - xs.mean(axis=0)
-        slope = (tt @ resid) / (tt @ tt)
-        resid = resid - np.outer(tt, slope)
+        resid = resid - np.outer(tt, (tt @ resid) / (tt @ tt))
         ss += np.sum(resid * resid, axis=0)
         dof += nb - 2
+        diff = np.diff(xs, axis=0)
+        ss_allan += 0.5 * np.sum(diff * diff, axis=0)
+        dof_allan += nb - 1
         n_used += nb
         used.append([a, b])
     if dof <= 0:
         raise DataError(f"{log.source}: no static stretch long enough for a white-noise estimate "
                         f"(found {len(used)} usable segment(s)): record a static part of a few "
                         "seconds or give the noise (--arw/--vrw)")
-    std = np.sqrt(ss / dof)
+    std = np.sqrt(np.minimum(ss / dof, ss_allan / dof_allan))
     density = std * math.sqrt(k * dt)
     return {
         "arw_deg_per_sqrt_h": [float(v) for v in density[:3] / DEG_PER_SQRT_H],
@@ -394,4 +409,5 @@ def white_noise_estimate(log: ImuLog, segments=None, rate_hz: float | None = Non
         "n_samples": int(n_used),
         "segments_used": used,
         "decimation": int(k),
+        "estimator": WHITE_NOISE_ESTIMATOR,
     }
