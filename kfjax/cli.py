@@ -77,14 +77,18 @@ def build_parser() -> argparse.ArgumentParser:
     for cmd in dict.fromkeys(sub.choices.values()):
         for leaf in _leaf_parsers(cmd):
             # a value that starts with a minus sign and holds a list of numbers (--x -0.0063,0.01,
-            # ..., --span -0.02,0.02) is a value, not an option (argparse knows single numbers)
+            # ..., --span -0.02,0.02) or a signed axis (--rotation -y,180) is a value, not an
+            # option (argparse itself knows single numbers only)
             leaf._negative_number_matcher = NUMBER_LIST
     return parser
 
 
 _NUMBER = r"(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?"
-#: A number or a comma-separated list of numbers, negative first (``-5``, ``-0.02,0.02``).
-NUMBER_LIST = re.compile(rf"^-{_NUMBER}(,[-+]?{_NUMBER})*$")
+#: A value that starts with a minus sign but is not an option: a number or a comma-separated
+#: list of numbers, negative first (``-5``, ``-0.02,0.02``, ``-1e-3,2e-3``), or a signed axis
+#: followed by numbers (``--rotation -y,180``).  No kfjax option is spelled like these.
+NUMBER_LIST = re.compile(rf"^-({_NUMBER}|[xyzXYZ](?=,))(,[-+]?{_NUMBER})*$")
+
 
 def _leaf_parsers(parser: argparse.ArgumentParser):
     """``parser`` itself, or the innermost parsers of its sub-commands (``import mcap``)."""
