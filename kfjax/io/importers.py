@@ -29,6 +29,23 @@ comments (when the line after them is numbers, the last of them is the header ro
 ``kfjax export csv``) supplies the site, the sample rate and the segments when the caller does not
 give them, and the units and body frame it states must agree with the caller's.
 
+Mistakes the importers catch (each a one-line :class:`DataError`/:class:`FormatError` naming the
+fix; the units themselves are checked by :mod:`kfjax.io.validate`):
+
+* time stamps that step at no IMU's rate (below :data:`MIN_RATE_HZ`, 5 Hz, or above
+  :data:`MAX_RATE_HZ`, 100 kHz, in the stated ``time_unit``): ms, us or ns read as s ("the
+  stamps step 15.625 s (0.064 Hz, read in s) ...: they look like ms (64 Hz): give --time-unit
+  ms").  Nothing is converted silently.  (A log that really is that slow: leave the time column
+  out and give ``rate_hz``);
+* a stated ``rate_hz`` that the stamps disagree with (more than 1 %, gaps left out): one line
+  naming both rates (and the time unit that reconciles them, if one does);
+* swapped gyro and accelerometer columns (CSV) or arrays (npz): the accelerometer channel far
+  from gravity while the gyro channel's numbers, read in the accelerometer's unit, are near it;
+* a field that is blank, not a number, or missing from a short row (CSV), or a PSINS row that is
+  not numbers or has another column count: the file line (from 1, as an editor counts) and the
+  column (from 1, with its name).  A blank field is refused like NaN is (kfjax never fills in
+  values): fill it in or cut the log; a sample the validation refuses names its file line too.
+
 NumPy ``.npz`` (read with ``np.load(allow_pickle=False)``: no pickled objects): arrays ``gyro`` and
 ``accel`` of shape (N, 3) (required), ``t_s`` of shape (N,) (optional: without it
 ``t_s[k] = (k + 1) / rate_hz``), and optional 0-d (scalar) entries ``rate_hz``, ``kind``
@@ -57,7 +74,7 @@ import numpy as np
 from kfjax.core.errors import ConfigError, DataError, FormatError
 from kfjax.core.units import ARCSEC, DEG, DEG_PER_H, DEG_PER_S, G0_M_PER_S2
 from kfjax.io.data import ImuLog, Segment
-from kfjax.io.validate import validate_log
+from kfjax.io.validate import RATE_TOLERANCE, validate_log
 
 #: Milliseconds, microseconds, nanoseconds to seconds.
 MS_S = 1e-3
@@ -112,25 +129,115 @@ def rate_from_stamps(t: np.ndarray, what: str) -> float:
     return 1.0 / float(np.mean(d[good & (d < 1.5 * med)]))
 
 
+#: Sample rates an IMU log can have (Hz).  Time stamps that step slower or faster are in another
+#: unit (ms, us or ns read as s ...): refused, naming the unit that gives a rate in
+#: :data:`LIKELY_RATE_HZ`.  (A log that really is slower: drop the time column, give --rate-hz.)
+MIN_RATE_HZ = 5.0
+MAX_RATE_HZ = 100_000.0
+LIKELY_RATE_HZ = (5.0, 20_000.0)
+
+
+def _other_time_units(rate: float, time_unit: str, stated: float | None) -> list[tuple[str, float]]:
+    """The time units other than ``time_unit`` under which stamps that step at ``rate`` Hz (read
+    in ``time_unit``) give a likely IMU rate (or the ``stated`` rate, within
+    :data:`~kfjax.io.validate.RATE_TOLERANCE`): ``(unit, rate)``, best first."""
+    rates = [(unit, rate * TIME_UNITS[time_unit] / fac) for unit, fac in TIME_UNITS.items()
+             if unit != time_unit]
+    if stated is not None:
+        match = [(u, r) for u, r in rates if abs(r / stated - 1.0) <= RATE_TOLERANCE]
+        if match:
+            return match
+    return [(u, r) for u, r in rates if LIKELY_RATE_HZ[0] <= r <= LIKELY_RATE_HZ[1]]
+
+
 def _times_and_rate(t, rate_hz, n: int, *, stamps: str, stamps_label: str, stated_label: str,
-                    missing: str):
+                    missing: str, time_unit: str = "s", stated_name: str | None = None):
     """``(t_s, rate_hz, rate_from)`` of an import: the stamps ``t`` (s, or None) and a stated
     ``rate_hz`` (or None).  Without a stated rate it comes from the stamps
     (:func:`rate_from_stamps`, ``stamps`` naming them in errors; ``rate_from = stamps_label``),
     with one it is kept (``stated_label``); neither is the error ``missing``.  Without stamps the
-    times are ``k / rate_hz``, k = 1..n."""
+    times are ``k / rate_hz``, k = 1..n.
+
+    With stamps, their rate must be an IMU's (:data:`MIN_RATE_HZ` to :data:`MAX_RATE_HZ`; else
+    they are in another unit than ``time_unit``: a :class:`DataError` naming ``--time-unit``)
+    and agree with a stated rate (``stated_name``, e.g. "--rate-hz 100") within
+    :data:`~kfjax.io.validate.RATE_TOLERANCE` (else one line naming both rates)."""
     if rate_hz is None:
         if t is None:
             raise FormatError(missing)
         rate_hz, rate_from = rate_from_stamps(t, stamps), stamps_label
+        _check_stamp_rate(rate_hz, None, stamps, time_unit, stated_name)
     else:
         rate_from = stated_label
+        rate_hz = float(rate_hz)
+        if t is not None and math.isfinite(rate_hz) and rate_hz > 0:
+            try:
+                from_stamps = rate_from_stamps(t, stamps)
+            except FormatError:  # no usable intervals: the validation names the bad stamps
+                from_stamps = None
+            if from_stamps is not None:
+                _check_stamp_rate(from_stamps, rate_hz, stamps, time_unit, stated_name)
     rate_hz = float(rate_hz)
     if not (math.isfinite(rate_hz) and rate_hz > 0):
         raise ConfigError(f"sample rate {rate_hz} Hz must be positive")
     if t is None:
         t = np.arange(1, n + 1, dtype=np.float64) / rate_hz
     return t, rate_hz, rate_from
+
+
+def _check_stamp_rate(rate: float, stated: float | None, stamps: str, time_unit: str,
+                      stated_name: str | None) -> None:
+    """Refuse stamps that step at no IMU's rate, or at another rate than the ``stated`` one."""
+    step = f"the stamps step {1.0 / rate:.6g} s ({rate:.6g} Hz, read in {time_unit})"
+
+    def unit_fix(others):
+        if not others:
+            return ""
+        unit, r = others[0]
+        return (f"they look like {unit} ({r:.6g} Hz): give --time-unit {unit}"
+                + (f" (or {' or '.join(u for u, _ in others[1:])})" if others[1:] else ""))
+
+    if not (MIN_RATE_HZ <= rate <= MAX_RATE_HZ):
+        raise DataError(f"{stamps}: {step}, not an IMU rate ({MIN_RATE_HZ:g} Hz to "
+                        f"{MAX_RATE_HZ:g} Hz): "
+                        + (unit_fix(_other_time_units(rate, time_unit, stated))
+                           or "check --time-unit (s, ms, us, ns)"))
+    if stated is not None and abs(rate / stated - 1.0) > RATE_TOLERANCE:
+        name = stated_name or f"the stated rate {stated:g} Hz"
+        opt = "--rate-hz" if name.startswith("--rate-hz") else "that rate"
+        match = [(u, r) for u, r in _other_time_units(rate, time_unit, stated)
+                 if abs(r / stated - 1.0) <= RATE_TOLERANCE]
+        raise DataError(f"{stamps}: {name} disagrees with the stamps, which step "
+                        f"{1.0 / rate:.6g} s ({rate:.6g} Hz): "
+                        + (unit_fix(match) or f"drop {opt} (the rate then comes from the "
+                           "stamps) or give the rate they show"))
+
+
+def _check_not_swapped(src: str, gyro_raw, accel_raw, g_fac: float, a_fac: float, kind: str,
+                       rate_hz: float, fix: str) -> None:
+    """Refuse gyro and accelerometer channels that are each other's: the accelerometer channel
+    far from gravity (< 0.5 g) while the gyro channel's numbers, read in the accelerometer's
+    unit, are near it (0.5 g to 2 g).  Correct data never get here (their accelerometer reads
+    gravity), so no real log is refused by it; ``fix`` says what to give instead."""
+    per_s = rate_hz if kind == "increment" else 1.0
+    g = G0_M_PER_S2
+
+    def med(x, fac):
+        x = np.asarray(x, dtype=np.float64)
+        with np.errstate(over="ignore", invalid="ignore"):
+            norms = np.sqrt(np.einsum("ij,ij->i", x, x)) * (fac * per_s)
+        norms = norms[np.isfinite(norms)]
+        return float(np.median(norms)) if norms.size else math.nan
+
+    f_accel = med(accel_raw, a_fac)
+    if not (f_accel < 0.5 * g):
+        return
+    f_gyro = med(gyro_raw, a_fac)
+    if 0.5 * g <= f_gyro <= 2.0 * g:
+        raise DataError(f"{src}: the accelerometer channel reads {f_accel:.3g} m/s^2 (near 0, "
+                        f"like a gyro) and the gyro channel's numbers, read in the "
+                        f"accelerometer's unit, {f_gyro:.4g} m/s^2 (like gravity): the gyro and "
+                        f"accelerometer columns are swapped? {fix}")
 
 
 def to_rfu(vectors: np.ndarray, body_frame: str) -> np.ndarray:
@@ -232,10 +339,7 @@ def import_psins(path: str | os.PathLike) -> ImuLog:
             warnings.simplefilter("ignore")  # numpy warns on an empty body; handled below
             data = np.loadtxt(io.StringIO(body), dtype=np.float64, comments="%", ndmin=2)
     except ValueError as exc:
-        msg = " ".join(str(exc).split())
-        raise FormatError(f"{src}: PSINS data rows are not all numbers with the same column "
-                          f"count ({msg}; row numbers count after the header, line "
-                          f"{body_start} of the file); repair or cut the bad rows") from None
+        raise FormatError(_bad_psins_row(lines, body_start, exc, src)) from None
     if data.size == 0:
         raise DataError(f"{src}: PSINS log has a header but no samples (empty)")
     if data.shape[1] not in (6, 7):
@@ -264,7 +368,35 @@ def import_psins(path: str | os.PathLike) -> ImuLog:
     log = ImuLog(t_s=t, gyro=dtheta, accel=dv, kind="increment", rate_hz=1.0 / ts_s,
                  latitude_rad=lat_deg * DEG, longitude_rad=lon_deg * DEG, height_m=h_m,
                  segments=(seg,), source=src, body_frame="RFU", extra=extra)
-    return validate_log(log)
+    body_lines = lines[body_start:]
+    return validate_log(log, line_of=_line_locator(
+        lambda: ((body_start + 1 + j, text) for j, text in enumerate(body_lines)), "%"))
+
+
+def _bad_psins_row(lines: list[str], body_start: int, exc: Exception, src: str) -> str:
+    """The one-line message for the first PSINS data row :func:`numpy.loadtxt` could not read:
+    its file line (from 1) and what is wrong."""
+    ncols = None
+    for j, text in enumerate(lines[body_start:]):
+        fields = text.split("%", 1)[0].split()
+        if not fields:
+            continue
+        lineno = body_start + 1 + j
+        for c, v in enumerate(fields, start=1):
+            try:
+                float(v)
+            except ValueError:
+                return (f"{src}: line {lineno}: PSINS data rows are not all numbers: column {c} "
+                        f"is {v[:40]!r}; repair or cut that row")
+        if ncols is None:
+            ncols = len(fields)
+        elif len(fields) != ncols:
+            return (f"{src}: line {lineno}: PSINS data rows are not all numbers with the same "
+                    f"column count: {len(fields)} numbers, the rows before have {ncols}; repair "
+                    "or cut that row")
+    msg = " ".join(str(exc).split())
+    return (f"{src}: PSINS data rows are not all numbers with the same column count ({msg}); "
+            "repair or cut the bad rows")
 
 
 # ------------------------------------------------------------------------------------ CSV
@@ -274,6 +406,61 @@ CSV_METADATA_PREFIX = "# kfjax-metadata:"
 #: At most this many leading ``#`` lines are read as comments (hostile files are bounded).
 MAX_CSV_COMMENT_LINES = 1000
 _MAX_CSV_METADATA_CHARS = 1 << 20
+
+
+def _numbered_file_lines(path: Path, first_line: int):
+    """``(line number, text)`` of the lines of ``path`` from line ``first_line`` on (lines count
+    from 1, as an editor shows them)."""
+    with open(path, newline="", encoding="utf-8", errors="replace") as f:
+        for lineno, text in enumerate(f, start=1):
+            if lineno >= first_line:
+                yield lineno, text
+
+
+def _line_locator(numbered_lines, comment: str):
+    """``line_of(k)``: the file line (from 1) of data row ``k`` (from 0, the sample index), where
+    ``numbered_lines()`` yields ``(line number, text)`` of the body and lines that are blank or
+    comments (from ``comment`` on) hold no row, as :func:`numpy.loadtxt` reads them.  Scans the
+    file only when a message needs a line."""
+    def line_of(k: int) -> int | None:
+        i = -1
+        for lineno, text in numbered_lines():
+            if text.split(comment, 1)[0].strip():
+                i += 1
+                if i == k:
+                    return lineno
+        return None
+
+    return line_of
+
+
+def _bad_csv_row(path: Path, first_line: int, delimiter: str, names: list[str], idx: list[int],
+                 exc: Exception, src: str) -> str:
+    """The one-line message for the first CSV row :func:`numpy.loadtxt` could not read: its file
+    line and column (both from 1, with the column's name) and what is wrong.  A blank field is
+    refused like NaN (never filled in), and the message says so."""
+    for lineno, text in _numbered_file_lines(path, first_line):
+        body = text.split("#", 1)[0].rstrip("\r\n")
+        if not body.strip():
+            continue
+        fields = body.split(delimiter)
+        for i in idx:
+            col = f"column {i + 1} ({names[i]!r})"
+            if i >= len(fields):
+                return (f"{src}: line {lineno} has {len(fields)} fields but the header has "
+                        f"{len(names)}: {col} is missing; repair or cut that row")
+            v = fields[i].strip()
+            if not v:
+                return (f"{src}: line {lineno}, {col} is blank: a missing value is refused, as "
+                        "NaN is: fill it in (interpolate) or cut the log before or after that "
+                        "line")
+            try:
+                float(v)
+            except ValueError:
+                return (f"{src}: line {lineno}, {col} is {v[:40]!r}, not a number: repair or "
+                        "cut that row")
+    msg = " ".join(str(exc).split())
+    return f"{src}: CSV values are not all numbers ({msg}): repair or cut the bad rows"
 
 
 def _is_numeric_row(line: str) -> bool:
@@ -431,11 +618,13 @@ def import_csv(
             raise FormatError(f"{src}: CSV file is empty (no header row)")
         file_meta = _csv_file_metadata(comments, src)
         body_lines = f
+        first_data_line = len(comments) + 2  # lines count from 1, as an editor shows them
         if comments and _is_numeric_row(first) and not comments[-1].startswith(
                 CSV_METADATA_PREFIX):
             # numpy.savetxt(header=...) style: the header row is the last '#' line
             body_lines = itertools.chain([first], f)
             first = comments[-1].lstrip("#").strip()
+            first_data_line -= 1
         if not first.strip():
             raise FormatError(f"{src}: CSV file is empty (no header row)")
         if delimiter is None:
@@ -457,10 +646,9 @@ def import_csv(
                 data = np.loadtxt(body_lines, dtype=np.float64, delimiter=delimiter,
                                   usecols=idx, ndmin=2)
         except ValueError as exc:
-            msg = " ".join(str(exc).split())
-            raise FormatError(f"{src}: CSV values are not all numbers ({msg}; rows count from "
-                              "the first line after the header); repair or cut the bad rows, "
-                              "write NaN for missing values") from None
+            raise FormatError(_bad_csv_row(path, first_data_line, delimiter, names, idx, exc,
+                                           src)) from None
+    line_of = _line_locator(lambda: _numbered_file_lines(path, first_data_line), "#")
     if data.shape[0] == 0:
         raise DataError(f"{src}: CSV has a header but no samples (empty)")
 
@@ -499,7 +687,13 @@ def import_csv(
         None if time_column is None else data[:, 6] * TIME_UNITS[time_unit], rate_hz, n,
         stamps=f"{src}: time column {time_column!r}", stamps_label="time column",
         stated_label="file metadata" if "rate_hz" in from_file else "given",
-        missing=f"{src}: no time column and no sample rate: give --rate-hz (or --time-column)")
+        missing=f"{src}: no time column and no sample rate: give --rate-hz (or --time-column)",
+        time_unit=time_unit,
+        stated_name=(f"the kfjax-metadata rate_hz {rate_hz:g} Hz" if "rate_hz" in from_file
+                     else None if rate_hz is None else f"--rate-hz {float(rate_hz):g}"))
+    _check_not_swapped(src, data[:, 0:3], data[:, 3:6], g_fac, a_fac, sample_kind, rate_hz,
+                       f"give --gyro-columns {','.join(accel_cols)} --accel-columns "
+                       f"{','.join(gyro_cols)}")
     extra = {
         "importer": "csv",
         "source_file": path.name,
@@ -515,7 +709,7 @@ def import_csv(
                  latitude_rad=float(latitude_deg) * DEG, longitude_rad=float(longitude_deg) * DEG,
                  height_m=float(height_m), segments=segments, source=src, body_frame="RFU",
                  extra=extra)
-    return validate_log(log)
+    return validate_log(log, line_of=line_of)
 
 
 # ------------------------------------------------------------------------------------ NPZ
@@ -692,7 +886,11 @@ def import_npz(
         t, rate_hz, n, stamps=f"{src}: t_s", stamps_label="t_s",
         stated_label="file entry" if "rate_hz" in stated else "given",
         missing=f"{src}: no t_s entry and no sample rate: give --rate-hz (or store t_s or "
-                "rate_hz)")
+                "rate_hz)", time_unit=time_unit,
+        stated_name=(f"the file's rate_hz entry {rate_hz:g} Hz" if "rate_hz" in stated
+                     else None if rate_hz is None else f"--rate-hz {float(rate_hz):g}"))
+    _check_not_swapped(src, gyro, accel, g_fac, a_fac, sample_kind, rate_hz,
+                       "store the arrays under each other's names (gyro <-> accel)")
     extra = {
         "importer": "npz",
         "source_file": path.name,
