@@ -12,7 +12,11 @@ native kfjax MCAP, or check a native file.
     kfjax import imucal ...                        # see kfjax/_commands/_import_imucal.py
 
 Every input goes through the one validation (:func:`kfjax.io.validate.validate_log`); the output is
-written atomically and a one-line summary is printed.
+written atomically and a one-line summary is printed.  Mistakes are refused with exit status 2 and
+one line naming the fix (:data:`_MISTAKES`): a gyro or accelerometer unit that makes the static
+reading implausible against Earth rate or gravity (the likely unit named), time stamps in another
+unit (``--time-unit``), a ``--rate-hz`` the stamps disagree with (both rates named), swapped
+gyro/accelerometer columns, blank or non-numeric fields (file line and column, both from 1).
 """
 
 from __future__ import annotations
@@ -24,6 +28,16 @@ from kfjax.core.units import G0_M_PER_S2
 from kfjax.io.importers import ACCEL_UNITS, BODY_FRAME_TO_RFU, GYRO_UNITS, TIME_UNITS
 
 _EPILOG = "Bad input exits with status 2 and a one-line 'kfjax: ...' message naming the fix."
+#: What the CSV/npz import help says it catches.
+_MISTAKES = (
+    "Mistakes caught (exit 2, one line naming the fix): a gyro unit that puts the static reading "
+    "far from Earth rate (deg/s stated deg/h reads 1/3600 of it; the likely unit is named; a "
+    "reading somewhat below Earth rate is a warning); an accelerometer unit that puts it far "
+    "from gravity (g vs m/s^2); time stamps at no IMU rate (ms, us, ns read as s: give "
+    "--time-unit); a --rate-hz the stamps disagree with (both rates named); swapped gyro and "
+    "accelerometer columns; a blank, short or non-numeric field (refused like NaN, never filled "
+    "in). Lines and columns count from 1, as an editor shows them; 'sample k' counts from 0. "
+    + _EPILOG)
 
 
 def _summary(log, out: Path | None) -> str:
@@ -160,7 +174,7 @@ def register(subparsers) -> None:
         "csv", help="CSV with a header row (you state columns, units, kind and site)",
         description="Import a CSV log with a header row.  Nothing is guessed silently: give the "
         "units, the sample kind and the latitude; without --time-column give --rate-hz.",
-        epilog=_EPILOG)
+        epilog=_MISTAKES)
     cs.add_argument("input", metavar="IN.csv", help="CSV file with a header row")
     _common(cs)
     cs.add_argument("--gyro-columns", metavar="X,Y,Z",
@@ -175,9 +189,11 @@ def register(subparsers) -> None:
                     help="sample kind (default: from the units; must agree with them)")
     cs.add_argument("--time-column", metavar="NAME", help="time stamp column (end of interval)")
     cs.add_argument("--time-unit", choices=list(TIME_UNITS), default="s",
-                    help="unit of the time column (default s)")
+                    help="unit of the time column (default s; stamps that step at no IMU rate "
+                    "in it are refused, naming the unit they look like)")
     cs.add_argument("--rate-hz", type=float, metavar="R",
-                    help="nominal sample rate, Hz (required without --time-column)")
+                    help="nominal sample rate, Hz (required without --time-column; with one, "
+                    "default the stamps' rate, and a rate they disagree with is refused)")
     _site_options(cs, "site latitude, deg (required unless the file's '# kfjax-metadata:' "
                   "comment line, written by `kfjax export csv`, has it)")
     cs.add_argument("--body-frame", choices=list(BODY_FRAME_TO_RFU), default="RFU",
@@ -191,7 +207,7 @@ def register(subparsers) -> None:
         "rate_hz, kind, latitude_deg, longitude_deg, height_m, gyro_unit, accel_unit, "
         "time_unit, body_frame stand in for the options of the same meaning (an option that "
         "contradicts an entry is an error); segments_json (JSON text) gives the segments.",
-        epilog=_EPILOG)
+        epilog=_MISTAKES)
     nz.add_argument("input", metavar="IN.npz", help=".npz file")
     _common(nz)
     nz.add_argument("--gyro-unit", choices=list(GYRO_UNITS), default=None,
