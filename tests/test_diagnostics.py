@@ -10,6 +10,9 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import os
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -151,3 +154,20 @@ def test_detected_segments_reach_the_result(tmp_path):
         assert abs(found["start_s"] - true.start_s) < 2.0 and abs(found["end_s"] - true.end_s) < 2.0
     json.dumps(d["detected_segments"])
     assert "detected_segments" not in kfjax.calibrate_kf(sim, init="fine").to_dict()
+
+
+def test_the_library_calibrates_in_float64_with_x64_off():
+    """A notebook's first call, before anyone enables x64 (this suite enables it, so a fresh
+    process): the KF noise built outside ``jax.enable_x64`` was float32 and the filter's scan
+    refused its own carry (a TypeError)."""
+    code = ("import jax, kfjax, numpy as np\n"
+            "assert not jax.config.jax_enable_x64\n"
+            "log = kfjax.simulate_two_position(static1_s=30.0, rotation_s=10.0, static2_s=30.0,"
+            " errors=kfjax.ImuErrorModel(arw_deg_per_sqrt_h=2e-3, vrw_ug_per_sqrt_hz=10.0))\n"
+            "est = kfjax.calibrate_kf(log)\n"
+            "assert est.gyro_bias_deg_per_h.dtype == np.float64\n"
+            "assert np.all(np.isfinite(est.accel_bias_sigma_ug)), est.accel_bias_sigma_ug\n"
+            "print('ok')\n")
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=300, env={**os.environ, "JAX_ENABLE_X64": "0"})
+    assert run.returncode == 0 and run.stdout.strip().endswith("ok"), run.stderr[-2000:]

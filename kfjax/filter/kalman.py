@@ -213,9 +213,13 @@ class KalmanNoise(eqx.Module):
         VRW 1 micro-g/sqrt(Hz), velocity measurement 0.01 m/s at 100 Hz, initial attitude error
         [0.1, 0.1, 0.5] deg) with bias priors 0.1 deg/h and 1000 micro-g (10x a navigation-grade
         IMU).  ``vel_noise_m_per_s`` at ``vel_noise_rate_hz`` becomes the density
-        ``r = vel_noise_m_per_s / sqrt(vel_noise_rate_hz)``."""
-        f = lambda v: jnp.asarray(v, jnp.float64)  # noqa: E731
+        ``r = vel_noise_m_per_s / sqrt(vel_noise_rate_hz)``.  The arrays are float64 whatever
+        ``jax_enable_x64`` says (the calibration runs in float64 inside ``jax.enable_x64``)."""
         from kfjax.core.units import DEG_PER_H_PER_SQRT_H, UG_PER_SQRT_S
+
+        def f(v):
+            with jax.enable_x64(True):
+                return jnp.asarray(np.asarray(v, np.float64))
 
         return cls(
             arw=f(arw_deg_per_sqrt_h * DEG_PER_SQRT_H),
