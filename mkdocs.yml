@@ -2,6 +2,11 @@ site_name: kfjax
 site_description: Differentiable inertial-navigation calibration in JAX
 docs_dir: docs
 strict: true
+validation:
+  omitted_files: warn
+  absolute_links: warn
+  unrecognized_links: warn
+  anchors: warn
 theme:
   name: material
   features:
