@@ -10,7 +10,10 @@ A solver is a final :class:`equinox.Module` with three pure methods (optimistix'
   first-order methods, the accepted point for optimistix's solvers);
 - ``final_eval``: whether the last iterate still needs one F evaluation after the loop;
 - ``return_best``: whether the result is the best iterate seen (optimistix's ``BestSoFar``
-  policy, for solvers whose F need not decrease: Gauss-Newton's full steps) instead of the last.
+  policy, for solvers whose F need not decrease: Gauss-Newton's full steps) instead of the last;
+- ``start_steps``: steps that only evaluate and accept the start (optimistix's first step
+  evaluates y0 and moves nowhere), run on top of ``max_steps`` so that ``max_steps`` counts
+  iterations (moves from y0) for every solver: ``--max-steps 10`` gives 10 iterations.
 
 :func:`run_solver` runs ``chunk`` iterations at a time inside one jitted ``lax.scan`` (no Python
 between iterations; steps after termination are skipped with ``lax.cond``), keeps the loss and
@@ -81,6 +84,8 @@ class AbstractSolver(eqx.Module):
     chunk: ClassVar[int] = 25
     #: Default iteration limit.
     default_max_steps: ClassVar[int] = 5000
+    #: Steps before the first move (module docstring), added to ``max_steps``.
+    start_steps: ClassVar[int] = 0
 
     def init(self, problem: Problem, y0):  # pragma: no cover - abstract
         raise NotImplementedError
@@ -192,7 +197,8 @@ def run_solver(solver: AbstractSolver, problem: Problem, y0, *, method: str,
                target_m: float | None = None) -> OptimiseResult:
     """Drive ``solver`` from ``y0`` (see the module docstring); returns :class:`OptimiseResult`.
 
-    ``max_steps`` (default the solver's) bounds the iterations; ``progress`` None shows a bar only
+    ``max_steps`` (default the solver's) bounds the iterations (moves from y0; a solver's
+    ``start_steps`` run on top of it); ``progress`` None shows a bar only
     on a terminal outside tests; ``target_m`` stops once a reported F is at or below it (the
     iterate that reached it is the result; for time-to-target benchmarks).
     """
@@ -200,19 +206,20 @@ def run_solver(solver: AbstractSolver, problem: Problem, y0, *, method: str,
     if not isinstance(max_steps, (int, np.integer)) or max_steps < 1:
         raise ConfigError(f"max_steps must be a positive integer, got {max_steps!r}")
     max_steps = int(max_steps)
+    step_limit = max_steps + int(solver.start_steps)
     t0 = time.perf_counter()
     target = -np.inf if target_m is None else float(target_m)
     y0 = jnp.asarray(y0, jnp.float64)
     state = eqx.filter_jit(solver.init)(problem, y0)
-    n = min(solver.chunk, max_steps)
+    n = min(solver.chunk, step_limit)
     k = jnp.array(0, jnp.int64)
     ys_all, fs_all = [], []
-    bar = _progress(max_steps, method, progress)
+    bar = _progress(step_limit, method, progress)
     done = False
     try:
         while not done:
             state, k, done_arr, ys, fs, valid = _run_chunk(
-                solver, problem, state, k, jnp.array(max_steps), jnp.array(target), n)
+                solver, problem, state, k, jnp.array(step_limit), jnp.array(target), n)
             valid = np.asarray(valid)
             ys_all.append(np.asarray(ys)[valid])
             fs_all.append(np.asarray(fs)[valid])

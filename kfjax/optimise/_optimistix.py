@@ -54,6 +54,8 @@ class OptimistixSolver(AbstractSolver):
     return_best: ClassVar[bool] = True
     chunk: ClassVar[int] = 1
     default_max_steps: ClassVar[int] = 100
+    #: optimistix's first step evaluates y0 and accepts it: it does not count as an iteration.
+    start_steps: ClassVar[int] = 1
     least_squares: ClassVar[bool] = True
 
     def solver(self):  # pragma: no cover - abstract
