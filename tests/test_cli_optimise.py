@@ -50,6 +50,16 @@ def test_calibrate_optimiser_json(logs, tmp_path, method, extra, capsys):
     assert set(r["evaluations"]) == {"loss", "gradient", "jacobian"}
     assert r["method"] == method and r["iterations"] == len(r["loss_history_m"]) - 1
     assert r["iterations"] <= 4
+    stdout = capsys.readouterr().out
+    # --max-steps counts iterations (moves from the start) for every solver
+    assert f"in {r['iterations']} iterations" in stdout
+    if "max_steps" in r["termination"]:
+        assert r["iterations"] == 4
+    # the optimiser's own sigma (never the KF's), what F does not inform, what x is
+    assert r["sigma_source"].startswith("the optimiser's own")
+    assert set(r["uninformed"]) <= {"eps_x", "eps_y", "eps_z", "nab_x", "nab_y", "nab_z"}
+    assert "nab_z" in r["uninformed"] or method == "map"
+    assert "x_meaning" in r and "1-sigma (the optimiser's own" in stdout
     # held out on the fitted log itself: the same number as nav_rmse_m
     assert r["holdout_rmse_m"] == pytest.approx(r["nav_rmse_m"], rel=1e-9)
     if method == "adagrad-fd":
@@ -59,12 +69,20 @@ def test_calibrate_optimiser_json(logs, tmp_path, method, extra, capsys):
     if method == "map":
         assert "prior_x" in r["map"] and "gyro_bias_sigma_deg_per_h" in r
     assert png.stat().st_size > 10_000
-    assert method in capsys.readouterr().out
+    assert method in stdout
     # the result is what `kfjax navigate --biases` applies
     nav_json = tmp_path / "nav.json"
     assert main(["navigate", str(logs / "a" / "navigation.mcap"), "--biases", str(out),
                  "--json", str(nav_json)]) == 0
-    assert np.isfinite(json.loads(nav_json.read_text())["horizontal_rmse_m"])
+    nav_r = json.loads(nav_json.read_text())
+    assert np.isfinite(nav_r["horizontal_rmse_m"])
+    # the components F does not inform are not applied
+    withheld = [w.split(":")[0] for w in nav_r["biases"]["withheld"]]
+    assert set(r["uninformed"]) <= set(withheld)
+    names = ("eps_x", "eps_y", "eps_z", "nab_x", "nab_y", "nab_z")
+    applied = nav_r["biases"]["gyro_bias_deg_per_h"] + nav_r["biases"]["accel_bias_ug"]
+    for n in r["uninformed"]:
+        assert applied[names.index(n)] == 0.0
 
 
 def test_calibrate_direct_and_learn_noise(logs, tmp_path):

@@ -33,6 +33,7 @@ def run_optimiser(args, t0: float) -> int:
     from kfjax.filter.align import default_init
     from kfjax.objective.loss import build_loss_data, evaluate
     from kfjax.optimise import minimise_loss
+    from kfjax.optimise.uncertainty import BIAS_NAMES
 
     if not args.nav:
         raise ConfigError(f"--method {args.method} minimises F over a navigation log: give "
@@ -63,11 +64,16 @@ def run_optimiser(args, t0: float) -> int:
         "gyro_bias_deg_per_h": b[:3].tolist(),
         "accel_bias_ug": b[3:].tolist(),
     }
+    # the optimiser's own 1-sigma (kfjax.optimise.uncertainty; null where F does not inform the
+    # component), never the KF's
     if "sigma_x" in res.extra:
-        sig = np.asarray(res.extra["sigma_x"])
-        out["gyro_bias_sigma_deg_per_h"] = sig[:3].tolist()
-        out["accel_bias_sigma_ug"] = sig[3:].tolist()
+        sig = list(res.extra["sigma_x"])
+        out["gyro_bias_sigma_deg_per_h"] = sig[:3]
+        out["accel_bias_sigma_ug"] = sig[3:]
+        out["sigma_source"] = res.extra["sigma_source"]
+        out["uninformed"] = list(res.extra["uninformed"])
     out.update(res.to_dict())
+    out["x_meaning"] = res.extra["x_meaning"]
     out["method"] = args.method
     out["init"] = init
     out["noise"] = noise_info
@@ -96,9 +102,26 @@ def run_optimiser(args, t0: float) -> int:
           + (f"; held out: {out['holdout_rmse_m']:.3f} m" if holdout is not None else ""))
     if "jacobian" in res.extra:
         j = res.extra["jacobian"]
-        print(f"  Jacobian of the residuals: condition number {j['condition_number']:.3g}, "
-              f"{j['rank']} of {len(j['singular_values'])} directions informed "
-              f"(rcond {j['rcond']:g})")
+        sig = res.extra["sigma_x"]
+        fmt = [".5f"] * 3 + [".2f"] * 3
+        print("  1-sigma (the optimiser's own, Laplace): "
+              + ", ".join(f"{n} {'uninformed' if v is None else format(v, f)}"
+                          for n, v, f in zip(BIAS_NAMES, sig, fmt, strict=True))
+              + " (deg/h, micro-g)")
+        print(f"  F informs {j['rank']} of 6 bias directions (posterior sigma <= "
+              f"{j['sigma_ratio']:g} of the KF's bias prior); condition number "
+              f"{j['condition_number']:.3g}")
+        if res.extra["uninformed"]:
+            import warnings
+
+            from kfjax.core.errors import KfjaxWarning
+
+            names = ", ".join(res.extra["uninformed"])
+            warnings.warn(KfjaxWarning(
+                f"{args.method}: F does not inform {names} (navigation log too short or "
+                "without the motion that separates them): their values are not determined by "
+                "this fit and 'kfjax navigate --biases' does not apply them (--apply-all does)"),
+                stacklevel=2)
     if args.json:
         write_json(args.json, out)
     if args.plot:

@@ -40,7 +40,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "(gyro_bias_deg_per_h, accel_bias_ug)")
     p.add_argument("--apply-all", action="store_true",
                    help="with --biases, also apply the components the result marks as not "
-                        "separable, unobservable or diverged (by default they are applied as 0)")
+                        "separable, unresolved, diverged or (an optimiser's) uninformed; by "
+                        "default they are applied as 0)")
     p.add_argument("--init", choices=INIT_CHOICES, default=None,
                    help="initial attitude: truth (simulated logs; the default when present), "
                         "coarse (analytic alignment) or fine (the KF with the biases held; the "

@@ -63,7 +63,9 @@ class BiasCompensation:
         applied as 0 and listed in ``withheld``: ``separable_gyro``/``separable_accel`` false (the
         analytic method), ``observable_gyro``/``observable_accel`` false (the KF: posterior sigma
         above 0.5 of the prior, :data:`kfjax.filter.two_position.RESOLVED_SIGMA_RATIO`), and
-        every component of a KF run whose ``consistency`` verdict is ``diverged``.  The result's
+        every component of a KF run whose ``consistency`` verdict is ``diverged``, and the
+        components an optimiser result lists in ``uninformed`` (names eps_x ... nab_z: directions
+        its objective F does not inform, :mod:`kfjax.optimise.uncertainty`).  The result's
         1-sigma (``gyro_bias_sigma_deg_per_h``, ``accel_bias_sigma_ug``) of the applied
         components is kept as :attr:`sigma`."""
         path = Path(path)
@@ -88,7 +90,7 @@ class BiasCompensation:
         if apply_all:
             data = {k: v for k, v in data.items()
                     if k not in ("separable_gyro", "separable_accel", "observable_gyro",
-                                 "observable_accel", "consistency")}
+                                 "observable_accel", "consistency", "uninformed")}
         names = ("eps_x", "eps_y", "eps_z", "nab_x", "nab_y", "nab_z")
         keep = np.ones(6, bool)
         why = [""] * 6
@@ -102,6 +104,13 @@ class BiasCompensation:
                     if ok is False:
                         keep[i] = False
                         why[i] = why[i] or reason
+        uninformed = data.get("uninformed")
+        if isinstance(uninformed, list):
+            for name in uninformed:
+                if name in names:
+                    i = names.index(name)
+                    keep[i] = False
+                    why[i] = why[i] or "not informed by the optimiser's F"
         verdict = (data.get("consistency") or {}).get("verdict") \
             if isinstance(data.get("consistency"), dict) else None
         if verdict == "diverged":

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import time
 
 import equinox as eqx
@@ -17,21 +18,47 @@ from kfjax.objective.loss import (
     check_loss_inputs,
 )
 from kfjax.optimise._base import OptimiseResult, run_solver
-from kfjax.optimise._problem import Problem, nav_jacobian, problem_for
+from kfjax.optimise._problem import N_BIAS, Problem, nav_jacobian, problem_for
 from kfjax.optimise.adagrad import AdaGrad
 from kfjax.optimise.adagrad_fd import AdaGradFD
 from kfjax.optimise.bfgs import BFGS
-from kfjax.optimise.gauss_newton import RCOND, GaussNewton
+from kfjax.optimise.gauss_newton import GaussNewton
 from kfjax.optimise.gd import GradientDescent
 from kfjax.optimise.levenberg_marquardt import LevenbergMarquardt
 from kfjax.optimise.line_search import SteepestDescentLineSearch
-from kfjax.optimise.map import map_problem
+from kfjax.optimise.map import map_problem, noise_whitening
+from kfjax.optimise.uncertainty import UNINFORMED_RCOND, laplace_report, prior_scale
 
 #: Method names (the CLI's ``--method`` values beside ``kf`` and ``two-position-analytic``).
 METHODS = ("adagrad-fd", "adagrad", "gd", "line-search", "bfgs", "gauss-newton",
            "levenberg-marquardt", "map")
-#: Methods that are least-squares fits (their Jacobian diagnostics are reported by default).
+#: Methods that are least-squares fits.
 LEAST_SQUARES = ("gauss-newton", "levenberg-marquardt", "map")
+#: Where an optimiser result's sigma come from (``extra["sigma_source"]``, the JSON's
+#: ``sigma_source``); :mod:`kfjax.optimise.uncertainty`.
+SIGMA_SOURCE = {
+    "fit": "the optimiser's own: Laplace (Gauss-Newton) posterior of F's navigation residuals "
+           "over the biases the navigation uses, whitened by the residual sigma with an "
+           "effective sample count from the residuals' autocorrelation; no prior, no KF sigma; "
+           "null where F does not inform the component (see uninformed)",
+    "map": "the optimiser's own: Laplace (Gauss-Newton) posterior of map's objective, the "
+           "navigation residuals whitened by their Monte-Carlo noise covariance plus the KF prior "
+           "(the calibration KF's estimate and covariance); where F does not inform a component "
+           "its sigma is the prior's",
+}
+#: What the result's ``x`` is (``extra["x_meaning"]``, the JSON's ``x_meaning``).
+X_MEANING = {
+    "through-kf": "x (deg/h x3, micro-g x3, body axes) is the optimiser's variable: the bias "
+                  "compensation the calibration KF starts from; the reported biases "
+                  "(gyro_bias_deg_per_h, accel_bias_ug) are the calibration pass's output from "
+                  "it, x plus the KF's corrections, which is what the navigation uses",
+    "direct": "x (deg/h x3, micro-g x3, body axes) is the optimiser's variable and the biases "
+              "the navigation uses (direct form: no calibration pass); equal to the reported "
+              "biases",
+    "map": "x (deg/h x3, micro-g x3, body axes) is the optimiser's variable and the biases the "
+           "navigation uses (map fits them directly, the KF's estimate as its prior); equal to "
+           "the reported biases",
+}
 
 
 def make_solver(method: str, fd: str = "vmap", **options):
@@ -55,26 +82,28 @@ def make_solver(method: str, fd: str = "vmap", **options):
         raise ConfigError(f"method {method!r}: bad option ({exc})") from None
 
 
-def jacobian_diagnostics(problem: Problem, y, rcond: float = RCOND, jacobian=None) -> dict:
-    """What F informs at y: the singular values of the navigation residuals' Jacobian (scaled
-    units), its condition number, its rank at ``rcond`` (relative), the informed directions (unit
-    vectors over y's coordinates, strongest first) and each coordinate's sensitivity (the norm of
-    its Jacobian column: metres of RMSE change per unit, to first order).  ``jacobian``: that
-    Jacobian at y when already computed (:func:`nav_jacobian`)."""
-    J = np.asarray(nav_jacobian(problem, jnp.asarray(y)) if jacobian is None else jacobian)
-    J = J[np.all(np.isfinite(J), axis=1)]
-    _, s, Vt = np.linalg.svd(J, full_matrices=False)
-    rank = int(np.sum(s > rcond * s[0])) if s.size and s[0] > 0 else 0
-    return {
-        "coordinates": problem.describe_y(),
-        "singular_values": s.tolist(),
-        "condition_number": float(s[0] / s[-1]) if s[-1] > 0 else float("inf"),
-        "rank": rank,
-        "rcond": rcond,
-        "informed_directions": Vt[:rank].tolist(),
-        "uninformed_directions": Vt[rank:].tolist(),
-        "sensitivity_m_per_unit": np.linalg.norm(J, axis=0).tolist(),
-    }
+def jacobian_diagnostics(problem: Problem, y, n_runs: int = 64) -> dict:
+    """What F informs about the biases the navigation uses at y, and their 1-sigma: the one
+    Jacobian report of every optimiser result (:func:`kfjax.optimise.uncertainty.laplace_report`
+    at ``b = calibrated_x(y)``: the whitened, prior-scaled singular values, the informed rank,
+    the uninformed components, the Laplace sigma; ``map``'s problem adds its whitening and
+    prior).  One forward-mode Jacobian of the navigation pass (6 columns) and, but for ``map``,
+    ``n_runs`` Monte-Carlo navigation passes (:func:`kfjax.optimise.map.noise_whitening`)."""
+    b = jnp.asarray(calibrated_x(problem.theta(jnp.asarray(y)), problem.data, problem.config))
+    direct = Problem(data=problem.data, config=dataclasses.replace(problem.config, direct=True))
+    J = np.asarray(nav_jacobian(direct, b))
+    scale = prior_scale(problem.data.noise)
+    if problem.residual_weight is not None:  # map: its own whitening (at its prior mean)
+        weight = np.asarray(problem.residual_weight)
+    else:
+        weight, _, _ = noise_whitening(direct, b, n_runs=n_runs, jacobian=J, scale=scale,
+                                       rcond=UNINFORMED_RCOND)
+    prior = (None if problem.prior_sqrt_info is None
+             else np.asarray(problem.prior_sqrt_info)[:N_BIAS, :N_BIAS])
+    rep = laplace_report(J, weight, scale, np.asarray(b),
+                         prior_sqrt_info=prior)
+    rep["at"] = "the biases the navigation uses (calibrated_x)"
+    return rep
 
 
 _calibrated = eqx.filter_jit(calibrated_biases)
@@ -87,29 +116,6 @@ def calibrated_x(theta, data: LossData, config: LossConfig) -> np.ndarray:
     return np.concatenate([np.asarray(bg), np.asarray(ba)]) / X_SCALE_SI
 
 
-@eqx.filter_jit
-def _kf_sigma(problem: Problem, y):
-    """1-sigma (6,) of the calibrated biases from the calibration pass at y (scaled units)."""
-    from kfjax.filter.kalman import kalman_filter
-    from kfjax.objective.loss import _apply_log_noise, _split_theta
-
-    x, log_noise = _split_theta(problem.theta(y))
-    b0 = x * X_SCALE_SI
-    noise = _apply_log_noise(problem.data.noise, log_noise)
-    res = kalman_filter(problem.data.cal, noise, problem.config.kalman, b0[:3], b0[3:])
-    return jnp.concatenate([res.gyro_bias_sigma_rad_per_s, res.accel_bias_sigma_m_per_s2]) \
-        / X_SCALE_SI
-
-
-def posterior_sigma(problem: Problem, jacobian) -> np.ndarray:
-    """The regularised fit's 1-sigma of y (Gauss-Newton approximation): the square roots of the
-    diagonal of ``(A^T A)^-1``, A the Jacobian of the stacked residuals, ``[W J; L^-1]`` with
-    ``jacobian`` = J, the navigation residuals' Jacobian at y (the residuals are linear in r)."""
-    A = np.vstack([np.asarray(problem.residual_weight) @ np.asarray(jacobian),
-                   np.asarray(problem.prior_sqrt_info)])
-    return np.sqrt(np.diag(np.linalg.inv(A.T @ A)))
-
-
 def minimise_loss(
     data: LossData,
     config: LossConfig,
@@ -120,7 +126,7 @@ def minimise_loss(
     fd: str = "vmap",
     learn_noise=False,
     progress: bool | None = None,
-    diagnose: bool | None = None,
+    diagnose: bool = True,
     map_options: dict | None = None,
     target_m: float | None = None,
     **solver_options,
@@ -133,12 +139,18 @@ def minimise_loss(
     ("vmap" or "sequential": ``adagrad-fd``'s 7 evaluations batched or one after the other),
     ``learn_noise`` (also fit the KF's ARW and VRW in log form, or a tuple of
     :data:`kfjax.objective.loss.LOG_NOISE_FIELDS`), ``progress`` (None: a bar on a terminal only),
-    ``diagnose`` (report the Jacobian's conditioning and informed directions; default for the
-    least-squares methods), ``map_options`` (:func:`kfjax.optimise.map_problem` keywords), solver
-    options (e.g. ``eta``, ``step_size``, ``rtol``), ``target_m`` (stop once F <= it).
+    ``diagnose`` (the result's own uncertainty, :func:`jacobian_diagnostics`: one forward-mode
+    Jacobian of the navigation pass; ``map`` always), ``map_options``
+    (:func:`kfjax.optimise.map_problem` keywords), solver options (e.g. ``eta``, ``step_size``,
+    ``rtol``), ``target_m`` (stop once F <= it).
     **Returns:** :class:`OptimiseResult`; ``extra["calibrated_x"]`` the biases the navigation
     uses (after the calibration pass from the estimate; equal to ``x`` in direct mode),
-    ``extra["map"]`` the prior and weighting, ``extra["jacobian"]`` the diagnostics.
+    ``extra["map"]`` the prior and weighting, ``extra["x_meaning"]`` what ``x`` is
+    (:data:`X_MEANING`); with ``diagnose``: ``extra["jacobian"]`` the report of
+    :func:`jacobian_diagnostics`, ``extra["sigma_x"]`` its 1-sigma of the biases the navigation
+    uses (6, deg/h and micro-g; None where F does not inform the component), ``extra["uninformed"]``
+    the components F does not inform (names from eps_x ... nab_z) and ``extra["sigma_source"]``
+    (:data:`SIGMA_SOURCE`).  No KF sigma is copied onto the result.
     """
     t0 = time.perf_counter()
     solver = make_solver(method, fd=fd, **solver_options)
@@ -154,17 +166,15 @@ def minimise_loss(
             x0 = np.asarray(problem.prior_mean[:6])
     res = run_solver(solver, problem, problem.y0(x0), method=method, max_steps=max_steps,
                      progress=progress, target_m=target_m)
-    diagnose = method in LEAST_SQUARES if diagnose is None else diagnose
-    J = None
-    if (diagnose and np.all(np.isfinite(res.y))) or method == "map":
-        J = np.asarray(nav_jacobian(problem, jnp.asarray(res.y)))
+    extra["x_meaning"] = X_MEANING["map" if method == "map" else
+                                   "direct" if config.direct else "through-kf"]
+    if (diagnose or method == "map") and np.all(np.isfinite(res.y)):
+        rep = jacobian_diagnostics(problem, res.y)
         res.evaluations["jacobian"] += 1
-    if diagnose and np.all(np.isfinite(res.y)):
-        extra["jacobian"] = jacobian_diagnostics(problem, res.y, jacobian=J)
-    if method == "map":
-        extra["sigma_x"] = posterior_sigma(problem, J)[:6].tolist()
-    elif not config.direct:
-        extra["sigma_x"] = np.asarray(_kf_sigma(problem, jnp.asarray(res.y))).tolist()
+        extra["jacobian"] = rep
+        extra["sigma_x"] = rep["sigma"]
+        extra["uninformed"] = rep["uninformed"]
+        extra["sigma_source"] = SIGMA_SOURCE["map" if method == "map" else "fit"]
     extra["calibrated_x"] = calibrated_x(problem.theta(jnp.asarray(res.y)), data,
                                          problem.config).tolist()
     res.extra.update(extra)

@@ -1,8 +1,8 @@
 """What the solvers minimise: F (or a regularised least-squares objective) over a flat vector y.
 
 ``y = [x (6), log_noise (one per learned noise field)]``: the six biases in scaled units
-(``[eps (deg/h), nab (micro-g)]``, body axes) followed by the learned KF noise
-parameters in log form (``log(arw rad/sqrt(s))``, ...; :data:`kfjax.objective.loss.LOG_NOISE_FIELDS`).
+(``[eps (deg/h), nab (micro-g)]``, body axes) followed by the learned KF noise parameters in log
+form (``log(arw rad/sqrt(s))``, ...; :data:`kfjax.objective.loss.LOG_NOISE_FIELDS`).
 A flat vector keeps every solver (finite differences per coordinate, AdaGrad's per-coordinate
 accumulator, a Jacobian of shape (m, n)) the same for both cases; :meth:`Problem.theta` turns it
 back into the ``theta`` pytree that :func:`kfjax.loss` reads.

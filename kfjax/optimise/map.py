@@ -86,6 +86,38 @@ def noise_residual_draws(problem: Problem, x, n_runs: int = 64, seed: int = 0) -
     return np.stack([np.asarray(_noise_residuals(x, r0, d, cfg, k)) for k in keys])
 
 
+def noise_whitening(direct: Problem, b, *, n_runs: int = 64, seed: int = 0,
+                    rcond: float = 1e-10, jacobian=None,
+                    scale=None) -> tuple[np.ndarray, np.ndarray, dict]:
+    """``(weight (k, m), C (6, 6), info)``: the whitening of the navigation residuals on the bias
+    signatures at ``b`` (module docstring): ``J+`` the truncated pseudo-inverse of the residuals'
+    Jacobian at b (``rcond`` relative), ``C = cov(J+ r_noise)`` over ``n_runs`` Monte-Carlo
+    draws of the KF's white ARW/VRW noise (scaled units^2: the sampling covariance of the
+    least-squares biases under that noise), ``weight = C^-1/2 J+``.  ``direct``: a problem in F's
+    direct form; ``jacobian``: its navigation Jacobian at b when already computed; ``scale`` (6,):
+    work in the coordinates ``b / scale`` (rcond relative there; C then in those coordinates, and
+    ``weight @ J * scale`` the whitened Jacobian over them), so that no unit dominates.  ``info``:
+    ``noise_floor_m`` (the predicted noise-only RMSE), ``informed`` (6, bool: coordinates in J's
+    row space), ``J``, ``draws``."""
+    b = jnp.asarray(b, jnp.float64)
+    J = np.asarray(nav_jacobian(direct, b) if jacobian is None else jacobian)
+    if scale is not None:
+        J = J * np.asarray(scale, np.float64)
+    U, s, Vt = np.linalg.svd(J, full_matrices=False)
+    keep = s > rcond * s[0]
+    J_pinv = (Vt[keep].T / s[keep]) @ U[:, keep].T  # (6, m)
+    draws = noise_residual_draws(direct, b, n_runs=n_runs, seed=seed)
+    proj = draws @ J_pinv.T  # (n_runs, 6): noise-only least-squares bias estimates
+    C = proj.T @ proj / n_runs
+    wc, Vc = np.linalg.eigh(0.5 * (C + C.T))
+    good = wc > 1e-12 * wc.max()
+    whiten = (Vc[:, good] / np.sqrt(wc[good])).T  # (k, 6)
+    info = {"noise_floor_m": float(np.sqrt(np.mean(np.sum(draws**2, axis=1)))),
+            "informed": np.linalg.norm(Vt[keep], axis=0) > 1e-3, "rank": int(keep.sum()),
+            "J": J}
+    return whiten @ J_pinv, C, info
+
+
 def map_problem(problem: Problem, *, n_runs: int = 64, seed: int = 0,
                 rcond: float = 1e-10) -> tuple[Problem, dict]:
     """The regularised problem of the module docstring: ``(problem with prior and residual
@@ -98,28 +130,18 @@ def map_problem(problem: Problem, *, n_runs: int = 64, seed: int = 0,
     w = np.maximum(w, 1e-30 * w.max())
     sqrt_info = (V / np.sqrt(w)).T
     direct = dataclasses.replace(problem, config=dataclasses.replace(problem.config, direct=True))
-    J = np.asarray(nav_jacobian(direct, jnp.asarray(y_kf)))
-    U, s, Vt = np.linalg.svd(J, full_matrices=False)
-    keep = s > rcond * s[0]
-    J_pinv = (Vt[keep].T / s[keep]) @ U[:, keep].T  # (6, m)
-    draws = noise_residual_draws(problem, y_kf, n_runs=n_runs, seed=seed)
-    proj = draws @ J_pinv.T  # (n_runs, 6): noise-only least-squares bias estimates
-    C = proj.T @ proj / n_runs
-    wc, Vc = np.linalg.eigh(0.5 * (C + C.T))
-    good = wc > 1e-12 * wc.max()
-    whiten = (Vc[:, good] / np.sqrt(wc[good])).T  # (k, 6)
-    weight = whiten @ J_pinv  # (k, m)
+    weight, C, w_info = noise_whitening(direct, y_kf, n_runs=n_runs, seed=seed, rcond=rcond)
     out = dataclasses.replace(
         direct, prior_mean=jnp.asarray(y_kf),
         prior_sqrt_info=jnp.asarray(sqrt_info), residual_weight=jnp.asarray(weight))
-    informed = np.linalg.norm(Vt[keep], axis=0) > 1e-3  # coordinates in J's row space
+    informed = w_info["informed"]
     data_sigma = np.where(informed, np.sqrt(np.maximum(np.diag(C), 0.0)), np.inf)
     info = {
         "prior_x": y_kf.tolist(),
         "prior_sigma": np.sqrt(np.diag(P_kf)).tolist(),
-        "noise_floor_m": float(np.sqrt(np.mean(np.sum(draws**2, axis=1)))),
+        "noise_floor_m": w_info["noise_floor_m"],
         "data_sigma": data_sigma.tolist(),
-        "informed_rank": int(keep.sum()),
+        "informed_rank": w_info["rank"],
         "n_runs": n_runs,
         "residual_weighting": "residuals projected on the bias signatures (J+ r) and whitened by "
                               "their Monte-Carlo noise covariance (KF's ARW/VRW): the log's "
