@@ -22,6 +22,22 @@ def add_measurements_option(p) -> None:
                    help=MEASUREMENTS_HELP)
 
 
+def _vel_noise(text: str):
+    """``--vel-noise``: a positive number (m/s at 100 Hz) or ``auto``."""
+    import argparse
+
+    if text.strip().lower() == "auto":
+        return "auto"
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: give m/s at 100 Hz (e.g. 0.01) or 'auto'") \
+            from None
+    if not (np.isfinite(v) and v > 0):
+        raise argparse.ArgumentTypeError(f"{text!r}: must be positive (m/s at 100 Hz)")
+    return v
+
+
 def add_noise_options(p) -> None:
     add_measurements_option(p)
     p.add_argument("--kf-rate-hz", type=float, default=10.0,
@@ -40,9 +56,12 @@ def add_noise_options(p) -> None:
     p.add_argument("--bias-prior", metavar="DEG_PER_H,UG", default=None,
                    help="1-sigma of the bias prior: gyro deg/h, accelerometer micro-g (default "
                         "0.1,1000; widen it for a tactical or MEMS IMU)")
-    p.add_argument("--vel-noise", type=float, default=0.01, metavar="M_PER_S",
+    p.add_argument("--vel-noise", type=_vel_noise, default=0.01, metavar="M_PER_S|auto",
                    help="zero-velocity measurement noise (m/s) at 100 Hz; R = r^2 / T_kf with "
-                        "r = vel_noise / sqrt(100 Hz) (density form; default 0.01)")
+                        "r = vel_noise / sqrt(100 Hz) (density form; default 0.01, PSINS'); "
+                        "'auto': a tenth of the velocity noise the VRW puts into one KF step, "
+                        "R = (0.1 VRW)^2 T_kf, which makes the filter's NIS consistent on "
+                        "simulated static data")
 
 
 def noise_from_args(args, logs=None, *, quiet: bool = False):

@@ -35,6 +35,20 @@ MIN_NOISE_STEPS = 20
 DATA_NOISE_FLOOR = {"arw_deg_per_sqrt_h": 1e-4, "vrw_ug_per_sqrt_hz": 1.0}
 #: Zero-velocity measurement noise default: 0.01 m/s at 100 Hz (PSINS), in density form.
 DEFAULT_VEL_NOISE_M_PER_S = 0.01
+#: ``vel_noise_m_per_s="auto"`` (``--vel-noise auto``): the zero-velocity measurement noise as this
+#: fraction of the velocity noise that the chosen VRW puts into one KF step (``VRW sqrt(T)``),
+#: ``R = (ZUPT_NOISE_FRACTION VRW)^2 T``.  A static base's velocity is zero, so the tolerance only
+#: has to stay below what the filter's own noise explains; PSINS' fixed 0.01 m/s at 100 Hz is tens
+#: to thousands of times that and makes the filter conservative by as much.  Measured on simulated
+#: two-position logs (turns about x, y, z, 3 seeds each, ARW 2e-3 deg/sqrt(h), VRW 10
+#: micro-g/sqrt(Hz), noise from the data, KF at 10 Hz): mean NIS 0.012-0.016 with 0.01 m/s,
+#: 2.95-2.98 (inside the 95 % bounds 2.91-3.09) with this rule, the estimates unchanged to a tenth
+#: of their sigma.  Not the default: with R that small the filter's own model errors show (open
+#: loop, whose transition matrix omits the gravity gradient: mean NIS 3.6, "inconsistent"), the
+#: rule ties R to the KF period the noise was chosen at (a noise chosen at 10 Hz and run at another
+#: rate gets another R), and the finite-difference gradient of F at the paper's reduced scale (KF
+#: at 2 Hz, noise-free data at the floor) came out non-finite.
+ZUPT_NOISE_FRACTION = 0.1
 
 
 def kalman_noise_for(log=None, *, fit_path=None, arw=None, vrw=None, vel_noise_m_per_s=0.01):
@@ -120,7 +134,8 @@ def white_noise_at_rate(logs, kf_rate_hz: float | None = 10.0) -> dict | None:
         if not stretches:
             continue
         try:
-            est = white_noise_estimate(lg, segments=stretches, rate_hz=lg.rate_hz / d)
+            est = white_noise_estimate(lg, segments=stretches, rate_hz=lg.rate_hz / d,
+                                       as_the_kf_integrates=True)
         except DataError:
             continue
         dens = np.array([est["arw_deg_per_sqrt_h"], est["vrw_ug_per_sqrt_hz"]])
@@ -195,9 +210,10 @@ def choose_kalman_noise(logs=None, *, fit_path=None, arw=None, vrw=None,
     rate (``"data"``, :func:`white_noise_at_rate`, floored at :data:`DATA_NOISE_FLOOR`); the
     :meth:`KalmanNoise.from_human` defaults (``"default"``, with a warning, when the data hold no
     usable static stretch). A single ``arw`` or ``vrw`` overrides that component of the chosen
-    source. The zero-velocity measurement noise is ``vel_noise_m_per_s`` at 100 Hz (density form):
-    it is the tolerance of the zero-velocity assumption, not a sensor property, so it does not come
-    from the data.
+    source. The zero-velocity measurement noise is ``vel_noise_m_per_s`` at 100 Hz (density form;
+    default PSINS' 0.01 m/s, the tolerance of a real static base) or, with ``"auto"``,
+    :data:`ZUPT_NOISE_FRACTION` of the velocity noise the chosen VRW puts into one KF step
+    (``info["vel_noise_rule"]`` says which).
     ``bias_prior`` = (gyro deg/h, accel micro-g) 1-sigma of the bias prior (scalars or 3 each;
     default 0.1 deg/h, 1000 micro-g).  ``info`` (JSON-able) holds ``source``, the ARW/VRW used,
     ``vel_noise_m_per_s``, ``kf_rate_hz`` and the source's details.
@@ -257,6 +273,18 @@ def choose_kalman_noise(logs=None, *, fit_path=None, arw=None, vrw=None,
     for k, v in kw.items():
         if not np.all(np.isfinite(v)) or np.any(np.asarray(v) < 0):
             raise ConfigError(f"KF noise {k} = {v} must be finite and non-negative")
+    if vel_noise_m_per_s == "auto":  # R = (f VRW)^2 T = r^2 / T: r = f VRW T, quoted at 100 Hz
+        T = 1.0 / (rate_used if rate_used is not None else (kf_rate_hz or 10.0))
+        vrw_si = float(KalmanNoise.from_human(**{k: v for k, v in kw.items()
+                                                 if k == "vrw_ug_per_sqrt_hz"}).vrw)
+        vel_noise_m_per_s = ZUPT_NOISE_FRACTION * vrw_si * T * 10.0
+        info["vel_noise_rule"] = (f"{ZUPT_NOISE_FRACTION:g} x the velocity noise of a KF step "
+                                  "(VRW sqrt(T))")
+    else:
+        vel_noise_m_per_s = float(vel_noise_m_per_s)
+        info["vel_noise_rule"] = "given"
+    if not (np.isfinite(vel_noise_m_per_s) and vel_noise_m_per_s > 0):
+        raise ConfigError(f"--vel-noise {vel_noise_m_per_s}: must be positive (m/s at 100 Hz)")
     noise = KalmanNoise.from_human(vel_noise_m_per_s=vel_noise_m_per_s, vel_noise_rate_hz=100.0,
                                    **kw)
     info.update(
@@ -277,4 +305,5 @@ def describe_noise(info: dict) -> str:
     at = f" at {rate:.6g} Hz" if isinstance(rate, (int, float)) else ""
     return (f"KF noise {where}{at}: ARW {info['arw_deg_per_sqrt_h']:.3g} deg/sqrt(h), VRW "
             f"{info['vrw_ug_per_sqrt_hz']:.3g} micro-g/sqrt(Hz), zero-velocity noise "
-            f"{info['vel_noise_m_per_s']:g} m/s at 100 Hz")
+            f"{info['vel_noise_m_per_s']:.3g} m/s at 100 Hz"
+            + (" (from the VRW)" if info.get("vel_noise_rule", "given") != "given" else ""))

@@ -105,8 +105,9 @@ def _metadata(log: ImuLog) -> dict:
 
 
 def _noise(log: ImuLog, segments, rate_hz):
-    try:
-        return white_noise_estimate(log, segments, rate_hz=rate_hz)
+    try:  # at a KF rate: the samples as the filter integrates them
+        return white_noise_estimate(log, segments, rate_hz=rate_hz,
+                                    as_the_kf_integrates=rate_hz is not None)
     except DataError as exc:
         return {"note": str(exc)}
 

@@ -329,7 +329,8 @@ def _bounds(seg) -> tuple[float, float]:
     return float(a), float(b)
 
 
-def white_noise_estimate(log: ImuLog, segments=None, rate_hz: float | None = None) -> dict:
+def white_noise_estimate(log: ImuLog, segments=None, rate_hz: float | None = None, *,
+                         as_the_kf_integrates: bool = False) -> dict:
     """White-noise densities from the sample statistics of static segments.
 
     **Arguments:**
@@ -341,6 +342,11 @@ def white_noise_estimate(log: ImuLog, segments=None, rate_hz: float | None = Non
     - ``rate_hz``: evaluate at this rate: the samples are block-averaged by the nearest whole
       decimation ``k = round(log.rate_hz / rate_hz)`` (what a KF at that rate sees); ``None``
       keeps the log's rate.
+    - ``as_the_kf_integrates``: for rate samples, the density of what the filter integrates: its
+      trapezoidal increments (:func:`kfjax.io.data.increments_from_rates`) weigh the two end
+      samples of a step by a half, so white rate noise carries ``(k - 1/2) / k`` of the variance
+      of the plain means into a step (10 % less at 5 samples a step), and the variance is scaled
+      by that.  No effect on increment samples.
 
     **Returns:** a dict with ``arw_deg_per_sqrt_h`` (3 floats, gyro x, y, z),
     ``vrw_ug_per_sqrt_hz`` (3 floats, accel x, y, z), ``rate_hz`` (the rate actually used, Hz),
@@ -400,8 +406,10 @@ def white_noise_estimate(log: ImuLog, segments=None, rate_hz: float | None = Non
         raise DataError(f"{log.source}: no static stretch long enough for a white-noise estimate "
                         f"(found {len(used)} usable segment(s)): record a static part of a few "
                         "seconds or give the noise (--arw/--vrw)")
-    std = np.sqrt(np.minimum(ss / dof, ss_allan / dof_allan))
-    density = std * math.sqrt(k * dt)
+    var = np.minimum(ss / dof, ss_allan / dof_allan)
+    if as_the_kf_integrates and log.kind == "rate":
+        var = var * (k - 0.5) / k  # the trapezoid's half-weighted end samples
+    density = np.sqrt(var) * math.sqrt(k * dt)
     return {
         "arw_deg_per_sqrt_h": [float(v) for v in density[:3] / DEG_PER_SQRT_H],
         "vrw_ug_per_sqrt_hz": [float(v) for v in density[3:] / UG_PER_SQRT_HZ],
