@@ -79,12 +79,14 @@ def test_same_values_with_and_without_whole_loop_compilation():
         # component (a component 1e-5 of the largest carries the rounding of the larger terms).
         # The two programs round differently and the closed-loop filter carries rounding along
         # its steps: measured 1.6e-13 (F), 1.8e-13 (grad) and up to 2.0e-12 (the vmap, batched
-        # differently again), so the bound is 1e-11
+        # differently again); with the noise from the data's motion-aware estimator (a slightly
+        # different Q, so other roundings) 3.4e-13 (F) and 1.4e-11 (grad).  The bound is 1e-10:
+        # a difference in what is computed shows at 1e-6 and beyond
         scale = np.max(np.abs(b)) if key == "grad" else np.abs(b)
         rel = np.max(np.abs(a - b) / scale)
         print(f"{key}: {a}, relative difference {rel:.1e}")
         assert np.all(np.isfinite(a)) and np.all(a != 0.0)
-        assert rel <= 1e-11
+        assert rel <= 1e-10
 
 
 def test_flag_string_handling():

@@ -49,7 +49,7 @@ def run_optimiser(args, t0: float) -> int:
     if holdout is not None:
         check_holdout(nav, holdout)
     rotations = None if args.rotation is None else [parse_rotation(r) for r in args.rotation]
-    init = args.init or default_init(logs[0])
+    init = args.init or default_init(*logs, nav, *([holdout] if holdout is not None else []))
     noise, noise_info = noise_from_args(args, logs)
     common = dict(init=init, noise=noise, rotations=rotations, kf_rate_hz=args.kf_rate_hz,
                   measurements=args.measurements,
