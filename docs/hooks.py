@@ -485,9 +485,11 @@ def api_index() -> str:
 
 def _package():
     import griffe
+    from griffe_rst import SphinxRolesToCode  # docs/ is on sys.path (see on_config)
 
     return griffe.load("kfjax", search_paths=[str(ROOT)], resolve_aliases=True,
-                       resolve_external=False)
+                       resolve_external=False,
+                       extensions=griffe.load_extensions(SphinxRolesToCode()))
 
 
 def public_members(sub) -> list[str]:

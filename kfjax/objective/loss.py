@@ -177,7 +177,24 @@ def residual_vector(theta, data: LossData, config: LossConfig) -> jax.Array:
 
 
 def loss(theta, data: LossData, config: LossConfig) -> jax.Array:
-    """F(theta) = horizontal position RMSE (m) of the navigation pass; see the module docstring."""
+    """The KF-based loss F: the horizontal position RMSE (m) of the navigation pass.
+
+    **Arguments:** ``theta``, the six biases ``x = [eps (deg/h), nab (micro-g)]`` (6,), body
+    axes (or a :class:`LossParams` with learned noise); ``data``, the :class:`LossData` of a
+    calibration and a navigation log (:func:`build_loss_data`); ``config``, the static
+    :class:`LossConfig`.  **Returns:** a float64 scalar (m).
+
+    F runs the calibration pass (the closed-loop two-position KF started from the compensation
+    ``x``; skipped with ``config.direct``), aligns the navigation log by ``config.init`` and
+    navigates it compensated by the calibrated biases, and takes the RMS of the east/north
+    position error against the known static position.  Differentiable in ``theta``
+    (``jax.grad``, ``jax.jacfwd``); jit it with ``config`` static (:data:`loss_jit`).
+
+    Example::
+
+        data, cfg = kfjax.build_loss_data(cal_log, nav_log, kf_rate_hz=10.0, nav_rate_hz=10.0)
+        F = kfjax.loss(jnp.zeros(6), data, cfg)
+    """
     return horizontal_rmse_m(residuals(theta, data, config))
 
 

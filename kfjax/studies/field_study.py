@@ -30,10 +30,12 @@ from kfjax.optimise._minimise import calibrated_x
 from kfjax.sim import FIELD_SCENARIOS, simulate_field
 from kfjax.studies.study import IMUS, QUICK_SCALE, TABLE3_METHODS, _Seed
 
-#: The paper's field-test tables (Wen et al. 2021), columns Line Search, Two-Position, KF-Based
-#: AdaGrad; rows dv_E, dv_N (m/s), dp_E, dp_N (m).  Table 5/6: test 1 RMS / maximum; Table 7/8:
-#: test 2 RMS / maximum; Table 9: test 3 position RMS.
+#: The columns of the paper's field-test tables: Line Search, Two-Position (the KF), KF-Based
+#: AdaGrad.
 PAPER_COLUMNS = ("line-search", "kf", "adagrad-fd")
+#: The paper's field-test tables (Wen et al. 2021), columns :data:`PAPER_COLUMNS`; rows dv_E,
+#: dv_N (m/s), dp_E, dp_N (m).  Table 5/6: test 1 RMS / maximum; Table 7/8: test 2 RMS /
+#: maximum; Table 9: test 3 position RMS.
 PAPER_TABLES = {
     "table5": {"scenario": "field-straight", "stat": "rms",
                "dv_e": (0.005982, 0.002265, 0.001276), "dv_n": (0.01055, 0.008769, 0.005989),

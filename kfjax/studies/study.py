@@ -44,6 +44,7 @@ PAPER_TABLE3 = {
     "line-search": [214.2765, 145.7865, 108.9873, 87.9087, 76.9876, 72.8974, 70.7477],
     "adagrad-fd": [214.2765, 134.9809, 90.091, 78.9007, 22.1107, 22.1098, 22.1097],
 }
+#: The methods of the Table 3 study: the paper's three and AdaGrad on the exact gradient.
 TABLE3_METHODS = ("gd", "line-search", "adagrad-fd", "adagrad")
 #: The paper scale (20 min two-position calibration, 1 h navigation, KF/navigation at 10 Hz).
 FULL_SCALE = dict(rate_hz=10.0, static1_s=591.0, rotation_s=18.0, static2_s=591.0,

@@ -51,7 +51,8 @@ def stack_trees(trees: Sequence):
     return jax.tree_util.tree_map(lambda *xs: jnp.stack([jnp.asarray(x) for x in xs]), *trees)
 
 
-#: Alias for loss data.
+#: :func:`stack_trees` for :class:`~kfjax.objective.loss.LossData`: equal-shaped data sets (e.g.
+#: simulated seeds) stacked along a new leading axis, for ``sweep_loss(..., data_batched=True)``.
 stack_loss_data = stack_trees
 
 
