@@ -38,6 +38,15 @@ def _vel_noise(text: str):
     return v
 
 
+def add_align_option(p) -> None:
+    """``--align-s``: the navigation's alignment window (one default for every command)."""
+    from kfjax.filter.navigation import DEFAULT_ALIGN_WINDOW_S
+
+    p.add_argument("--align-s", type=float, default=DEFAULT_ALIGN_WINDOW_S, metavar="S",
+                   help="navigation alignment window for --init coarse|fine (s, default "
+                        f"{DEFAULT_ALIGN_WINDOW_S:g}, at most the first static segment)")
+
+
 def add_noise_options(p) -> None:
     add_measurements_option(p)
     p.add_argument("--kf-rate-hz", type=float, default=10.0,

@@ -28,7 +28,7 @@ ablation). The JSON (gyro_bias_deg_per_h, accel_bias_ug) is what 'kfjax navigate
 
 
 def register(sub) -> None:
-    from kfjax._commands._calib_common import add_noise_options
+    from kfjax._commands._calib_common import add_align_option, add_noise_options
     from kfjax.optimise._minimise import METHODS
 
     p = sub.add_parser("calibrate", help="bias calibration: two-position KF or analytic, or an "
@@ -58,8 +58,7 @@ def register(sub) -> None:
                         "e.g. y,180 for 'x up, then x down'; once per gap")
     p.add_argument("--feedback", type=float, default=1.0,
                    help="KF feedback fraction per step (1 closed loop, 0 open loop)")
-    p.add_argument("--align-s", type=float, default=300.0,
-                   help="navigation alignment window for --init coarse|fine (s, default 300)")
+    add_align_option(p)
     add_noise_options(p)
     p.add_argument("--strict", action="store_true",
                    help="exit with status 2 when the KF is inconsistent or diverged (the JSON "

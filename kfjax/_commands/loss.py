@@ -12,7 +12,7 @@ gradient (jax.grad, per scaled unit)."""
 
 
 def register(sub) -> None:
-    from kfjax._commands._calib_common import add_noise_options
+    from kfjax._commands._calib_common import add_align_option, add_noise_options
 
     p = sub.add_parser("loss", help="the KF-based loss F(x) and its gradient", description=HELP)
     p.add_argument("cal", metavar="CAL.mcap")
@@ -25,8 +25,7 @@ def register(sub) -> None:
     p.add_argument("--direct", action="store_true", help="skip the calibration pass (ablation)")
     p.add_argument("--nav-rate-hz", type=float, default=10.0,
                    help="navigation rate (Hz; increments summed; default 10)")
-    p.add_argument("--align-s", type=float, default=300.0,
-                   help="navigation alignment window for --init coarse|fine (s, default 300)")
+    add_align_option(p)
     add_noise_options(p)
     p.add_argument("--json", metavar="OUT.json")
     p.set_defaults(func=run)

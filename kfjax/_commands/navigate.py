@@ -6,9 +6,9 @@ import argparse
 
 import numpy as np
 
+from kfjax._commands._calib_common import add_align_option
 from kfjax._commands._common import save_figure, write_json
 from kfjax.filter.navigation import (
-    DEFAULT_ALIGN_WINDOW_S,
     INIT_CHOICES,
     BiasCompensation,
     navigate_log,
@@ -48,9 +48,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "default otherwise: on the vibrating PSINS laser-gyro log coarse gives "
                         "43 km, fine 2.6 km); coarse and fine align over --align-s at the start "
                         "and navigate from the end of that window")
-    p.add_argument("--align-s", type=float, default=DEFAULT_ALIGN_WINDOW_S, metavar="S",
-                   help=f"alignment window for --init coarse|fine (default {DEFAULT_ALIGN_WINDOW_S:g}"
-                        " s, at most the first static segment)")
+    add_align_option(p)
     p.add_argument("--decimation", type=int, default=1,
                    help="IMU samples summed per navigation update (default 1: full rate)")
     p.add_argument("--attitude-update", choices=("exact", "first-order"), default="exact",

@@ -20,7 +20,7 @@ UNITS = ("deg/h",) * 3 + ("micro-g",) * 3
 
 
 def register(sub) -> None:
-    from kfjax._commands._calib_common import add_noise_options
+    from kfjax._commands._calib_common import add_align_option, add_noise_options
 
     p = sub.add_parser("sweep", help="a 1-D or 2-D slice of the loss F around x0", description=HELP)
     p.add_argument("cal", metavar="CAL.mcap")
@@ -41,8 +41,7 @@ def register(sub) -> None:
     p.add_argument("--direct", action="store_true", help="skip the calibration pass (ablation)")
     p.add_argument("--nav-rate-hz", type=float, default=10.0,
                    help="navigation rate (Hz; increments summed; default 10)")
-    p.add_argument("--align-s", type=float, default=300.0,
-                   help="navigation alignment window for --init coarse|fine (s, default 300)")
+    add_align_option(p)
     p.add_argument("--chunk", type=int, default=32,
                    help="points per compiled batch (bounds memory; default 32)")
     add_noise_options(p)

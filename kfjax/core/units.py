@@ -39,3 +39,8 @@ M_PER_S_PER_SQRT_H = 1.0 / math.sqrt(HOUR_S)
 DEG_PER_H_PER_SQRT_H = DEG_PER_H / math.sqrt(HOUR_S)
 #: micro-g*sqrt(Hz) -> m/s^2/sqrt(s)  (accelerometer rate random walk: micro-g per sqrt(s)).
 UG_PER_SQRT_S = UG
+
+#: Allan variance of flicker (bias-instability) noise over B^2, ``2 ln 2 / pi`` (IEEE 952).
+FLICKER_AVAR_COEFF = 2.0 * math.log(2.0) / math.pi
+#: The Allan-deviation floor of flicker bias instability B: ``sigma_min = 0.6643 B``.
+FLICKER_FLOOR = math.sqrt(FLICKER_AVAR_COEFF)

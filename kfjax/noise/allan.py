@@ -64,6 +64,8 @@ from kfjax.core.units import (
     DEG_PER_H,
     DEG_PER_H_PER_SQRT_H,
     DEG_PER_SQRT_H,
+    FLICKER_AVAR_COEFF,
+    FLICKER_FLOOR,
     HOUR_S,
     UG,
     UG_PER_SQRT_HZ,
@@ -76,10 +78,6 @@ KINDS: tuple[str, ...] = ("oadev", "mdev", "hdev", "adev")
 
 #: 1-sigma confidence level, erf(1/sqrt(2)).
 ONE_SIGMA_CI = math.erf(1.0 / math.sqrt(2.0))
-#: Allan variance of flicker (bias-instability) noise over B^2: 2 ln 2 / pi; sqrt = 0.6643.
-FLICKER_AVAR_COEFF = 2.0 * math.log(2.0) / math.pi
-#: The bias-instability floor: sigma_min = 0.664 B.
-FLICKER_FLOOR = math.sqrt(FLICKER_AVAR_COEFF)
 
 #: Default largest tau as a fraction of the record length (about ten independent clusters).
 DEFAULT_MAX_TAU_FRACTION = 0.1

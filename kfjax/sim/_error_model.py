@@ -90,13 +90,12 @@ from kfjax.core.units import (
     DEG_PER_H,
     DEG_PER_H_PER_SQRT_H,
     DEG_PER_SQRT_H,
+    FLICKER_FLOOR,
     UG,
     UG_PER_SQRT_HZ,
     UG_PER_SQRT_S,
 )
 
-#: Allan-deviation floor of flicker bias instability B is FLICKER_FLOOR * B (IEEE 952).
-FLICKER_FLOOR = 0.664
 _GL_NODES, _GL_WEIGHTS = np.polynomial.legendre.leggauss(6)
 
 # ------------------------------------------------------------------------------------------------
