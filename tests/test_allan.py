@@ -122,16 +122,15 @@ def test_round_trip_simulator(seed):
     assert len(A.noise_for_kf({"fit": rep.fit}, per_axis=True)["vrw_ug_per_sqrt_hz"]) == 3
 
 
-def test_one_million_samples_in_seconds():
-    import time
-
+def test_one_million_samples():
+    """10^6 samples x 6 channels of unit white noise at 100 Hz (its time lives in the benchmarks):
+    the overlapping Allan deviation is 1 / sqrt(m) at tau = m / 100 s."""
     y = np.random.default_rng(0).standard_normal((1_000_000, 6))
-    t0 = time.perf_counter()
     c = A.allan_deviation(y, 100.0)
     A.fit_noise_terms(c.tau_s, c.dev, edf=c.edf)
-    elapsed = time.perf_counter() - t0
-    print(f"10^6 samples x 6 channels: {elapsed:.2f} s")
-    assert elapsed < 20.0
+    m = np.asarray(c.tau_s) * 100.0
+    for k in (0, int(np.argmin(np.abs(m - 10.0)))):
+        np.testing.assert_allclose(np.asarray(c.dev)[:, k], 1.0 / np.sqrt(m[k]), rtol=0.02)
 
 
 # -- bad input --------------------------------------------------------------------------------

@@ -7,7 +7,6 @@ import json
 import math
 import os
 import struct
-import time
 import zlib
 
 import numpy as np
@@ -143,18 +142,17 @@ def test_atomic_write_keeps_old_file_on_failure(tmp_path):
     assert sorted(os.listdir(tmp_path)) == ["x.mcap"]  # no temporary file left
 
 
-def test_read_speed(tmp_path):
+def test_a_large_file_round_trips(tmp_path):
+    """400,000 samples (its read speed lives in benchmarks/bench_io.py)."""
     n = 400_000
     log = _static(n=n)
     path = tmp_path / "big.mcap"
     write_log(path, log)
-    best = math.inf
-    for _ in range(2):
-        t0 = time.perf_counter()
-        back = read_log(path)
-        best = min(best, time.perf_counter() - t0)
+    back = read_log(path)
     assert back.n_samples == n
-    assert n / best > 5e5, f"{n / best:.3g} samples/s"  # measured ~3e6/s when idle
+    np.testing.assert_array_equal(back.gyro, log.gyro)
+    np.testing.assert_array_equal(back.accel, log.accel)
+    np.testing.assert_array_equal(back.t_s, log.t_s)
 
 
 def _raises_format(path, *needles):

@@ -29,11 +29,23 @@ def test_montecarlo_20_seeds_consistent(mc20):
     np.testing.assert_array_equal(r.observable.all(0), [True, True, False, True, True, True])
     assert r.nees_dof == 5
     assert r.within_3sigma >= 0.97  # 100 pairs; a consistent filter misses ~0.3 of them
-    assert 0 < r.nees_mean < r.nees_bounds[1]  # not over-confident (the 0.01 m/s ZUPT noise is
-    # larger than the simulator's zero velocity error: the filter is conservative, NEES < 5)
+    # the 0.01 m/s ZUPT noise is far above the simulator's exact zero velocity: the filter is
+    # conservative (NEES below its two-sided bounds), and reported so, not as met
+    assert 0 < r.nees_mean < r.nees_bounds[0] and r.nees_verdict == "conservative"
     d = r.to_dict()
+    assert d["nees_verdict"] == "conservative" and not d["nees_within_bounds"]
     assert d["per_component"]["nab_x"]["unit"] == "micro-g" and d["noise"]["source"] == "truth"
     assert d["timing_s"]["total"] > 0
+
+
+def test_montecarlo_with_the_zupt_noise_from_the_data_is_consistent_two_sided():
+    """With ``vel_noise_m_per_s="auto"`` (R from the VRW) the mean NEES lies inside its two-sided
+    95 % bounds over the same 20 seeds, and the 3-sigma fraction holds."""
+    r = montecarlo_kf(20, "psins", progress=False, chunk=20, vel_noise_m_per_s="auto", **SHORT)
+    lo, hi = r.nees_bounds
+    assert r.nonfinite == 0 and r.nees_verdict == "consistent", (r.nees_mean, lo, hi)
+    assert r.within_3sigma >= 0.95
+    assert r.noise["vel_noise_rule"].startswith("0.1 x")
 
 
 def test_montecarlo_seed_equals_single_run(mc20):

@@ -113,8 +113,7 @@ def test_pyins_sine_velocity_case(sensor_type, bound_m):
     """pyins' own case (1 h at 100 Hz in benchmarks/bench_field.py: 0.088 m increments, 6.1 m
     rates; pyins' thresholds 0.1 m / 10 m).  Here 600 s, bounds from the measured 0.0009 m /
     0.068 m with margin."""
-    pytest.importorskip("pyins")
-    import _pyins_sine
+    import _pyins_sine  # pyins is a test dependency (the dev extra): no skip
 
     r = _pyins_sine.run(600.0, sensor_type)
     assert max(r["max_east_m"], r["max_north_m"]) < bound_m, r

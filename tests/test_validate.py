@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import time
 
 import numpy as np
 import pytest
@@ -223,14 +222,12 @@ def test_segments_checked():
     _raises(FormatError, back, "start < end")
 
 
-def test_fast_on_a_million_samples():
+def test_a_million_samples_pass_unchanged():
+    """(Its time lives in benchmarks/bench_io.py, ``load_log``.)"""
     log = static_log(n=1_000_000)
-    best = math.inf
-    for _ in range(2):
-        t0 = time.perf_counter()
-        validate_log(log)
-        best = min(best, time.perf_counter() - t0)
-    assert best < 1.0, best
+    out = validate_log(log)
+    assert out.gyro.dtype == np.float64 and out.n_samples == 1_000_000
+    np.testing.assert_array_equal(out.accel, log.accel)
 
 
 def test_non_integer_rate_with_jittery_stamps_passes():

@@ -98,6 +98,18 @@ class MonteCarloResult:
             }
         return out
 
+    @property
+    def nees_verdict(self) -> str:
+        """The mean NEES against its two-sided 95 % bounds: ``"consistent"`` inside them,
+        ``"conservative"`` below (the sigma are larger than the errors: upper bounds, not a
+        filter that fits), ``"optimistic"`` above (the sigma are too small), ``"undetermined"``
+        without a finite NEES."""
+        lo, hi = self.nees_bounds
+        if not np.isfinite(self.nees_mean):
+            return "undetermined"
+        return ("conservative" if self.nees_mean < lo else
+                "optimistic" if self.nees_mean > hi else "consistent")
+
     def to_dict(self) -> dict:
         return {
             "n_seeds": self.n_seeds, "scenario": self.scenario,
@@ -105,6 +117,7 @@ class MonteCarloResult:
             "nees_dof": self.nees_dof, "nees_bounds_95": list(self.nees_bounds),
             "nees_within_bounds": bool(self.nees_bounds[0] <= self.nees_mean
                                        <= self.nees_bounds[1]),
+            "nees_verdict": self.nees_verdict,
             "nonfinite": self.nonfinite, "non_psd": self.non_psd,
             "per_component": self.per_component(), "kf_rate_hz": self.kf_rate_hz,
             "noise": self.noise, "timing_s": self.timing_s,
@@ -125,13 +138,16 @@ def _kf_outputs(cfg):
 
 def montecarlo_kf(n_seeds: int, scenario: str = "psins", *, seed0: int = 0,
                   kf_rate_hz: float | None = 10.0, chunk: int = 50, devices=None,
-                  progress: bool = True, **scenario_kw) -> MonteCarloResult:
+                  progress: bool = True, vel_noise_m_per_s=0.01,
+                  **scenario_kw) -> MonteCarloResult:
     """Monte-Carlo of the two-position KF over seeds ``seed0 .. seed0 + n_seeds - 1``.
 
     **Arguments:** ``n_seeds``; ``scenario`` ("psins", "paper", "two-position",
     :func:`simulate_scenario`; ``scenario_kw`` go to the simulator, e.g. ``rate_hz``,
     ``static1_s``); ``kf_rate_hz`` (KF rate, Hz); ``chunk`` seeds per batched call (memory: one
-    chunk of logs); ``devices`` to shard over (default all); ``progress`` a bar on a terminal.
+    chunk of logs); ``devices`` to shard over (default all); ``progress`` a bar on a terminal;
+    ``vel_noise_m_per_s``, the zero-velocity measurement noise (m/s at 100 Hz, or ``"auto"``:
+    :func:`kfjax.filter.kf_noise.choose_kalman_noise`).
     **Returns:** :class:`MonteCarloResult`.
     """
     from kfjax.filter.align import initial_attitude
@@ -159,7 +175,8 @@ def montecarlo_kf(n_seeds: int, scenario: str = "psins", *, seed0: int = 0,
                 datas, noises = [], []
                 for s in seeds[c:c + chunk]:
                     log = simulate_scenario(scenario, s, **scenario_kw)
-                    noise, info = choose_kalman_noise(log, use_truth=True, kf_rate_hz=kf_rate_hz)
+                    noise, info = choose_kalman_noise(log, use_truth=True, kf_rate_hz=kf_rate_hz,
+                                                      vel_noise_m_per_s=vel_noise_m_per_s)
                     d = kf_decimation_for(log.rate_hz, kf_rate_hz)
                     if cfg is None:
                         cfg = KalmanConfig(kf_decimation=d)
