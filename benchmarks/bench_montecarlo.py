@@ -6,7 +6,10 @@ noise and initial attitude, batched with ``jax.vmap`` over ``--chunk`` seeds (sh
 devices).  Reported under the issue's names: ``montecarlo_within_3sigma`` (target >= 0.99),
 ``montecarlo_nonfinite`` (target 0), ``montecarlo_non_psd`` (target 0), the NEES mean with its
 95 % chi-square bounds, the per-component error spread against the mean sigma, and the time taken
-(simulation and KF separately; the first chunk's KF time includes compilation).
+(simulation and KF separately; the first chunk's KF time includes compilation).  The NEES is
+judged two-sided (``montecarlo_nees_verdict``: consistent, conservative or optimistic), and the
+same seeds run again with the zero-velocity noise from the data's VRW
+(``vel_noise_m_per_s="auto"``): ``montecarlo_vel_auto_*``, side by side.
 
 Also measured: the simulator's time per log (generation is ~15 ms a log, so the logs are made by
 the simulator itself, seed by seed, one chunk at a time).
@@ -52,6 +55,8 @@ def main(argv=None) -> int:
     r = kfjax.montecarlo_kf(args.seeds, "psins", chunk=args.chunk)
     wall = time.perf_counter() - t0
     d = r.to_dict()
+    auto = kfjax.montecarlo_kf(args.seeds, "psins", chunk=args.chunk,
+                               vel_noise_m_per_s="auto").to_dict()
     out = {
         "benchmark": "montecarlo",
         "date": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
@@ -65,6 +70,11 @@ def main(argv=None) -> int:
         "montecarlo_nees_mean": d["nees_mean"],
         "montecarlo_nees_dof": d["nees_dof"],
         "montecarlo_nees_bounds_95": d["nees_bounds_95"],
+        "montecarlo_nees_verdict": d["nees_verdict"],
+        "montecarlo_vel_auto_within_3sigma": auto["within_3sigma"],
+        "montecarlo_vel_auto_nees_mean": auto["nees_mean"],
+        "montecarlo_vel_auto_nees_verdict": auto["nees_verdict"],
+        "montecarlo_vel_auto_nonfinite": auto["nonfinite"],
         "targets_met": {"within_3sigma>=0.99": d["within_3sigma"] >= 0.99,
                         "nonfinite==0": d["nonfinite"] == 0, "non_psd==0": d["non_psd"] == 0},
         "per_component": d["per_component"],
@@ -77,7 +87,10 @@ def main(argv=None) -> int:
           f"KF {d['timing_s']['kf']:.1f} s; {sim_per_log * 1e3:.1f} ms per simulated log)")
     print(f"within 3 sigma {d['within_3sigma']:.4f}  NEES {d['nees_mean']:.3f} "
           f"(dof {d['nees_dof']}, 95% bounds {d['nees_bounds_95'][0]:.3f}-"
-          f"{d['nees_bounds_95'][1]:.3f})  nonfinite {d['nonfinite']}  non-PSD {d['non_psd']}")
+          f"{d['nees_bounds_95'][1]:.3f}: {d['nees_verdict']})  nonfinite {d['nonfinite']}  "
+          f"non-PSD {d['non_psd']}")
+    print(f"with --vel-noise auto: within 3 sigma {auto['within_3sigma']:.4f}  NEES "
+          f"{auto['nees_mean']:.3f} ({auto['nees_verdict']})  nonfinite {auto['nonfinite']}")
     print(f"{'component':10s} {'obs':>4s} {'err mean':>11s} {'err std':>11s} {'mean sigma':>11s} "
           f"{'std/sigma':>9s}")
     for k, v in d["per_component"].items():
