@@ -134,6 +134,11 @@ def test_paper_noise_scale():
     print(f"paper noise: F(0) = {F0:.1f} m, F(true) = {Ft:.1f} m, direct floor = {floor:.1f} m")
     assert 50.0 < F0 < 3000.0
     assert 20.0 < floor < 3000.0  # noise alone drives tens to hundreds of metres
+    # the claim itself: the true biases do not beat x = 0 by much (measured F(0) 390 m, F(true)
+    # 415 m), and the calibration pass from the truth moves F by less than the noise does
+    # (direct floor 280 m): both within a factor 2
+    assert 0.5 < Ft / F0 < 2.0
+    assert 0.5 < floor / Ft < 2.0
 
 
 def test_bad_input(noise_free):
