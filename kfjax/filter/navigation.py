@@ -217,9 +217,10 @@ def navigate_log(
     return hist, summarise(hist, log.dt_s * config.decimation, start_s)
 
 
-def _window_alignment(log, init, biases, align_window_s, kf_rate_hz):
+def _window_alignment(log, init, biases, align_window_s, kf_rate_hz, measurements="velocity"):
     """``(C_bn, k)``: the attitude at the end of the alignment window and the number of samples
-    it holds (navigation starts at sample ``k``), exactly as F computes them."""
+    it holds (navigation starts at sample ``k``), exactly as F computes them; ``measurements``,
+    the fine alignment's (F uses ``"velocity"``; ``benchmarks/bench_alignment.py`` compares)."""
     from kfjax.core.errors import DataError
     from kfjax.filter.align import (
         alignment_samples,
@@ -250,7 +251,8 @@ def _window_alignment(log, init, biases, align_window_s, kf_rate_hz):
                             jnp.asarray(log.latitude_rad, jnp.float64),
                             jnp.asarray(log.longitude_rad, jnp.float64),
                             jnp.asarray(log.height_m, jnp.float64), k,
-                            KalmanConfig(kf_decimation=d_fine, estimate_biases=False),
+                            KalmanConfig(kf_decimation=d_fine, estimate_biases=False,
+                                         measurements=measurements),
                             noise, jnp.asarray(bg), jnp.asarray(ba), sig)
     return C, k
 

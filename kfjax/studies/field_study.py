@@ -23,8 +23,10 @@ import time
 import jax.numpy as jnp
 import numpy as np
 
+from kfjax.core.units import DEG_PER_H, UG
 from kfjax.filter.navigation import BiasCompensation, navigate_log
 from kfjax.nav.reference import reference_errors, reference_from_log
+from kfjax.objective.loss import calibrated_biases
 from kfjax.optimise import METHODS, minimise_loss
 from kfjax.optimise._minimise import calibrated_x
 from kfjax.sim import FIELD_SCENARIOS, simulate_field
@@ -56,6 +58,10 @@ DEFAULT_METHODS = ("none", "kf", "line-search", "adagrad-fd", "adagrad", "gauss-
                    "levenberg-marquardt", "map", "true")
 _KEYS = {"rms": ("rms_velocity_error_m_per_s", "rms_position_error_m"),
          "max": ("max_velocity_error_m_per_s", "max_position_error_m")}
+
+
+#: SI -> human units of the six biases (deg/h x3, micro-g x3).
+_HUMAN = np.array([DEG_PER_H] * 3 + [UG] * 3)
 
 
 def _estimate(method, sd, max_steps, ls_max_steps):
@@ -96,12 +102,17 @@ def _field_study(seeds, methods, scenarios, imu, scale, field_scale, field_rate_
     for seed in seeds:
         sd = _Seed(seed, imu, scale, "spec")
         errors = IMUS[imu](seed)
+        # a fine alignment on compensated data holds the biases at the calibration's posterior
+        # 1-sigma (as F does), not at the wide default prior
+        _, _, sig = calibrated_biases(jnp.zeros(6), sd.data, sd.cfg, with_sigma=True)
+        held_sigma = tuple(float(v) for v in np.asarray(sig) / _HUMAN)
         est, walls = {}, {}
         for m in methods:
             t0 = time.perf_counter()
             est[m] = _estimate(m, sd, max_steps, ls_max_steps)
             walls[m] = time.perf_counter() - t0
         row = {"seed": int(seed), "x_true": np.asarray(sd.x_true).tolist(),
+               "align_held_sigma": list(held_sigma),
                "estimates": {m: v.tolist() for m, v in est.items()}, "calibration_s": walls,
                "field": {}}
         for name in scenarios:
@@ -112,7 +123,8 @@ def _field_study(seeds, methods, scenarios, imu, scale, field_scale, field_rate_
             row["field"][name] = {}
             for m in methods:
                 b = est[m]
-                comp = BiasCompensation(tuple(map(float, b[:3])), tuple(map(float, b[3:])))
+                comp = BiasCompensation(tuple(map(float, b[:3])), tuple(map(float, b[3:])),
+                                        sigma=held_sigma)
                 hist, summ = navigate_log(log, init=init, biases=comp, align_window_s=static_s)
                 r = reference_errors(log, hist, summ.nav_start_s, ref)
                 row["field"][name][m] = {k: v for k, v in r.items() if k != "series"}
