@@ -265,6 +265,21 @@ def _montecarlo() -> str:
             + "\n\n" + table(["component"] + cols, rows))
 
 
+@gen("alignment")
+def _alignment() -> str:
+    d = load("bench_alignment.json")
+    if d is None:
+        return missing("bench_alignment.json")
+    rows = []
+    for case, c in d.get("cases", {}).items():
+        r = c.get("rms_heading_error_deg", {})
+        rows.append([case, r.get("coarse"), r.get("fine"), r.get("fine+earth-rate"),
+                     c.get("fine_no_worse")])
+    return (source("bench_alignment.json", d) + "\n\n"
+            + table(["case", "coarse rms (deg)", "fine rms (deg)", "fine + Earth rate rms (deg)",
+                     "fine no worse"], rows))
+
+
 @gen("earth-rate")
 def _earth_rate() -> str:
     d = load("bench_earth_rate.json")
