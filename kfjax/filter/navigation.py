@@ -39,13 +39,13 @@ class BiasCompensation:
     sigma: tuple | None = None
 
     def sigma_si(self, default_sigma_si):
-        """The biases' 1-sigma (6,) SI: :attr:`sigma` where known, ``default_sigma_si`` (6,)
-        elsewhere."""
+        """The biases' 1-sigma (6,) SI: :attr:`sigma` where known (finite), ``default_sigma_si``
+        (6,) elsewhere (an untrusted KF run reports no sigma: infinite in the library)."""
         out = np.asarray(default_sigma_si, np.float64).copy()
         if self.sigma is not None:
             scale = np.array([DEG_PER_H] * 3 + [UG] * 3)
             for i, v in enumerate(self.sigma):
-                if v is not None:
+                if v is not None and np.isfinite(float(v)):
                     out[i] = float(v) * scale[i]
         return out
 
