@@ -13,6 +13,7 @@ integer-rate cases have one shape (220 s at 50 Hz), so the filter compiles once 
 from __future__ import annotations
 
 import json
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -95,6 +96,24 @@ def _calibrate(tmp_path: Path, paths: list[str], opts: list[str], capsys) -> tup
     return json.loads(js.read_text()), capsys.readouterr().err
 
 
+def _check_against_the_analysis(res: dict, paths: list[str], opts: list[str]) -> None:
+    """What the KF calls resolved, the structural analysis of the same (stripped) data does not
+    call unobservable (kfjax.filter.observability, positions found in the data as calibrate finds
+    them)."""
+    import kfjax
+    from kfjax.filter.observability import analyse_logs
+    from kfjax.filter.two_position import _positions_from_data
+
+    logs = [kfjax.load_log(p) for p in paths]
+    rot = [(opts[1].split(",")[0], float(opts[1].split(",")[1]))] if opts else None
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", kfjax.KfjaxWarning)
+        found = _positions_from_data(logs)
+    unobservable = set(analyse_logs(found, rot).unobservable)
+    resolved = {n for n in NAMES if res["resolution"][n] == "resolved"}
+    assert not resolved & unobservable, (resolved, unobservable)
+
+
 def _check_against_truth(res: dict, truth: np.ndarray, must_resolve) -> None:
     x = np.array(res["gyro_bias_deg_per_h"] + res["accel_bias_ug"])
     sig = res["gyro_bias_sigma_deg_per_h"] + res["accel_bias_sigma_ug"]
@@ -111,13 +130,17 @@ def _check_against_truth(res: dict, truth: np.ndarray, must_resolve) -> None:
 @pytest.mark.parametrize("name", ["turn-x", "turn-y", "turn-z", "separate-z180", "x-up-x-down"])
 def test_user_csv_calibrates_to_the_truth(name, tmp_path, capsys):
     logs, opts, must = _case(name, seed=len(name))
-    res, _ = _calibrate(tmp_path, _user_files(tmp_path, logs), opts, capsys)
+    paths = _user_files(tmp_path, logs)
+    res, _ = _calibrate(tmp_path, paths, opts, capsys)
     _check_against_truth(res, _truth(logs[0]), must)
+    _check_against_the_analysis(res, paths, opts)
 
 
 def test_one_position_calibrates_with_a_warning_naming_what_it_cannot_resolve(tmp_path, capsys):
     logs, opts, _ = _case("one-position", seed=3)
-    res, err = _calibrate(tmp_path, _user_files(tmp_path, logs), opts, capsys)
+    paths = _user_files(tmp_path, logs)
+    res, err = _calibrate(tmp_path, paths, opts, capsys)
+    _check_against_the_analysis(res, paths, opts)  # (nab_z: resolved, and observable)
     warned = [ln for ln in err.splitlines() if "one static position" in ln]
     assert len(warned) == 1
     unresolved = [n for n in NAMES if res["resolution"][n] != "resolved"]

@@ -159,6 +159,14 @@ def _scaled_som(pairs, state_sigma, time_unit_s, meas_sigma) -> np.ndarray:
     return np.vstack(blocks)
 
 
+#: A state counts as observable when its unit vector (in prior-sigma units) lies this close to the
+#: observable subspace.  Not a rounding tolerance: a position's attitude measured from data is
+#: tilted by its accelerometer bias (1e-4 rad for 100 micro-g), which mixes the vertical
+#: accelerometer with the unobservable horizontal ones by as much; exactly level, the distance
+#: is 0 or of order 1.
+IN_ROW_SPACE_TOL = 1e-2
+
+
 def degree_of_observability(pairs, state_sigma, time_unit_s: float = 1.0,
                             meas_sigma=None) -> tuple[np.ndarray, np.ndarray]:
     """``(degree (12,), singular values)`` of the scaled stripped observability matrix (module
@@ -177,7 +185,7 @@ def degree_of_observability(pairs, state_sigma, time_unit_s: float = 1.0,
         e = np.zeros(N)
         e[k] = 1.0
         outside = np.linalg.norm(e - B.T @ (B @ e)) if r else 1.0
-        if outside > 1e-6:
+        if outside > IN_ROW_SPACE_TOL:
             continue
         w = np.sum(Vt[:r, k] ** 2 / s[:r] ** 2)
         deg[k] = (1.0 / s[0]) / np.sqrt(w) if w > 0 else 0.0

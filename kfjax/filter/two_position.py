@@ -101,6 +101,7 @@ class BiasEstimate:
     noise: dict | None = None
     sigma_over_prior: np.ndarray | None = None
     detected_segments: tuple | None = None
+    structurally_unobservable: tuple | None = None
 
     @property
     def x_scaled(self) -> np.ndarray:
@@ -126,11 +127,19 @@ class BiasEstimate:
             d["observable_accel"] = [bool(v) for v in self.observable_accel]
         if self.sigma_over_prior is not None:
             r = np.asarray(self.sigma_over_prior, np.float64)
+            unobs = set(self.structurally_unobservable or ())
+            labels = ["not resolved" if n in unobs else lab
+                      for n, lab in zip(COMPONENTS, resolution(r), strict=True)]
             d["sigma_over_prior"] = dict(zip(COMPONENTS, (float(v) for v in r), strict=True))
-            d["resolution"] = dict(zip(COMPONENTS, resolution(r), strict=True))
+            d["resolution"] = dict(zip(COMPONENTS, labels, strict=True))
             d["resolution_rule"] = (f"resolved: posterior sigma <= {RESOLVED_SIGMA_RATIO} of the "
                                     f"prior sigma; weak: <= {WEAK_SIGMA_RATIO}; not resolved "
-                                    "above (observable_* = resolved)")
+                                    "above, or where the structural analysis of the positions "
+                                    "(kfjax observability) finds the component unobservable, "
+                                    "whatever its sigma (a sigma that shrank through the priors "
+                                    "of coupled states); observable_* = resolved")
+            if self.structurally_unobservable is not None:
+                d["structurally_unobservable"] = list(self.structurally_unobservable)
         if self.detected_segments is not None:
             d["detected_segments"] = [seg.to_dict() for seg in self.detected_segments]
         if self.kf_rate_hz is not None:
@@ -327,6 +336,19 @@ NOISE_SOURCE_TEXT = {"data": "from the data", "allan-fit": "from the Allan fit",
                      "given": "given", "default": "the defaults"}
 
 
+def _structurally_unobservable(logs, rotations, measurements) -> list[str]:
+    """The bias components the structural analysis of the positions
+    (:func:`kfjax.filter.observability.analyse_logs`) finds unobservable; [] where the positions
+    cannot be analysed (the filter's own sigma then decide alone)."""
+    from kfjax.filter.observability import analyse_logs
+
+    try:
+        res = analyse_logs(logs, rotations, measurements)
+    except (ConfigError, DataError, ValueError, np.linalg.LinAlgError):
+        return []
+    return [n for n in COMPONENTS if n in res.unobservable]
+
+
 def _beyond_prior_evidence(logs, prior_mean, prior_sigma) -> str | None:
     """A phrase when the static data bound a bias beyond the prior, else None (see
     :func:`kfjax.filter.cal_data.static_bias_lower_bounds`: the bound on the vector over sqrt(3)
@@ -431,8 +453,11 @@ def calibrate_kf(
         # resolved: posterior sigma at most RESOLVED_SIGMA_RATIO of the prior (before any
         # inflation of the sigma by the consistency check)
         ratio = sig / prior_sig
-        observable = ratio <= OBSERVABLE_SIGMA_RATIO
-        labels = resolution(ratio)
+        unobs = _structurally_unobservable(logs, rotations, measurements)
+        observable = (ratio <= OBSERVABLE_SIGMA_RATIO) & np.array(
+            [n not in unobs for n in COMPONENTS])
+        labels = ["not resolved" if n in unobs else lab
+                  for n, lab in zip(COMPONENTS, resolution(ratio), strict=True)]
         n_pos = distinct_positions(logs, rotations)
         if n_pos == 1:  # e.g. two static stretches with no turn between them
             unresolved = [f"{n} ({lab}, sigma {r:.2f} of its prior)"
@@ -461,4 +486,5 @@ def calibrate_kf(
             kf_rate_hz=rate_used_hz(logs[0].rate_hz, d),
             noise=noise_info,
             detected_segments=detected,
+            structurally_unobservable=tuple(unobs),
         )
