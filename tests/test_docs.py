@@ -50,8 +50,25 @@ def test_readme_short_and_links_resolve():
         assert ROOT in target.parents, link  # nothing outside the repository
 
 
+def _shipped_markdown() -> set[str]:
+    """The names of the repository's own Markdown files (hidden and build folders pruned) and of
+    the pages the site generates (its navigation in mkdocs.yml)."""
+    names = set(re.findall(r"[\w-]+\.md\b", (ROOT / "mkdocs.yml").read_text()))
+    for folder, dirs, files in os.walk(ROOT):
+        dirs[:] = [d for d in dirs if not d.startswith(".") and d not in ("site", "__pycache__")]
+        names.update(f for f in files if f.endswith(".md"))
+    return names
+
+
 def test_docs_cite_nothing_outside_the_repository():
+    """Every relative path climbing out of a page stays inside the repository, and every Markdown
+    file a page names is one the repository ships (a user's clone has nothing beside it)."""
+    shipped = _shipped_markdown()
     for path in [README, *sorted((ROOT / "docs").rglob("*.md"))]:
         text = path.read_text()
-        for bad in ("../shared", "PIPELINE.md", "ROADMAP.md"):
-            assert bad not in text, f"{path.relative_to(ROOT)} cites {bad}"
+        where = path.relative_to(ROOT)
+        for rel in re.findall(r"(?:\.\./)+[\w./-]*", text):
+            target = (path.parent / rel).resolve()
+            assert target == ROOT or ROOT in target.parents, f"{where} cites {rel}"
+        for name in re.findall(r"[\w-]+\.md\b", text):
+            assert name in shipped, f"{where} cites {name}, which the repository does not ship"
