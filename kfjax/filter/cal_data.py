@@ -112,12 +112,6 @@ def check_rotation_count(logs, rotations) -> None:
 BOUND_NOISE_SIGMAS = 5.0
 
 
-def _static_stretches(log) -> list[tuple[float, float]]:
-    """``(start_s, end_s)`` of each static segment of ``log`` (the whole log without any)."""
-    segs = [(s.start_s, s.end_s) for s in log.segments if s.kind == "static"]
-    return segs or [(float(log.t_s[0]), float(log.t_s[-1]))]
-
-
 def static_bias_lower_bounds(logs) -> tuple[float, float]:
     """What the static data alone say about the size of the biases: ``(gyro_rad_per_s,
     accel_m_per_s2)``, lower bounds on the magnitude of the gyro and accelerometer bias vectors.
@@ -135,7 +129,8 @@ def static_bias_lower_bounds(logs) -> tuple[float, float]:
     for lg in ([logs] if isinstance(logs, ImuLog) else list(logs)):
         omega, f = (np.asarray(a, np.float64) for a in lg.rates())
         g = float(normal_gravity(float(lg.latitude_rad), float(lg.height_m)))
-        for a, b in _static_stretches(lg):
+        stretches = [(seg.start_s, seg.end_s) for seg in lg.static_segments()]
+        for a, b in stretches or [(float(lg.t_s[0]), float(lg.t_s[-1]))]:
             m = (lg.t_s >= a) & (lg.t_s <= b)
             n = int(m.sum())
             if n < 10:

@@ -62,12 +62,14 @@ OBSERVABLE_SIGMA_RATIO = RESOLVED_SIGMA_RATIO
 COMPONENTS = ("eps_x", "eps_y", "eps_z", "nab_x", "nab_y", "nab_z")
 
 
-def resolution(sigma_over_prior) -> list[str]:
+def resolution(sigma_over_prior, unobservable=()) -> list[str]:
     """``"resolved"``, ``"weak"`` or ``"not resolved"`` per component from its posterior sigma over
-    its prior sigma (:data:`RESOLVED_SIGMA_RATIO`, :data:`WEAK_SIGMA_RATIO`)."""
+    its prior sigma (:data:`RESOLVED_SIGMA_RATIO`, :data:`WEAK_SIGMA_RATIO`); a component named in
+    ``unobservable`` (the structural analysis') is ``"not resolved"`` whatever its sigma."""
     out = []
-    for r in np.asarray(sigma_over_prior, np.float64):
-        out.append("resolved" if r <= RESOLVED_SIGMA_RATIO else
+    for name, r in zip(COMPONENTS, np.asarray(sigma_over_prior, np.float64), strict=True):
+        out.append("not resolved" if name in unobservable else
+                   "resolved" if r <= RESOLVED_SIGMA_RATIO else
                    "weak" if r <= WEAK_SIGMA_RATIO else "not resolved")
     return out
 
@@ -127,9 +129,7 @@ class BiasEstimate:
             d["observable_accel"] = [bool(v) for v in self.observable_accel]
         if self.sigma_over_prior is not None:
             r = np.asarray(self.sigma_over_prior, np.float64)
-            unobs = set(self.structurally_unobservable or ())
-            labels = ["not resolved" if n in unobs else lab
-                      for n, lab in zip(COMPONENTS, resolution(r), strict=True)]
+            labels = resolution(r, self.structurally_unobservable or ())
             d["sigma_over_prior"] = dict(zip(COMPONENTS, (float(v) for v in r), strict=True))
             d["resolution"] = dict(zip(COMPONENTS, labels, strict=True))
             d["resolution_rule"] = (f"resolved: posterior sigma <= {RESOLVED_SIGMA_RATIO} of the "
@@ -454,10 +454,8 @@ def calibrate_kf(
         # inflation of the sigma by the consistency check)
         ratio = sig / prior_sig
         unobs = _structurally_unobservable(logs, rotations, measurements)
-        observable = (ratio <= OBSERVABLE_SIGMA_RATIO) & np.array(
-            [n not in unobs for n in COMPONENTS])
-        labels = ["not resolved" if n in unobs else lab
-                  for n, lab in zip(COMPONENTS, resolution(ratio), strict=True)]
+        labels = resolution(ratio, unobs)
+        observable = np.array([lab == "resolved" for lab in labels])
         n_pos = distinct_positions(logs, rotations)
         if n_pos == 1:  # e.g. two static stretches with no turn between them
             unresolved = [f"{n} ({lab}, sigma {r:.2f} of its prior)"
