@@ -97,6 +97,12 @@ _ERROR_KEYS = {
                           "stationary 1-sigma"),
     "gm_correlation_time_s": ((1,), "s", "correlation time of the Gauss-Markov biases (default "
                               "100)"),
+    "gyro_scale_ppm": ((1, 3), "ppm", "gyro scale-factor errors s x,y,z: y = (I + K) x + b, "
+                       "K = diag(s) + M"),
+    "accel_scale_ppm": ((1, 3), "ppm", "accelerometer scale-factor errors x,y,z"),
+    "gyro_misalignment_arcsec": ((6,), "arcsec", "gyro misalignments xy,xz,yx,yz,zx,zy = M[0,1], "
+                                 "M[0,2], M[1,0], M[1,2], M[2,0], M[2,1] (axis i leans towards j)"),
+    "accel_misalignment_arcsec": ((6,), "arcsec", "accelerometer misalignments, the same order"),
 }
 
 _DEFAULT_MODEL_TEXT = {
@@ -145,7 +151,8 @@ def _epilog() -> str:
         u = f" ({unit})" if unit else ""
         lines.append(f"  {k:32s} {text}{u}{where}")
     lines.append("")
-    lines.append("error-model keys (every scenario; one value or x,y,z per body axis):")
+    lines.append("error-model keys (every scenario; one value or x,y,z per body axis; "
+                 "misalignments six values):")
     for k, (_, unit, text) in _ERROR_KEYS.items():
         u = f" ({unit})" if unit else ""
         lines.append(f"  {k:32s} {text}{u}")
@@ -249,7 +256,8 @@ def build(scenario: str, seed: int, sets: list[str], noise_path: str | None = No
     model = _default_model(scenario, seed)
     if noise_path is not None:
         fitted = ImuErrorModel.from_allan_fit(_load_fit(noise_path))
-        keep = {"gyro_bias_deg_per_h", "accel_bias_ug"}
+        keep = {"gyro_bias_deg_per_h", "accel_bias_ug", "gyro_scale_ppm", "accel_scale_ppm",
+                "gyro_misalignment_arcsec", "accel_misalignment_arcsec"}
         model = dataclasses.replace(
             model, **{f: getattr(fitted, f) for f in ImuErrorModel.field_names() if f not in keep}
         )

@@ -13,6 +13,7 @@ from kfjax.sim._error_model import (  # noqa: F401
     _AXIS_TERMS,
     _GL_NODES,
     _GL_WEIGHTS,
+    _MISALIGNMENT_TERMS,
     _N_STREAMS,
     _SI_FACTOR,
     _SIGNED_TERMS,

@@ -34,11 +34,15 @@ the log starts at t = 0 with the initial attitude.  ``sample_kind="increment"`` 
 **The error model** (:class:`ImuErrorModel`, human units, each term one float for all axes or a
 3-tuple per body axis).  Per sample k of length dt (SI):
 
-    dtheta_k = true_dtheta_k + b_g,k dt + N_g sqrt(dt) w_k     (then quantised)
-    dv_k     = true_dv_k     + b_a,k dt + N_a sqrt(dt) w'_k
+    dtheta_k = (I + K_g) true_dtheta_k + b_g,k dt + N_g sqrt(dt) w_k     (then quantised)
+    dv_k     = (I + K_a) true_dv_k     + b_a,k dt + N_a sqrt(dt) w'_k
 
 with ``b_k = b_const + b_BI,k + b_RRW,k`` (total bias, held constant over the interval):
 
+* scale factors and misalignments ``K = diag(s) + M`` (:mod:`kfjax.core.sensor_errors`):
+  ``gyro_scale_ppm``, ``accel_scale_ppm`` (ppm) and ``gyro_misalignment_arcsec``,
+  ``accel_misalignment_arcsec`` (six values, arcsec, order xy, xz, yx, yz, zx, zy), applied to the
+  true increments first (the model is linear, so increments and rates alike);
 * constant turn-on bias ``gyro_bias_deg_per_h``, ``accel_bias_ug`` (body axes);
 * white noise ``arw_deg_per_sqrt_h`` / ``vrw_ug_per_sqrt_hz`` (density N; the rate noise sigma is
   ``N / sqrt(dt)``); with ``heavy_tail_dof = nu`` the white noise is drawn from a Student-t with nu
@@ -85,6 +89,7 @@ from typing import Any
 import numpy as np
 
 from kfjax.core.errors import ConfigError
+from kfjax.core.sensor_errors import MISALIGNMENT_NAMES, PPM, apply_errors, error_matrix
 from kfjax.core.units import (
     ARCSEC,
     DEG_PER_H,
@@ -115,8 +120,12 @@ _AXIS_TERMS = (
     "accel_quantization_m_per_s",
     "gyro_gm_sigma_deg_per_h",
     "accel_gm_sigma_ug",
+    "gyro_scale_ppm",
+    "accel_scale_ppm",
 )
-_SIGNED_TERMS = ("gyro_bias_deg_per_h", "accel_bias_ug")
+_SIGNED_TERMS = ("gyro_bias_deg_per_h", "accel_bias_ug", "gyro_scale_ppm", "accel_scale_ppm")
+#: The six-valued misalignment terms (arcsec, :data:`kfjax.core.sensor_errors.MISALIGNMENT_ORDER`).
+_MISALIGNMENT_TERMS = ("gyro_misalignment_arcsec", "accel_misalignment_arcsec")
 #: SI factor of each per-axis term (multiply the human value by it).
 _SI_FACTOR = {
     "gyro_bias_deg_per_h": DEG_PER_H,
@@ -131,6 +140,8 @@ _SI_FACTOR = {
     "accel_quantization_m_per_s": 1.0,
     "gyro_gm_sigma_deg_per_h": DEG_PER_H,
     "accel_gm_sigma_ug": UG,
+    "gyro_scale_ppm": PPM,
+    "accel_scale_ppm": PPM,
 }
 #: Keys of the ``fit`` object of ``kfjax allan --json`` read by ``ImuErrorModel.from_allan_fit``.
 ALLAN_FIT_KEYS = (
@@ -145,6 +156,7 @@ ALLAN_FIT_KEYS = (
 )
 
 Axis = float | tuple[float, float, float]
+Six = tuple[float, float, float, float, float, float]
 
 
 def _norm_axis_value(name: str, value: Any, signed: bool) -> Axis:
@@ -158,6 +170,24 @@ def _norm_axis_value(name: str, value: Any, signed: bool) -> Axis:
     if arr.ndim == 0:
         return float(arr)
     return (float(arr[0]), float(arr[1]), float(arr[2]))
+
+
+def _norm_misalignment(name: str, value: Any) -> Six:
+    arr = np.asarray(value, dtype=float) if not isinstance(value, str) else None
+    if arr is None or arr.shape not in ((), (6,)):
+        raise ConfigError(
+            f"{name}: expected 6 numbers (arcsec, in the order {', '.join(MISALIGNMENT_NAMES)}) "
+            f"or 0, got {value!r}"
+        )
+    if arr.ndim == 0:
+        if arr != 0:
+            raise ConfigError(f"{name}: expected 6 numbers (arcsec, in the order "
+                              f"{', '.join(MISALIGNMENT_NAMES)}); one number only as 0, "
+                              f"got {value!r}")
+        arr = np.zeros(6)
+    if not np.all(np.isfinite(arr)):
+        raise ConfigError(f"{name}: values must be finite, got {value!r}")
+    return tuple(float(v) for v in arr)  # type: ignore[return-value]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -187,6 +217,14 @@ class ImuErrorModel:
       (stationary 1-sigma, deg/h and micro-g) with correlation time ``gm_correlation_time_s``
       (default 100 s): ``b' = -b / T + w``, the classical Kalman-filter model of bias instability
       (its Allan deviation peaks at ~0.62 sigma near tau = 1.9 T), beside the flat-floor ``B``.
+    - ``gyro_scale_ppm``, ``accel_scale_ppm``: scale-factor errors ``s`` (ppm, one value or x,y,z).
+    - ``gyro_misalignment_arcsec``, ``accel_misalignment_arcsec``: the six misalignments ``M``
+      (arcsec, order ``xy, xz, yx, yz, zx, zy`` = ``M[0,1], M[0,2], M[1,0], M[1,2], M[2,0],
+      M[2,1]``; 0 for none).
+
+    Scale factors and misalignments follow :mod:`kfjax.core.sensor_errors`: the sensor reads
+    ``(I + K) x`` of the true increment ``x``, ``K = diag(s) + M``, before the bias and the noise
+    are added (:attr:`gyro_error_matrix`, :attr:`accel_error_matrix`).
     """
 
     gyro_bias_deg_per_h: Axis = 0.0
@@ -204,11 +242,17 @@ class ImuErrorModel:
     gyro_gm_sigma_deg_per_h: Axis = 0.0
     accel_gm_sigma_ug: Axis = 0.0
     gm_correlation_time_s: float = 100.0
+    gyro_scale_ppm: Axis = 0.0
+    accel_scale_ppm: Axis = 0.0
+    gyro_misalignment_arcsec: Six = (0.0,) * 6
+    accel_misalignment_arcsec: Six = (0.0,) * 6
 
     def __post_init__(self):
         for name in _AXIS_TERMS:
             value = _norm_axis_value(name, getattr(self, name), name in _SIGNED_TERMS)
             object.__setattr__(self, name, value)
+        for name in _MISALIGNMENT_TERMS:
+            object.__setattr__(self, name, _norm_misalignment(name, getattr(self, name)))
         rng = self.bias_instability_tau_range_s
         try:
             lo, hi = (float(v) for v in rng)
@@ -318,6 +362,24 @@ class ImuErrorModel:
     @property
     def accel_bias_m_per_s2(self) -> np.ndarray:
         return self.vector_si("accel_bias_ug")
+
+    @property
+    def gyro_error_matrix(self) -> np.ndarray:
+        """The gyro triad's ``K = diag(s) + M`` (3, 3), dimensionless
+        (:func:`kfjax.core.sensor_errors.error_matrix`)."""
+        return error_matrix(np.broadcast_to(np.asarray(self.gyro_scale_ppm, np.float64), (3,)),
+                            self.gyro_misalignment_arcsec)
+
+    @property
+    def accel_error_matrix(self) -> np.ndarray:
+        """The accelerometer triad's ``K = diag(s) + M`` (3, 3), dimensionless."""
+        return error_matrix(np.broadcast_to(np.asarray(self.accel_scale_ppm, np.float64), (3,)),
+                            self.accel_misalignment_arcsec)
+
+    @property
+    def has_scale_or_misalignment(self) -> bool:
+        """Whether any scale-factor or misalignment term is non-zero."""
+        return bool(np.any(self.gyro_error_matrix) or np.any(self.accel_error_matrix))
 
     def with_biases(self, gyro_bias_deg_per_h=None, accel_bias_ug=None) -> ImuErrorModel:
         """A copy with new constant biases (None keeps the current value)."""
@@ -499,12 +561,20 @@ def _error_terms(errors: ImuErrorModel, n: int, dt: float, ss: np.random.SeedSeq
 
 def _measured_increments(dtheta, dv, errors: ImuErrorModel, dt: float,
                          ss: np.random.SeedSequence):
-    """The measured increments of ideal ``dtheta`` (rad) and ``dv`` (m/s), (n, 3) each: the bias
+    """The measured increments of ideal ``dtheta`` (rad) and ``dv`` (m/s), (n, 3) each: scale
+    factors and misalignments applied (``(I + K) x``, :mod:`kfjax.core.sensor_errors`), the bias
     series and white noise of :func:`_error_terms` added, then quantised.  Returns ``(gyro, accel,
     gyro_bias_series, accel_bias_series)`` (the series (n, 3), rad/s and m/s^2, for the truth)."""
     terms, q_streams = _error_terms(errors, dtheta.shape[0], dt, ss)
     (bg, wg), (ba, wa) = terms["gyro"], terms["accel"]
     gyro, accel = dtheta, dv
+    # scale factors and misalignments on the true increments (linear: as on rates), first; skipped
+    # when zero so that a six-bias model's log is bit for bit what it was before they existed
+    k_g, k_a = errors.gyro_error_matrix, errors.accel_error_matrix
+    if np.any(k_g):
+        gyro = apply_errors(gyro, k_g)
+    if np.any(k_a):
+        accel = apply_errors(accel, k_a)
     if np.any(bg):
         gyro = gyro + bg * dt
     if wg is not None:

@@ -210,7 +210,8 @@ def _generate(
 
     # Errors.
     gyro, accel, bg, ba = _measured_increments(rate_g * dt, rate_a * dt, errors, dt, ss)
-    error_free = not any(np.any(errors.vector_si(x)) for x in _AXIS_TERMS)
+    error_free = (not any(np.any(errors.vector_si(x)) for x in _AXIS_TERMS)
+                  and not errors.has_scale_or_misalignment)
     if sample_kind == "rate":
         if error_free:
             gyro, accel = rate_g, rate_a
@@ -573,9 +574,9 @@ def simulate_psins_two_position(
     sample_kind: str = "increment",
     truth_rate_hz: float = 10.0,
 ) -> ImuLog:
-    """PSINS ``test_align_two_position.m`` (the scenario the PSINS comparison tests use): 100 Hz at 34 N, 116 E, 480 m;
-    140 s static, a 180 deg yaw turn in 20 s (about body z, level attitude, heading 0), 140 s
-    static.
+    """PSINS ``test_align_two_position.m`` (the scenario the PSINS comparison tests use): 100 Hz
+    at 34 N, 116 E, 480 m; 140 s static, a 180 deg yaw turn in 20 s (about body z, level
+    attitude, heading 0), 140 s static.
 
     ``errors`` default :func:`psins_error_model` (biases drawn from ``seed`` with sigma 0.01 deg/h
     and 100 micro-g, ARW 1e-4 deg/sqrt(h), VRW 1 micro-g/sqrt(Hz)).  The filter's initial attitude
