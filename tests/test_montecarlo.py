@@ -87,3 +87,16 @@ def test_summarise_counts_and_nees_on_synthetic_inputs():
     est2 = truth + rng.standard_normal((n, 6)) * sig * 3
     s2 = summarise(est2, truth, np.tile(P[0], (n, 1, 1)), x, -np.ones(n, int), prior)
     assert s2["within_3sigma"] < 0.9 and s2["nees_mean"] > hi
+
+
+def test_montecarlo_executions_give_the_same_seeds(mc20):
+    """A forced execution (here the plain loop of the jitted KF, with a padded last chunk for
+    lax.map) gives the batched run's numbers for the same seeds, and says which ran."""
+    assert mc20.execution in ("vmap", "devices", "lax-map", "loop") and mc20.n_processes == 1
+    for ex in ("loop", "lax-map"):
+        r = montecarlo_kf(3, "psins", progress=False, chunk=2, execution=ex, **SHORT)
+        assert r.execution == ex and r.to_dict()["execution"] == ex
+        np.testing.assert_allclose(r.error, mc20.error[:3], rtol=1e-12, atol=1e-14)
+        np.testing.assert_allclose(r.sigma, mc20.sigma[:3], rtol=1e-12, atol=0)
+    with pytest.raises(kfjax.ConfigError, match="execution"):
+        montecarlo_kf(2, "psins", execution="fast", **SHORT)

@@ -75,6 +75,10 @@ SCRIPT = textwrap.dedent("""
     ref = np.array([float(loss(x, data)) for x in xs])
     out["sharded_vs_unsharded"] = float(np.max(np.abs(f4 - ref)))
     out["spread"] = float(np.ptp(ref))
+    out["executions"] = {}
+    for ex in ("vmap", "devices", "lax-map", "loop", "auto"):
+        f = sweep_loss(xs, data, cfg, chunk=4, execution=ex)
+        out["executions"][ex] = [f.execution, float(np.max(np.abs(f - ref) / np.abs(ref)))]
     stacked = stack_loss_data([d for d, _ in built])
     x = np.array([0.01, 0, 0, 0, 50.0, 0])
     g4 = sweep_loss(x, stacked, cfg, data_batched=True)
@@ -106,16 +110,48 @@ def test_sharded_sweep_equals_unsharded_and_cli(tmp_path):
     r = json.loads(line[len("RESULT"):])
     assert r["spread"] > 1e-4  # the six points differ: the comparisons below can fail
     assert r["sharded_vs_unsharded"] <= 1e-12
+    # every execution gives the plain loop's F: lax.map, the map over devices and the loop
+    # bitwise (measured 0); vmap of the whole-loop-compiled F rounds differently (measured up to
+    # 1.4e-12 relative, 1.7e-14 m, on this 0.012 m F; 0 without whole-loop compilation)
+    ex = r["executions"]
+    assert {k: v[0] for k, v in ex.items()} == {"vmap": "vmap", "devices": "devices",
+                                                 "lax-map": "lax-map", "loop": "loop",
+                                                 "auto": "devices"}  # 4 devices, whole loop
+    for k, (_, rel) in ex.items():
+        assert rel <= (1e-11 if k == "vmap" else 1e-12), (k, rel)
     assert r["data_spread"] > 1e-4 and r["data_vs_loop"] <= 1e-12
     assert r["rc"] == 0
     s = json.loads((tmp_path / "s.json").read_text())
     assert [a["index"] for a in s["axes"]] == [0, 4] and s["n_devices"] == 4
+    assert s["execution"] == "devices" and s["n_processes"] == 1
     assert np.asarray(s["loss_m"]).shape == (3, 2)
     np.testing.assert_allclose(s["axes"][1]["values"], [-100, 100])
     assert (tmp_path / "s.png").stat().st_size > 1000
     assert s["min_loss_m"] == pytest.approx(float(np.min(s["loss_m"])))
     # the same grid, noise and data as the library sweep above: the same F
     np.testing.assert_allclose(np.ravel(s["loss_m"]), r["cli_f"], rtol=0, atol=1e-12)
+
+
+def test_execution_rule_and_bad_options():
+    from kfjax.studies.execution import choose_execution
+    from kfjax.studies.sweep import sweep_loss
+
+    rule = dict(backend="cpu", workload="F")
+    assert choose_execution(32, n_devices=2, whole_loop=True, **rule) == "devices"
+    assert choose_execution(32, n_devices=1, whole_loop=True, **rule) == "lax-map"
+    assert choose_execution(32, n_devices=1, whole_loop=False, **rule) == "vmap"
+    assert choose_execution(1, n_devices=2, whole_loop=True, **rule) == "loop"
+    assert choose_execution(32, backend="gpu", n_devices=1, whole_loop=True) == "vmap"
+    with pytest.raises(ConfigError, match="execution 'fast'"):
+        sweep_loss(np.zeros((2, 6)), None, None, execution="fast")
+    with pytest.raises(ConfigError, match="execution"):
+        batched_map(lambda x: x, np.ones((2, 1)), execution="gpu")
+    out = batched_map(lambda x, v: x @ v, np.eye(3), (np.arange(3.0),), chunk=2,
+                      execution="loop")
+    np.testing.assert_array_equal(out, np.arange(3.0))
+    out = batched_map(lambda x, v: x @ v, np.eye(3), (np.arange(3.0),), chunk=2,
+                      execution="lax-map")
+    np.testing.assert_array_equal(out, np.arange(3.0))
 
 
 def test_cli_rejects_bad_spans(tmp_path, capsys):

@@ -8,11 +8,15 @@ HELP = """A 1-D or 2-D slice of the paper's KF-based function F (horizontal posi
 navigation log NAV, m; a calibration pass over CAL started from x, see 'kfjax loss') around the
 bias vector x0 = eps_x,eps_y,eps_z (deg/h), nab_x,nab_y,nab_z (micro-g). --axis INDEX (0-2 gyro,
 3-5 accelerometer) is swept over x0[INDEX] + linspace(LO, HI, N) (--span LO,HI in the unit of that
-coordinate); --axis2/--span2/--n2 add a second coordinate. The points are evaluated with jax.vmap
-in chunks, sharded over all devices (XLA_FLAGS=--xla_force_host_platform_device_count=N gives N
-CPU devices). JSON keys: axes [{index, name, unit, values}], loss_m (a list of N values for 1-D,
-an N x N2 nested list for 2-D: loss_m[i][j] at axes[0].values[i], axes[1].values[j]), x0,
-min_loss_m, argmin_x (the grid point of least F), init, direct, noise, n_devices, chunk,
+coordinate); --axis2/--span2/--n2 add a second coordinate. The points are evaluated in chunks by
+the fastest execution for the machine (--execution auto: vmap, a map over the local devices,
+lax.map or a loop of the jitted F, by the measured rule of kfjax.studies.execution; the JSON's
+execution says which ran). --distributed shares the points among jax.distributed processes
+(KFJAX_COORDINATOR, KFJAX_NUM_PROCESSES, KFJAX_PROCESS_ID, or JAX's cluster detection under
+SLURM's srun); every process computes the whole grid's F, process 0 alone prints and writes.
+JSON keys: axes [{index, name, unit, values}], loss_m (a list of N values for 1-D, an N x N2 nested
+list for 2-D: loss_m[i][j] at axes[0].values[i], axes[1].values[j]), x0, min_loss_m, argmin_x
+(the grid point of least F), init, direct, noise, n_devices, chunk, execution, n_processes,
 wall_time_s."""
 
 NAMES = ("eps_x", "eps_y", "eps_z", "nab_x", "nab_y", "nab_z")
@@ -21,6 +25,7 @@ UNITS = ("deg/h",) * 3 + ("micro-g",) * 3
 
 def register(sub) -> None:
     from kfjax._commands._calib_common import add_align_option, add_noise_options
+    from kfjax.studies.execution import EXECUTIONS
 
     p = sub.add_parser("sweep", help="a 1-D or 2-D slice of the loss F around x0", description=HELP)
     p.add_argument("cal", metavar="CAL.mcap")
@@ -44,6 +49,12 @@ def register(sub) -> None:
     add_align_option(p)
     p.add_argument("--chunk", type=int, default=32,
                    help="points per compiled batch (bounds memory; default 32)")
+    p.add_argument("--execution", choices=EXECUTIONS, default="auto",
+                   help="how the points run: auto (default: the measured rule), vmap, devices "
+                        "(a map over the local devices), lax-map, loop")
+    p.add_argument("--distributed", action="store_true",
+                   help="share the points among jax.distributed processes (KFJAX_COORDINATOR, "
+                        "KFJAX_NUM_PROCESSES, KFJAX_PROCESS_ID, or SLURM's srun)")
     add_noise_options(p)
     p.add_argument("--json", metavar="OUT.json")
     p.add_argument("--plot", metavar="OUT.png")
@@ -80,6 +91,10 @@ def _spans(args):
 
 
 def run(args) -> int:
+    if args.distributed:  # before any JAX computation
+        from kfjax.studies.distributed import initialize
+
+        initialize()
     import jax
     import numpy as np
 
@@ -104,8 +119,12 @@ def run(args) -> int:
                                 nav_rate_hz=args.nav_rate_hz, align_window_s=args.align_s,
                                 direct=args.direct)
     xs, axes = bias_grid(x0, spans, ns)
-    print(f"sweep: {xs.shape[0]} points on {len(jax.devices())} device(s)")
-    F = np.asarray(sweep_loss(xs, data, cfg, chunk=args.chunk), np.float64)
+    lead = jax.process_index() == 0  # under --distributed, process 0 alone prints and writes
+    if lead:
+        print(f"sweep: {xs.shape[0]} points on {jax.device_count()} device(s)"
+              + (f" in {jax.process_count()} processes" if jax.process_count() > 1 else ""))
+    Fv = sweep_loss(xs, data, cfg, chunk=args.chunk, execution=args.execution)
+    F = np.asarray(Fv, np.float64)
     k = int(np.nanargmin(F)) if np.any(np.isfinite(F)) else 0
     grid = F.reshape(ns)
     out = {
@@ -114,12 +133,15 @@ def run(args) -> int:
         "loss_m": [float(v) if np.isfinite(v) else None for v in grid] if grid.ndim == 1 else
                   [[float(v) if np.isfinite(v) else None for v in row] for row in grid],
         "x0": x0, "min_loss_m": float(F[k]), "argmin_x": xs[k].tolist(), "init": init,
-        "direct": bool(args.direct), "noise": noise_info, "n_devices": len(jax.devices()),
-        "chunk": int(args.chunk), "wall_time_s": time.perf_counter() - t0,
+        "direct": bool(args.direct), "noise": noise_info, "n_devices": jax.device_count(),
+        "chunk": int(args.chunk), "execution": Fv.execution, "n_processes": Fv.n_processes,
+        "wall_time_s": time.perf_counter() - t0,
     }
+    if not lead:
+        return 0
     names = ", ".join(f"{NAMES[i]} = {xs[k][i]:.6g} {UNITS[i]}" for i in spans)
     print(f"F: min {F[k]:.6f} m at {names}; max {np.nanmax(F):.6f} m "
-          f"({out['wall_time_s']:.1f} s)")
+          f"({out['wall_time_s']:.1f} s, {out['execution']})")
     if args.json:
         write_json(args.json, out)
     if args.plot:

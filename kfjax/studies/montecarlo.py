@@ -1,14 +1,16 @@
 """Monte-Carlo of the two-position calibration KF against simulated truth (a consistency check).
 
 :func:`montecarlo_kf` simulates ``n_seeds`` logs with kfjax's simulator (each seed draws its own
-biases and noise), runs :func:`kfjax.kalman_filter` on all of them batched with ``jax.vmap``
-(:class:`~kfjax.filter.kalman.CalData` and :class:`~kfjax.filter.kalman.KalmanNoise` stacked; chunks sharded
-across devices by :func:`kfjax.studies.sweep.batched_map`) with the truth's white noise
+biases and noise), runs :func:`kfjax.kalman_filter` on all of them batched
+(:class:`~kfjax.filter.kalman.CalData` and :class:`~kfjax.filter.kalman.KalmanNoise` stacked;
+chunks run by :func:`kfjax.studies.sweep.batched_map` with the execution of
+:mod:`kfjax.studies.execution`, across ``jax.distributed`` processes by
+:mod:`kfjax.studies.distributed`) with the truth's white noise
 (:func:`kfjax.filter.kf_noise.choose_kalman_noise` with ``use_truth=True``) and the truth's initial
 attitude, and compares the calibrated biases with the simulated ones:
 
-- **observable** components: posterior sigma at most ``OBSERVABLE_SIGMA_RATIO`` (0.5) of the prior, as
-  :func:`kfjax.calibrate_kf` decides (with a turn about z, eps_z stays unobservable);
+- **observable** components: posterior sigma at most ``OBSERVABLE_SIGMA_RATIO`` (0.5) of the
+  prior, as :func:`kfjax.calibrate_kf` decides (with a turn about z, eps_z stays unobservable);
 - ``within_3sigma``: fraction of the observable (seed, component) pairs with
   ``|estimate - truth| <= 3 sigma`` (a consistent Gaussian filter: 0.9973);
 - NEES of the observable biases, ``e^T P_oo^-1 e`` with ``P_oo`` the final covariance's block of the
@@ -81,6 +83,9 @@ class MonteCarloResult:
     kf_rate_hz: float
     noise: dict
     timing_s: dict
+    #: How the KF batch ran (:mod:`kfjax.studies.execution`) and over how many processes.
+    execution: str = "vmap"
+    n_processes: int = 1
 
     def per_component(self) -> dict:
         """``{name: {observable, error_mean, error_std, sigma_mean, std_over_sigma, unit}}``."""
@@ -121,6 +126,7 @@ class MonteCarloResult:
             "nonfinite": self.nonfinite, "non_psd": self.non_psd,
             "per_component": self.per_component(), "kf_rate_hz": self.kf_rate_hz,
             "noise": self.noise, "timing_s": self.timing_s,
+            "execution": self.execution, "n_processes": self.n_processes,
         }
 
 
@@ -138,39 +144,63 @@ def _kf_outputs(cfg):
 
 def montecarlo_kf(n_seeds: int, scenario: str = "psins", *, seed0: int = 0,
                   kf_rate_hz: float | None = 10.0, chunk: int = 50, devices=None,
-                  progress: bool = True, vel_noise_m_per_s=0.01,
+                  progress: bool = True, vel_noise_m_per_s=0.01, execution: str = "auto",
                   **scenario_kw) -> MonteCarloResult:
     """Monte-Carlo of the two-position KF over seeds ``seed0 .. seed0 + n_seeds - 1``.
 
     **Arguments:** ``n_seeds``; ``scenario`` ("psins", "paper", "two-position",
     :func:`simulate_scenario`; ``scenario_kw`` go to the simulator, e.g. ``rate_hz``,
     ``static1_s``); ``kf_rate_hz`` (KF rate, Hz); ``chunk`` seeds per batched call (memory: one
-    chunk of logs); ``devices`` to shard over (default all); ``progress`` a bar on a terminal;
-    ``vel_noise_m_per_s``, the zero-velocity measurement noise (m/s at 100 Hz, or ``"auto"``:
-    :func:`kfjax.filter.kf_noise.choose_kalman_noise`).
-    **Returns:** :class:`MonteCarloResult`.
+    chunk of logs); ``devices`` the local devices to use (default all of this process's);
+    ``progress`` a bar on a terminal; ``vel_noise_m_per_s``, the zero-velocity measurement noise
+    (m/s at 100 Hz, or ``"auto"``: :func:`kfjax.filter.kf_noise.choose_kalman_noise`);
+    ``execution`` of the KF batch: ``"auto"`` (the measured rule,
+    :func:`kfjax.studies.execution.choose_execution` with ``workload="kf"``), ``"vmap"``,
+    ``"devices"``, ``"lax-map"`` or ``"loop"`` (the same numbers whichever runs).  Under
+    ``jax.distributed`` with several processes each simulates and filters its contiguous share
+    of the seeds and the per-seed results are gathered, so every process returns the whole
+    result (:mod:`kfjax.studies.distributed`; ``timing_s`` is this process's).
+    **Returns:** :class:`MonteCarloResult` (``execution`` and ``n_processes`` say how it ran).
     """
     from kfjax.filter.align import initial_attitude
     from kfjax.filter.cal_data import cal_data_from_logs, kf_decimation_for, rate_used_hz
     from kfjax.filter.kalman import KalmanConfig
     from kfjax.filter.kf_noise import choose_kalman_noise
     from kfjax.optimise._base import _progress
+    from kfjax.studies import distributed
+    from kfjax.studies.execution import check_execution, choose_execution, local_mesh
     from kfjax.studies.sweep import batched_map, stack_trees
 
     if not (isinstance(n_seeds, int) and n_seeds >= 1):
         raise ConfigError(f"n_seeds must be a positive int, got {n_seeds!r}")
     if scenario not in SCENARIOS:
         raise ConfigError(f"scenario {scenario!r}: expected one of {SCENARIOS}")
+    check_execution(execution)
+    if not (isinstance(chunk, int) and not isinstance(chunk, bool) and chunk >= 1):
+        raise ConfigError(f"chunk must be a positive int, got {chunk!r}")
+    n_proc, pid = jax.process_count(), jax.process_index()
+    lo, hi, m_share = distributed.share(n_seeds, n_proc, pid)
+    all_seeds = list(range(seed0, seed0 + n_seeds))
+    seeds = all_seeds[lo:hi] or all_seeds[-1:]  # an empty share computes one padding seed
+    mesh = local_mesh(devices)
+    if execution == "auto":
+        execution = choose_execution(min(chunk, m_share), n_devices=mesh.devices.size,
+                                     workload="kf")
     t_sim = t_kf = 0.0
     est, truth, P, xs, bad, prior = [], [], [], [], [], []
     cfg = None
     info0 = None
-    seeds = list(range(seed0, seed0 + n_seeds))
-    chunk = min(int(chunk), n_seeds)
-    bar = _progress(n_seeds, f"Monte-Carlo {scenario}", None if progress else False)
+    chunk = min(int(chunk), len(seeds))
+    bar = _progress(len(seeds), f"Monte-Carlo {scenario}", None if progress else False)
     try:
         with jax.enable_x64(True):
-            for c in range(0, n_seeds, chunk):
+            if seeds[0] != seed0:  # the noise summary is seed0's on every process
+                log = simulate_scenario(scenario, seed0, **scenario_kw)
+                _, info = choose_kalman_noise(log, use_truth=True, kf_rate_hz=kf_rate_hz,
+                                              vel_noise_m_per_s=vel_noise_m_per_s)
+                d = kf_decimation_for(log.rate_hz, kf_rate_hz)
+                info0 = dict(info, kf_rate_hz=rate_used_hz(log.rate_hz, d))
+            for c in range(0, len(seeds), chunk):
                 t = time.perf_counter()
                 datas, noises = [], []
                 for s in seeds[c:c + chunk]:
@@ -180,6 +210,7 @@ def montecarlo_kf(n_seeds: int, scenario: str = "psins", *, seed0: int = 0,
                     d = kf_decimation_for(log.rate_hz, kf_rate_hz)
                     if cfg is None:
                         cfg = KalmanConfig(kf_decimation=d)
+                    if info0 is None:
                         info0 = dict(info, kf_rate_hz=rate_used_hz(log.rate_hz, d))
                     C0 = initial_attitude(log, "truth", noise=noise)
                     datas.append(cal_data_from_logs([log], d, C0))
@@ -188,15 +219,16 @@ def montecarlo_kf(n_seeds: int, scenario: str = "psins", *, seed0: int = 0,
                                                  log.truth.accel_bias_m_per_s2]))
                     prior.append(np.concatenate([np.asarray(noise.gyro_bias0_sigma_rad_per_s),
                                                  np.asarray(noise.accel_bias0_sigma_m_per_s2)]))
-                m = len(datas)  # pad the last chunk (one compiled shape), drop the padding below
-                datas += [datas[-1]] * (chunk - m)
-                noises += [noises[-1]] * (chunk - m)
+                m = len(datas)
+                if execution != "loop":  # pad the last chunk (one compiled shape), drop it below
+                    datas += [datas[-1]] * (chunk - m)
+                    noises += [noises[-1]] * (chunk - m)
                 batch = (stack_trees(datas), stack_trees(noises))
                 t_sim += time.perf_counter() - t
                 t = time.perf_counter()
                 e, p, x, b = (v[:m] for v in batched_map(
                     _kf_outputs(cfg), batch, (), chunk=chunk, devices=devices, progress=False,
-                    desc="KF"))
+                    desc="KF", execution=execution, workload="kf", distribute=False))
                 t_kf += time.perf_counter() - t
                 est.append(e)
                 P.append(p)
@@ -207,11 +239,18 @@ def montecarlo_kf(n_seeds: int, scenario: str = "psins", *, seed0: int = 0,
     finally:
         if bar is not None:
             bar.close()
-    est, P, xs, bad = (np.concatenate(v) for v in (est, P, xs, bad))
-    st = summarise(est, np.asarray(truth), P, xs, bad, np.asarray(prior))
+    per_seed = [np.concatenate(v) for v in (est, P, xs, bad)] + [np.asarray(truth),
+                                                                  np.asarray(prior)]
+    if n_proc > 1:  # every process's share, padded to m_share rows, gathered in process order
+        per_seed = distributed.gather_shares(
+            [np.concatenate([v, np.repeat(v[-1:], m_share - v.shape[0], 0)]) for v in per_seed],
+            n_seeds)
+    est, P, xs, bad, truth, prior = per_seed
+    st = summarise(est, truth, P, xs, bad, prior)
     return MonteCarloResult(n_seeds=n_seeds, scenario=scenario, **st,
                             kf_rate_hz=float(info0["kf_rate_hz"]), noise=info0,
-                            timing_s={"simulate": t_sim, "kf": t_kf, "total": t_sim + t_kf})
+                            timing_s={"simulate": t_sim, "kf": t_kf, "total": t_sim + t_kf},
+                            execution=execution, n_processes=n_proc)
 
 
 def summarise(est, truth, P, x, bad, prior) -> dict:
