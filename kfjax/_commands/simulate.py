@@ -8,6 +8,9 @@
     kfjax simulate psins-two-position --out psins.mcap
     kfjax simulate static --out b.mcap --set errors=none --set accel_bias_ug=0,100,0
     kfjax simulate static --out n.mcap --noise allan.json --set gyro_bias_deg_per_h=0.01
+    kfjax simulate multi-position --out m.mcap --set scheme=nineteen-position \
+        --set gyro_scale_ppm=100,-50,30 --set accel_misalignment_arcsec=10,0,-5,20,0,15
+    kfjax simulate multi-position --out mine.mcap --set scheme_file=my_scheme.json
 
 ``--set KEY=VALUE`` is applied in order (``errors=none`` clears every error term, later keys set
 terms again); ``--noise FIT.json`` (the output of ``kfjax allan --json``, or its ``fit`` object)
@@ -69,7 +72,18 @@ _FIELD_KEYS = {
 }
 for _name in ("field-straight", "field-turns", "field-long"):
     _SCENARIO_KEYS[_name] = dict(_FIELD_KEYS)
-_STRING_KEYS = {"sample_kind", "rotation_axis"}
+#: Rotation schemes (kfjax.sim.simulate_scheme).
+_SCHEME_KEYS = {
+    "scheme": ("", "built-in rotation scheme: turntable-3axis (default), nineteen-position, "
+               "six-position, twelve-position, two-position"),
+    "scheme_file": ("", "a scheme of your own, a JSON file (format: docs, concepts, sensor "
+                    "errors; or kfjax.sim.load_scheme)"),
+    "dwell_s": ("s", "every dwell after a turn (default: the scheme's)"),
+    "turn_s": ("s", "every turn's duration (default: the scheme's)"),
+    "initial_dwell_s": ("s", "the first static position (default: the scheme's)"),
+}
+_SCENARIO_KEYS["multi-position"] = {**_SCHEME_KEYS, **_COMMON_KEYS}
+_STRING_KEYS = {"sample_kind", "rotation_axis", "scheme", "scheme_file"}
 _FIELD_SCENARIOS = ("field-straight", "field-turns", "field-long")
 
 #: Error-model keys: (number of values accepted, unit, help).
@@ -115,6 +129,7 @@ _DEFAULT_MODEL_TEXT = {
     "field-straight": "as paper (the navigation-log noise stream of the seed)",
     "field-turns": "as paper",
     "field-long": "as paper",
+    "multi-position": "as static",
 }
 _DEFAULTS_TEXT = {
     "static": "600 s, 100 Hz, 34 N 116 E 480 m, level, heading 0",
@@ -129,6 +144,9 @@ _DEFAULTS_TEXT = {
     "field-turns": "test 2: 300 s static + 768 s with four 90 deg turns and a sharp 150 deg "
                    "turn, 5870.08 m, max 16.65 m/s",
     "field-long": "test 3: 900 s static + 8 h drive, 267.98 km, max 30.65 m/s (2.97 M samples)",
+    "multi-position": "--set scheme=turntable-3axis: 12 positions (each axis up and down, two "
+                      "headings), 60 s dwells, 9 s per 90 deg; 100 Hz; 34 N 116 E 480 m; the "
+                      "attitude keys override the scheme's initial attitude",
 }
 
 
@@ -144,7 +162,7 @@ def _epilog() -> str:
         for k in keys:
             seen.setdefault(k, []).append(scen)
     all_keys = {**_COMMON_KEYS, **_TWO_POSITION_KEYS, **_SCENARIO_KEYS["static"],
-                **_SCENARIO_KEYS["paper"], **_FIELD_KEYS}
+                **_SCENARIO_KEYS["paper"], **_FIELD_KEYS, **_SCHEME_KEYS}
     for k, (unit, text) in all_keys.items():
         scen = seen[k]
         where = "" if len(scen) == len(_SCENARIO_KEYS) else f"  [{', '.join(scen)}]"
@@ -169,7 +187,7 @@ def register(subparsers) -> None:
     p = subparsers.add_parser(
         "simulate",
         help="simulate IMU logs (static, two-position, paper, psins-two-position, field-straight, "
-             "field-turns, field-long) as MCAP",
+             "field-turns, field-long, multi-position) as MCAP",
         description="Simulate an IMU log (NumPy float64, reproducible by --seed) and write it as "
         "native kfjax MCAP. 'paper' writes OUT/calibration.mcap and OUT/navigation.mcap (OUT is a "
         "folder); the other scenarios write one .mcap file.",
@@ -325,8 +343,35 @@ def simulate_from_cli(scenario: str, seed: int, params: dict, errors):
         return [(None, sim.simulate_psins_two_position(seed, errors=errors, **params))]
     if scenario in _FIELD_SCENARIOS:
         return [(None, sim.simulate_field(scenario, errors=errors, seed=seed, **params))]
+    if scenario == "multi-position":
+        return [(None, _simulate_multi_position(seed, dict(params), errors))]
     cal, nav = sim.simulate_paper(seed, errors=errors, **params)
     return [("calibration.mcap", cal), ("navigation.mcap", nav)]
+
+
+def _simulate_multi_position(seed: int, params: dict, errors):
+    """``multi-position``: the scheme (``scheme`` or ``scheme_file``, not both), its times and
+    initial attitude overridden by the keys given, simulated by
+    :func:`kfjax.sim.simulate_scheme`."""
+    from kfjax import sim as sim
+    from kfjax.core.errors import ConfigError
+
+    name, path = params.pop("scheme", None), params.pop("scheme_file", None)
+    if name is not None and path is not None:
+        raise ConfigError("--set scheme and --set scheme_file: give one of them")
+    key = "scheme_file" if path is not None else "scheme"
+    try:
+        sch = sim.load_scheme(path) if path is not None else sim.scheme(name or "turntable-3axis")
+    except ConfigError as exc:
+        raise ConfigError(f"--set {key}: {exc}") from None
+    times = {k: params.pop(k) for k in ("dwell_s", "turn_s", "initial_dwell_s") if k in params}
+    if times:
+        sch = sch.with_times(**times)
+    att = [params.pop(k, None) for k in ("roll_deg", "pitch_deg", "heading_deg")]
+    if any(v is not None for v in att):
+        att = [v if v is not None else d for v, d in zip(att, sch.initial_attitude_deg)]
+        sch = dataclasses.replace(sch, initial_attitude_deg=tuple(att))
+    return sim.simulate_scheme(sch, errors=errors, seed=seed, **params)
 
 
 def run(args) -> int:

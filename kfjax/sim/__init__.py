@@ -2,6 +2,8 @@
 
 - :mod:`._error_model`: the IMU error model (:class:`ImuErrorModel`, Allan-variance helpers);
 - :mod:`._static`: static-base and turntable calibration scenarios (``simulate_paper`` ...);
+- :mod:`._schemes`: rotation schemes (multi-position and turntable sequences) as data, simulated
+  exactly (:func:`simulate_scheme`, :func:`scheme`, :func:`load_scheme`, :data:`SCHEMES`);
 - :mod:`._trajectory`: moving-vehicle motion profiles, their true trajectory and the ideal IMU by
   inverse strapdown; :mod:`._field`: the field scenarios shaped like the paper's Table 4.
 
@@ -35,6 +37,15 @@ from kfjax.sim._field import (  # noqa: F401
     field_profile,
     schedule_profile,
     simulate_field,
+)
+from kfjax.sim._schemes import (  # noqa: F401
+    SCHEMES,
+    RotationScheme,
+    RotationStep,
+    euler_deg_from_dcm,
+    load_scheme,
+    scheme,
+    simulate_scheme,
 )
 from kfjax.sim._static import (  # noqa: F401
     _BIAS_STREAM,
@@ -107,4 +118,10 @@ __all__ = [
     "simulate_field",
     "FIELD_SCENARIOS",
     "PAPER_TABLE4",
+    "RotationScheme",
+    "RotationStep",
+    "SCHEMES",
+    "scheme",
+    "load_scheme",
+    "simulate_scheme",
 ]
