@@ -202,6 +202,8 @@ class ObservabilityResult:
     - ``unobservable``: the state names of degree 0.
     - ``singular_values``: of the scaled matrix, largest first.
     - ``measurements``, ``n_positions``, ``latitude_deg``.
+    - ``model``: the filter's state model (``biases``: the 12 states; ``accel``, ``full``,
+      ``full30``: :mod:`kfjax.filter.systematic`) and its ``state_names``.
     """
 
     rank: int
@@ -212,6 +214,8 @@ class ObservabilityResult:
     measurements: str
     n_positions: int
     latitude_deg: float
+    model: str = "biases"
+    state_names: tuple = STATE_NAMES
 
     def to_dict(self) -> dict:
         return {
@@ -222,8 +226,9 @@ class ObservabilityResult:
             "singular_values": list(self.singular_values),
             "measurements": self.measurements,
             "n_positions": self.n_positions,
-            "n_states": N,
-            "state_names": list(STATE_NAMES),
+            "n_states": len(self.state_names),
+            "state_names": list(self.state_names),
+            "model": self.model,
             "latitude_deg": self.latitude_deg,
             "method": "piece-wise constant system (PWCS) stripped observability matrix over the "
                       "static positions; rank from orthonormal Krylov bases; degree of "
@@ -311,11 +316,206 @@ def log_positions(logs, rotations=None) -> list[np.ndarray]:
 
 
 def analyse_logs(logs, rotations=None, measurements: str = "velocity",
-                 state_sigma=None) -> ObservabilityResult:
+                 state_sigma=None, model: str = "biases") -> ObservabilityResult:
     """:func:`analyse_positions` of the static positions of calibration data (see
-    :func:`log_positions`), at the first log's site."""
+    :func:`log_positions`), at the first log's site; for a systematic-calibration ``model``
+    (``accel``, ``full``, ``full30``: :mod:`kfjax.filter.systematic`) :func:`analyse_sequence` of
+    the positions and the turns between them (a continuous log's turns; separate logs are joined
+    by jumps the gyros do not see)."""
     from kfjax.filter.two_position import _as_list
 
     first = _as_list(logs)[0]
     Cs = log_positions(logs, rotations)
-    return analyse_positions(Cs, first.latitude_rad, first.height_m, measurements, state_sigma)
+    if model == "biases":
+        return analyse_positions(Cs, first.latitude_rad, first.height_m, measurements,
+                                 state_sigma)
+    return analyse_sequence(Cs, first.latitude_rad, first.height_m, model,
+                            measurements=measurements, state_sigma=state_sigma,
+                            continuous=len(_as_list(logs)) == 1)
+
+
+# --------------------------------------------------------------------------------------------
+# the systematic-calibration models: positions and the turns between them
+
+#: Dwell (s) of a static position in the transition between pieces (the rank does not depend on
+#: it; the degree only weakly).
+DEFAULT_DWELL_S = 60.0
+
+
+def systematic_model(model: str, C_bn, lat_rad: float, height_m: float = 0.0, w_b=None,
+                     measurements: str = "velocity") -> tuple[np.ndarray, np.ndarray]:
+    """``(F, H)`` of a piece of constant attitude ``C_bn`` for a systematic-calibration model
+    (:mod:`kfjax.filter.systematic`): body rate ``w_b`` (rad/s, (3,), default the Earth rate
+    alone, a static position), specific force ``-g^n``; ``F`` (n, n) per second, ``H`` the
+    zero velocity (3, n) (the Earth-rate measurement is not modelled here)."""
+    from kfjax.filter.systematic import error_rows, n_states
+
+    check_measurements(measurements)
+    if measurements != "velocity":
+        raise ConfigError("the systematic-calibration models are analysed with the velocity "
+                          f"measurement only, got {measurements!r}")
+    n = n_states(model)
+    C = np.asarray(C_bn, np.float64)
+    w = np.asarray(earth.earth_rate_n(lat_rad), np.float64)
+    f = -np.asarray(earth.gravity_n(lat_rad, height_m), np.float64)
+    wb = C.T @ w if w_b is None else np.asarray(w_b, np.float64)
+    F11, F12 = error_rows(model, C, f, w, wb, C.T @ f)
+    F = np.zeros((n, n))
+    F[:6, :6] = np.asarray(F11)
+    F[:6, 6:] = np.asarray(F12)
+    H = np.zeros((3, n))
+    H[:, 3:6] = np.eye(3)
+    return F, H
+
+
+def turn_jump(model: str, C_start, rotvec) -> np.ndarray:
+    """The transition (n, n) of the error state over a turn of the body by ``rotvec`` (rad, in
+    the body at the turn's start, attitude ``C_start``), taken as instantaneous: only what the
+    turn's rate drives acts, the gyro's ``dK_g w`` on the attitude,
+
+        phi <- phi - C_start Gamma(theta) J_g(a) theta_g,
+        Gamma(theta) = int_0^theta exp(s [a x]) ds
+                     = theta I + (1 - cos theta) [a x] + (theta - sin theta) [a x]^2,
+
+    (``a`` the unit axis, ``theta`` the angle, ``J_g(a)`` the gyro terms' Jacobian at ``a``),
+    exact for any rate profile about a fixed axis.  The bias, Earth-rate and specific-force
+    terms over the turn vanish with its duration; they only add to what the static positions
+    show.  It keeps the symmetry of ``full30`` exact: ``phi = C delta``, ``M_g = M_a = [delta x]``
+    is unobservable (``exp(theta [a x]) = I + Gamma(theta) [a x]``)."""
+    from kfjax.filter.systematic import model_terms, n_states, term_jacobian
+
+    n = n_states(model)
+    gt, _ = model_terms(model)
+    Jm = np.eye(n)
+    rv = np.asarray(rotvec, np.float64)
+    th = float(np.linalg.norm(rv))
+    if th == 0.0 or not gt:
+        return Jm
+    a = rv / th
+    K = skew_batch(a)
+    G = th * np.eye(3) + (1.0 - np.cos(th)) * K + (th - np.sin(th)) * (K @ K)
+    Jm[0:3, 12:12 + len(gt)] = -np.asarray(C_start, np.float64) @ G @ term_jacobian(gt, a)
+    return Jm
+
+
+def sequence_pieces(attitudes, lat_rad: float, height_m: float, model: str,
+                    dwell_s: float = DEFAULT_DWELL_S, continuous: bool = True):
+    """The total observability matrix of a rotation sequence as ``(Phi, F, H)`` triples, whose
+    rows are ``H F^k Phi`` (k = 0..n-1; ``Phi`` the transition from the start to the piece):
+    each static position ``j`` (constant ``F_j``; then ``Phi <- exp(F_j dwell_s) Phi``) and,
+    between consecutive positions of a continuous log, the turn from one to the next
+    (:func:`turn_jump`, ``Phi <- J Phi``).  Separate logs (``continuous=False``) are joined by
+    jumps the gyros do not see (``Phi`` unchanged)."""
+    from scipy.linalg import expm
+    from scipy.spatial.transform import Rotation
+
+    Cs = [np.asarray(C, np.float64) for C in attitudes]
+    out = []
+    Phi = None
+    for j, C in enumerate(Cs):
+        F, H = systematic_model(model, C, lat_rad, height_m)
+        Phi = np.eye(F.shape[0]) if Phi is None else Phi
+        out.append((Phi, F, H))
+        Phi = expm(F * dwell_s) @ Phi
+        if j + 1 < len(Cs) and continuous:
+            rv = Rotation.from_matrix(C.T @ Cs[j + 1]).as_rotvec()
+            Phi = turn_jump(model, C, rv) @ Phi
+    return out
+
+
+def _krylov_rows(triples, n: int, tol: float = RANK_TOL) -> np.ndarray:
+    """An orthonormal basis (rows) of the span of the rows of ``H F^k Phi`` (k = 0..n-1) over
+    ``(Phi, F, H)`` triples (:func:`_krylov_basis` with a transition on the right)."""
+    basis: list[np.ndarray] = []
+
+    def add(v):
+        n0 = np.linalg.norm(v)
+        if n0 == 0.0:
+            return
+        v = v / n0
+        for _ in range(2):
+            for b in basis:
+                v = v - (b @ v) * b
+        r = np.linalg.norm(v)
+        if r > tol:
+            basis.append(v / r)
+
+    for Phi, F, H in triples:
+        rows = [np.asarray(h, np.float64) for h in H]
+        for _ in range(n):
+            new = []
+            for h in rows:
+                add(h @ Phi)
+                new.append(h @ F)
+            rows = new
+    return np.array(basis) if basis else np.zeros((0, n))
+
+
+def sequence_state_sigma(model: str, prior=None) -> np.ndarray:
+    """The state scale of a systematic model's SVD degree: :data:`DEFAULT_STATE_SIGMA` and the
+    new states' prior 1-sigma (:class:`~kfjax.filter.systematic.SystematicPrior`)."""
+    from kfjax.filter.systematic import SystematicPrior
+
+    prior = SystematicPrior() if prior is None else prior
+    return np.concatenate([DEFAULT_STATE_SIGMA, prior.state_sigma(model)])
+
+
+def analyse_sequence(attitudes, lat_rad: float, height_m: float = 0.0, model: str = "accel",
+                     measurements: str = "velocity", state_sigma=None,
+                     continuous: bool = True, time_unit_s: float = 100.0) -> ObservabilityResult:
+    """Observability of a systematic-calibration model (:mod:`kfjax.filter.systematic`) over a
+    rotation sequence: static positions (body-to-navigation attitudes ``attitudes``) joined by
+    turns (:func:`turn_jump`; ``continuous=False``: separate logs, joined by jumps).
+
+    The turns make the system time-varying, so the analysis is of the *total* observability
+    matrix (:func:`sequence_pieces`): the rows ``H F_j^k Phi(t_j)`` of every static position,
+    ``Phi`` the transition from the start through the dwells and turns (not the stripped matrix:
+    what a turn's gyro errors do to the attitude shows only in the positions after it).
+    Rank from orthonormal Krylov bases; the degree of each state as
+    :func:`degree_of_observability` on the same rows, the states in prior 1-sigma units
+    (``state_sigma``, default :func:`sequence_state_sigma`), each block normalised.  The
+    ``rank_per_position`` lists the static positions' own ranks."""
+    from kfjax.filter.systematic import state_names
+
+    check_measurements(measurements)
+    Cs = [np.asarray(C, np.float64) for C in attitudes]
+    if not Cs:
+        raise ConfigError("observability needs at least one static position")
+    names = state_names(model)
+    n = len(names)
+    triples = sequence_pieces(Cs, lat_rad, height_m, model, continuous=continuous)
+    rank = _krylov_rows(triples, n).shape[0]
+    per_pos = [_krylov_rows([(np.eye(n), *systematic_model(model, C, lat_rad, height_m))],
+                            n).shape[0] for C in Cs]
+    sig = sequence_state_sigma(model) if state_sigma is None else np.asarray(state_sigma)
+    S = np.diag(sig)
+    Si = np.diag(1.0 / sig)
+    scaled = [(Si @ Phi @ S, Si @ F @ S * time_unit_s, H @ S) for Phi, F, H in triples]
+    B = _krylov_rows(scaled, n)
+    blocks = []
+    for Phi, F, H in scaled:
+        M = H / DEFAULT_MEASUREMENT_DENSITY[0] * np.sqrt(time_unit_s)
+        for _ in range(n):
+            row = M @ Phi
+            nrm = np.linalg.norm(row)
+            blocks.append(row / nrm if nrm > 0 else row)
+            M = M @ F
+    Q = np.vstack(blocks)
+    _, s, Vt = np.linalg.svd(Q, full_matrices=False)
+    r = B.shape[0]
+    deg = np.zeros(n)
+    for k in range(n):
+        e = np.zeros(n)
+        e[k] = 1.0
+        outside = np.linalg.norm(e - B.T @ (B @ e)) if r else 1.0
+        if outside > IN_ROW_SPACE_TOL:
+            continue
+        w = np.sum(Vt[:r, k] ** 2 / s[:r] ** 2)
+        deg[k] = (1.0 / s[0]) / np.sqrt(w) if w > 0 else 0.0
+    degree = {nm: float(v) for nm, v in zip(names, deg, strict=True)}
+    return ObservabilityResult(
+        rank=int(rank), rank_per_position=per_pos, degree_of_observability=degree,
+        unobservable=[nm for nm, v in degree.items() if v == 0.0],
+        singular_values=[float(v) for v in s], measurements=measurements,
+        n_positions=len(Cs), latitude_deg=float(np.rad2deg(lat_rad)), model=model,
+        state_names=names)
