@@ -30,6 +30,8 @@ code, caches and peak RSS do not mix:
 - ``kf_peers`` (W1's model): ``kfjax.linear_filter``, filterpy's loop, dynamax's ``lgssm_filter``;
 - ``pyins`` (W1's navigation log): python-ins end to end and its numba kernel alone;
 - ``montecarlo``: :func:`kfjax.montecarlo_kf` (the two-position KF over simulated seeds);
+- ``distributed``: :func:`kfjax.studies.distributed.local_check`, 2 local ``jax.distributed``
+  processes sweeping a tiny problem together against one process's loop (``distributed_equal``);
 - ``optimisers`` (W3), ``io``: ``bench_optimisers.main``, ``bench_io.main``; with ``--all`` also
   ``loss``, ``navigation``, ``table3`` (``bench_loss``, ``bench_navigation``, ``bench_table3``:
   the older detailed scripts; ``table3`` at full scale takes hours).
@@ -78,10 +80,12 @@ TARGETS = (
     ("compile_grad_s", "<=", 4.0),
     ("montecarlo_within_3sigma", ">=", 0.99),
     ("montecarlo_nonfinite", "==", 0),
+    ("sweep128_per_eval_over_F", "<=", 0.35),
+    ("distributed_equal", "==", True),
 )
 WORKLOADS = {"W1": (None, None), "W2": (10.0, 10.0)}
 DEFAULT_PARTS = ("F", "grad", "batch", "passes", "numpy", "kf_peers", "pyins", "montecarlo",
-                 "optimisers", "io")
+                 "distributed", "optimisers", "io")
 EXTRA_PARTS = ("loss", "navigation", "table3")
 RESULT_TAG = "RUN_PY_RESULT "
 
@@ -193,9 +197,10 @@ def part_batch(spec):
 
 
 def part_sweep(spec):
-    """``kfjax.sweep_loss`` over 128 bias vectors sharded over the host's devices (the child is
-    started with ``--xla_force_host_platform_device_count`` = the CPU count), the same vectors
-    as ``batch``'s: what a user's batch sweep gets from this machine's cores."""
+    """``kfjax.sweep_loss`` over 128 bias vectors on the host's devices (the child is started
+    with ``--xla_force_host_platform_device_count`` = the CPU count), the same vectors as
+    ``batch``'s, with the execution ``"auto"`` picks (kfjax.studies.execution): what a user's
+    batch sweep gets from this machine's cores."""
     data, cfg, _, _ = _load(spec)
     jax = _setup()
     import numpy as np
@@ -212,7 +217,16 @@ def part_sweep(spec):
     t = float(np.median(later))
     return {"workload": spec["workload"], "batch": n, "devices": len(jax.devices()),
             "time_s": t, "per_eval_s": t / n, "compile_s": first - later[0],
-            "F0_m": float(val[0])}
+            "F0_m": float(val[0]), "execution": val.execution}
+
+
+def part_distributed(spec):
+    """2 local ``jax.distributed`` processes (gloo) sweep a tiny problem together; their F
+    against this process's plain loop of the jitted F (kfjax.studies.distributed.local_check)."""
+    _setup()
+    from kfjax.studies.distributed import local_check
+
+    return local_check(2, timeout_s=spec.get("timeout_s", 300))
 
 
 def part_passes(spec):
@@ -338,7 +352,8 @@ def part_script(spec):
 
 PARTS = {"F": part_F, "grad": part_grad, "batch": part_batch, "passes": part_passes,
          "numpy": part_numpy, "kf_peers": part_kf_peers, "pyins": part_pyins,
-         "montecarlo": part_montecarlo, "script": part_script, "sweep": part_sweep}
+         "montecarlo": part_montecarlo, "script": part_script, "sweep": part_sweep,
+         "distributed": part_distributed}
 
 
 # --------------------------------------------------------------------------------------------
@@ -418,6 +433,11 @@ def headline(parts) -> tuple[dict, dict]:
         "sweep128_sharded_per_eval_over_F": _ratio(_get(parts, "sweep_W2", "per_eval_s"),
                                                    _get(F2, "time_s")),
         "sweep_devices": _get(parts, "sweep_W2", "devices"),
+        "sweep128_per_eval_over_F": _ratio(_get(parts, "sweep_W2", "per_eval_s"),
+                                           _get(F2, "time_s")),
+        "sweep_execution": _get(parts, "sweep_W2", "execution"),
+        "distributed_equal": _get(parts, "distributed", "equal"),
+        "distributed_max_rel_diff": _get(parts, "distributed", "max_rel_diff"),
         "speedup_kf_vs_dynamax": _ratio(_get(parts, "kf_peers", "dynamax", "time_s"),
                                         _get(parts, "kf_peers", "kfjax", "time_s")),
         "speedup_kf_full_pass_vs_dynamax": _ratio(
@@ -462,7 +482,9 @@ def headline(parts) -> tuple[dict, dict]:
            "speedup_nav_vs_pyins": _get(parts, "pyins", "skipped"),
            "speedup_nav_vs_pyins_kernel": _get(parts, "pyins", "skipped"),
            "montecarlo_within_3sigma": _get(parts, "montecarlo", "skipped"),
-           "montecarlo_nonfinite": _get(parts, "montecarlo", "skipped")}
+           "montecarlo_nonfinite": _get(parts, "montecarlo", "skipped"),
+           "distributed_equal": (_get(parts, "distributed", "skipped")
+                                 or _get(parts, "distributed", "error"))}
     for k, v in h.items():
         if v is None:
             notes[k] = why.get(k) or "the part it comes from was not run or failed (see parts)"
@@ -474,7 +496,8 @@ def targets_table(h) -> list[dict]:
     rows = []
     for name, op, thr in TARGETS:
         v = h.get(name)
-        rows.append({"name": name, "value": v, "target": f"{op} {thr:g}",
+        shown = str(thr).lower() if isinstance(thr, bool) else format(thr, "g")
+        rows.append({"name": name, "value": v, "target": f"{op} {shown}",
                      "met": None if v is None else bool(ops[op](v, thr))})
     return rows
 
@@ -625,6 +648,8 @@ def main(argv=None) -> int:
             plan.append(("pyins", "pyins", {**base, "workload": "W1", "repeat": rep_F}))
         if "montecarlo" in parts_wanted:
             plan.append(("montecarlo", "montecarlo", {"seeds": 100 if q else 1000}))
+        if "distributed" in parts_wanted:
+            plan.append(("distributed", "distributed", {"timeout_s": 300}))
         script_argv = {
             "optimisers": ["--quick"] if q else [],
             "io": (["--samples", "200000", "--text-samples", "20000", "--ros2-samples", "5000",
@@ -680,8 +705,14 @@ def main(argv=None) -> int:
             "vmap128_per_eval_over_F": "128 bias vectors batched with vmap on W2, time per "
                                        "vector over one F of W2",
             "sweep128_sharded_per_eval_over_F": "the same 128 vectors through kfjax.sweep_loss "
-                                                "sharded over sweep_devices host devices (one "
-                                                "per CPU core), time per vector over one F of W2",
+                                                "on sweep_devices host devices (one per CPU "
+                                                "core) with the execution auto picks "
+                                                "(sweep_execution), time per vector over one F "
+                                                "of W2; sweep128_per_eval_over_F the same",
+            "distributed_equal": "kfjax.studies.distributed.local_check: 2 local "
+                                 "jax.distributed processes (gloo) sweep 5 points of a tiny "
+                                 "problem together; true when every process returns all 5 F "
+                                 "within 1e-12 relative of one process's loop of the jitted F",
             "speedup_kf_vs_dynamax": "dynamax lgssm_filter over kfjax.linear_filter on the "
                                      "W1 calibration pass's recorded linear model (jit, both); "
                                      "speedup_kf_full_pass_vs_dynamax: over kfjax.kalman_filter "
