@@ -22,6 +22,48 @@ def add_measurements_option(p) -> None:
                    help=MEASUREMENTS_HELP)
 
 
+MODEL_HELP = ("--method kf: the filter's error states: biases (the paper's 12-state filter, the "
+              "default), accel (21: + accelerometer scale factors and six misalignments against "
+              "the gyro triad), full (27: + gyro scale factors and six misalignments, the "
+              "accelerometer's lower-triangular yx, zx, zy as PSINS). Scale factors and "
+              "misalignments need rotations about several axes (kfjax observability --model)")
+
+
+def add_model_option(p, analysis: bool = False) -> None:
+    """``--model biases|accel|full`` (``full30`` too for the observability analysis)."""
+    from kfjax.filter.systematic import ANALYSIS_MODELS, MODELS
+
+    p.add_argument("--model", choices=ANALYSIS_MODELS if analysis else MODELS, default="biases",
+                   help=MODEL_HELP + ("; full30: both triads with six misalignments, three "
+                                      "directions of which are not separable" if analysis
+                                      else ""))
+    if not analysis:
+        p.add_argument("--scale-prior", type=float, default=None, metavar="PPM",
+                       help="--model accel|full: prior 1-sigma of the scale factors (ppm; "
+                            "default 1000)")
+        p.add_argument("--misalignment-prior", type=float, default=None, metavar="ARCSEC",
+                       help="--model accel|full: prior 1-sigma of the misalignments (arcsec; "
+                            "default 300)")
+
+
+def systematic_prior_from_args(args):
+    """The :class:`~kfjax.filter.systematic.SystematicPrior` of ``--scale-prior`` and
+    ``--misalignment-prior``."""
+    from kfjax.filter.systematic import (
+        DEFAULT_MISALIGNMENT_PRIOR_ARCSEC,
+        DEFAULT_SCALE_PRIOR_PPM,
+        SystematicPrior,
+    )
+
+    s = DEFAULT_SCALE_PRIOR_PPM if args.scale_prior is None else args.scale_prior
+    m = (DEFAULT_MISALIGNMENT_PRIOR_ARCSEC if args.misalignment_prior is None
+         else args.misalignment_prior)
+    if not (np.isfinite(s) and s > 0 and np.isfinite(m) and m > 0):
+        raise ConfigError(f"--scale-prior {s} / --misalignment-prior {m}: both must be positive")
+    return SystematicPrior(gyro_scale_ppm=s, accel_scale_ppm=s, gyro_misalignment_arcsec=m,
+                           accel_misalignment_arcsec=m)
+
+
 def _vel_noise(text: str):
     """``--vel-noise``: a positive number (m/s at 100 Hz) or ``auto``."""
     import argparse

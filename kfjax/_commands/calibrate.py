@@ -28,7 +28,11 @@ ablation). The JSON (gyro_bias_deg_per_h, accel_bias_ug) is what 'kfjax navigate
 
 
 def register(sub) -> None:
-    from kfjax._commands._calib_common import add_align_option, add_noise_options
+    from kfjax._commands._calib_common import (
+        add_align_option,
+        add_model_option,
+        add_noise_options,
+    )
     from kfjax.optimise._minimise import METHODS
 
     p = sub.add_parser("calibrate", help="bias calibration: two-position KF or analytic, or an "
@@ -60,6 +64,7 @@ def register(sub) -> None:
                    help="KF feedback fraction per step (1 closed loop, 0 open loop)")
     add_align_option(p)
     add_noise_options(p)
+    add_model_option(p)
     p.add_argument("--strict", action="store_true",
                    help="exit with status 2 when the KF is inconsistent or diverged (the JSON "
                         "is still written, with its 'consistency' verdict)")
@@ -76,6 +81,13 @@ def run(args) -> int:
     from kfjax.optimise._minimise import METHODS
 
     t0 = time.perf_counter()
+    model = getattr(args, "model", "biases")
+    if model != "biases" and args.method != "kf":
+        raise ConfigError(f"--model {model} is a model of the calibration KF: use it with "
+                          "--method kf")
+    if model != "biases" and (args.nav or args.plot or args.measurements != "velocity"):
+        raise ConfigError(f"--model {model}: --nav, --plot and --measurements "
+                          "velocity+earth-rate are for the 12-state filter (--model biases)")
     if args.method == "multi-position":  # static poses with nominal attitudes (>= 6)
         from kfjax._commands._multi_position_run import run_multi_position
 
@@ -94,7 +106,15 @@ def run(args) -> int:
     noise = noise_info = None
     if args.method == "kf" or args.nav:
         noise, noise_info = noise_from_args(args, logs)
-    if args.method == "kf":
+    if args.method == "kf" and model != "biases":
+        from kfjax._commands._calib_common import systematic_prior_from_args
+        from kfjax.filter.systematic import calibrate_systematic
+
+        est = calibrate_systematic(logs, model=model, init=init, noise=noise,
+                                   prior=systematic_prior_from_args(args),
+                                   kf_rate_hz=args.kf_rate_hz, noise_info=noise_info,
+                                   rotations=rotations, feedback=args.feedback)
+    elif args.method == "kf":
         est = calibrate_kf(logs, init=init, noise=noise, kf_rate_hz=args.kf_rate_hz,
                            measurements=args.measurements, noise_info=noise_info,
                            rotations=rotations, feedback=args.feedback, history=bool(args.plot))
@@ -131,6 +151,12 @@ def run(args) -> int:
     if "loss_m" in out:
         line += f"; F = {out['loss_m']:.3f} m (navigation compensated by it: {out['nav_rmse_m']:.3f} m)"
     print(line)
+    if model != "biases":
+        for key, unit in (("gyro_scale", "ppm"), ("accel_scale", "ppm"),
+                          ("gyro_misalignment", "arcsec"), ("accel_misalignment", "arcsec")):
+            v, sg = out[f"{key}_{unit}"], out[f"{key}_sigma_{unit}"]
+            print(f"{key.replace('_', ' ')} [{', '.join(f'{a:.2f}' for a in v)}] {unit} "
+                  f"(1-sigma [{', '.join('-' if b is None else f'{b:.2f}' for b in sg)}])")
     if "resolution" in out:  # one line per component: resolved, weak or not resolved
         for name, lab in out["resolution"].items():
             print(f"  {name}: {lab} (posterior sigma {out['sigma_over_prior'][name]:.3g} of "

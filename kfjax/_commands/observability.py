@@ -39,6 +39,9 @@ def register(subparsers) -> None:
                    help="scenario setting, as 'kfjax simulate --set' (a scenario input only)")
     p.add_argument("--seed", type=int, default=0, help="scenario seed (default 0)")
     p.add_argument("--json", metavar="OUT.json", help="write the result as JSON")
+    from kfjax._commands._calib_common import add_model_option
+
+    add_model_option(p, analysis=True)
     p.set_defaults(func=run)
 
 
@@ -65,13 +68,15 @@ def run(args) -> int:
             raise ConfigError("--set applies to a scenario input, not to log files")
         logs = [load_input(p, args) for p in args.inputs]
     rotations = None if args.rotation is None else [parse_rotation(r) for r in args.rotation]
-    res = analyse_logs(logs, rotations, args.measurements)
-    print(f"observability ({res.measurements}; {res.n_positions} static position(s), latitude "
-          f"{res.latitude_deg:.4f} deg): rank {res.rank} of 12 (per position: "
+    res = analyse_logs(logs, rotations, args.measurements, model=args.model)
+    print(f"observability ({res.measurements}; model {res.model}; {res.n_positions} static "
+          f"position(s), latitude {res.latitude_deg:.4f} deg): rank {res.rank} of "
+          f"{len(res.state_names)} (per position: "
           f"{', '.join(str(r) for r in res.rank_per_position)})")
-    print(f"  {'state':<8}{'degree':>10}")
+    w = max(8, *(len(n) + 1 for n in res.state_names))
+    print(f"  {'state':<{w}}{'degree':>10}")
     for name, v in res.degree_of_observability.items():
-        print(f"  {name:<8}{v:>10.4f}{'   not observable' if v == 0.0 else ''}")
+        print(f"  {name:<{w}}{v:>10.4g}{'   not observable' if v == 0.0 else ''}")
     if args.json:
         write_json(args.json, res.to_dict())
         print(f"wrote {args.json}")

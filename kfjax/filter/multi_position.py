@@ -78,6 +78,7 @@ class Pose:
     up_body: np.ndarray
     C_bn: np.ndarray | None
     source: str
+    accel_std_m_per_s2: np.ndarray | None = None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -90,7 +91,17 @@ class MultiPositionResult:
     mean Earth rate taken out of the gyro bias), ``earth_rate_rule`` ("full", "vertical" or
     "mixed"), ``earth_rate_left_rad_per_s`` (the horizontal Earth rate magnitude left in the bias,
     0 when every heading is known), ``gyro_matrix`` / ``gyro_scale_factor`` (NaN without turns),
-    ``gravity_m_per_s2``, the poses used and the rotation segments used.
+    ``gravity_m_per_s2``, the poses used and the rotation segments used;
+    ``accel_scale_sigma`` (3,) and ``accel_matrix_sigma`` (3, 3): the 1-sigma of ``s`` and ``K``
+    from the white noise of the pose means alone (each pose's sample standard deviation over
+    the square root of its samples, propagated through the two linear steps; placement errors
+    and bias drift are not in it).
+
+    In the convention of :mod:`kfjax.core.sensor_errors` (``y = (I + K') x + b``) the JSON also
+    carries ``accel_scale_ppm`` ``= (s - 1) / ppm``, ``accel_misalignment_arcsec`` the
+    off-diagonal terms of ``K`` in the order (xy, xz, yx, yz, zx, zy) (``K'[i, j] = K[i, j]``:
+    the poses' nominal attitudes define the body frame) and their sigmas
+    ``accel_scale_sigma_ppm``, ``accel_misalignment_sigma_arcsec``.
     """
 
     accel_bias_m_per_s2: np.ndarray
@@ -107,6 +118,8 @@ class MultiPositionResult:
     poses: tuple[Pose, ...]
     rotations: tuple[str, ...]
     wall_time_s: float = 0.0
+    accel_scale_sigma: np.ndarray | None = None
+    accel_matrix_sigma: np.ndarray | None = None
 
     @property
     def gyro_bias_deg_per_h(self) -> np.ndarray:
@@ -126,8 +139,21 @@ class MultiPositionResult:
         def mat(a):
             return [lst(row) for row in np.asarray(a)]
 
+        from kfjax.core.sensor_errors import MISALIGNMENT_ORDER, PPM
+        from kfjax.core.units import ARCSEC
+
+        conv = {
+            "accel_scale_ppm": lst((self.accel_scale_factor - 1.0) / PPM),
+            "accel_misalignment_arcsec": lst([self.accel_matrix[p] / ARCSEC
+                                              for p in MISALIGNMENT_ORDER]),
+        }
+        if self.accel_scale_sigma is not None:
+            conv["accel_scale_sigma_ppm"] = lst(self.accel_scale_sigma / PPM)
+            conv["accel_misalignment_sigma_arcsec"] = lst(
+                [self.accel_matrix_sigma[p] / ARCSEC for p in MISALIGNMENT_ORDER])
         return {
             "method": "multi-position",
+            **conv,
             "gyro_bias_deg_per_h": lst(self.gyro_bias_deg_per_h),
             "accel_bias_ug": lst(self.accel_bias_ug),
             "gyro_bias_deg_per_s": lst(self.gyro_bias_rad_per_s / DEG_PER_S),
@@ -185,7 +211,8 @@ def static_poses(logs, *, trim_s: float = 0.0) -> list[Pose]:
             out.append(Pose(name=s.name, n_samples=sl.n_samples,
                             accel_mean_m_per_s2=f.mean(0), gyro_mean_rad_per_s=w.mean(0),
                             gyro_sum_rad_per_s=w.sum(0), up_body=up,
-                            C_bn=None if heading is None else C, source=lg.source))
+                            C_bn=None if heading is None else C, source=lg.source,
+                            accel_std_m_per_s2=f.std(0, ddof=1)))
     return out
 
 
@@ -244,23 +271,25 @@ def calibrate_multi_position(logs, *, gravity_m_per_s2: float | None = None,
     U = np.array([p.up_body for p in poses])  # (P, 3)
     M = np.array([p.accel_mean_m_per_s2 for p in poses])  # (P, 3)
 
-    # step 1: bias and scale of each axis from the poses where it is near vertical
-    b = np.empty(3)
-    s = np.empty(3)
     for i in range(3):
         sel = np.abs(U[:, i]) >= NEAR_VERTICAL_COS
         if not (np.any(U[sel, i] > 0) and np.any(U[sel, i] < 0)):
             raise DataError(f"{src}: body axis {'xyz'[i]} is never near vertical both up and down "
                             f"in the poses {[p.name for p in poses]}: its bias and scale are not "
                             "separable; add poses with that axis up and down")
-        A = np.column_stack([g * U[sel, i], np.ones(int(sel.sum()))])
-        (s[i], b[i]), *_ = np.linalg.lstsq(A, M[sel, i], rcond=None)
-
-    # step 2: the full matrix with the bias fixed
-    X = g * U  # (P, 3)
-    Kt, *_ = np.linalg.lstsq(X, M - b, rcond=None)
-    K = Kt.T
-    resid = np.linalg.norm(M - X @ K.T - b, axis=1)
+    b, s, K = _accel_solve(U, M, g)
+    resid = np.linalg.norm(M - g * U @ K.T - b, axis=1)
+    # 1-sigma from the noise of the pose means: the solution is linear in M
+    var = np.array([(np.zeros(3) if p.accel_std_m_per_s2 is None else p.accel_std_m_per_s2) ** 2
+                    / p.n_samples for p in poses])  # (P, 3)
+    var_s, var_K = np.zeros(3), np.zeros((3, 3))
+    for q in range(M.shape[0]):
+        for i in range(3):
+            dM = np.zeros_like(M)
+            dM[q, i] = 1.0
+            _, ds, dK = _accel_solve(U, M + dM, g)
+            var_s += (ds - s) ** 2 * var[q, i]
+            var_K += (dK - K) ** 2 * var[q, i]
 
     # gyro bias: sample-weighted static mean minus the Earth rate known from the nominal attitude
     W = earth.OMEGA_IE_RAD_PER_S
@@ -291,5 +320,19 @@ def calibrate_multi_position(logs, *, gravity_m_per_s2: float | None = None,
         earth_rate_removed_rad_per_s=removed, earth_rate_rule=rule,
         earth_rate_left_rad_per_s=left, gyro_matrix=Kg, gyro_scale_factor=np.diag(Kg).copy(),
         gravity_m_per_s2=g, poses=tuple(poses), rotations=tuple(used),
-        wall_time_s=time.perf_counter() - t0,
+        wall_time_s=time.perf_counter() - t0, accel_scale_sigma=np.sqrt(var_s),
+        accel_matrix_sigma=np.sqrt(var_K),
     )
+
+
+def _accel_solve(U, M, g):
+    """The two steps of the module docstring: ``(b (3,), s (3,), K (3, 3))`` from the nominal
+    up directions ``U`` (P, 3) and the pose means ``M`` (P, 3), gravity ``g``."""
+    b = np.empty(3)
+    s = np.empty(3)
+    for i in range(3):
+        sel = np.abs(U[:, i]) >= NEAR_VERTICAL_COS
+        A = np.column_stack([g * U[sel, i], np.ones(int(sel.sum()))])
+        (s[i], b[i]), *_ = np.linalg.lstsq(A, M[sel, i], rcond=None)
+    Kt, *_ = np.linalg.lstsq(g * U, M - b, rcond=None)
+    return b, s, Kt.T
