@@ -84,6 +84,12 @@ def run(args) -> int:
               "biases": {"gyro_bias_deg_per_h": list(biases.gyro_bias_deg_per_h),
                          "accel_bias_ug": list(biases.accel_bias_ug),
                          "withheld": list(biases.withheld)}}
+    if biases.has_scale_or_misalignment:
+        for key in ("gyro_scale_ppm", "accel_scale_ppm", "gyro_misalignment_arcsec",
+                    "accel_misalignment_arcsec"):
+            result["biases"][key] = list(getattr(biases, key))
+        print(f"navigate: {args.biases}: scale factors and misalignments compensated too, "
+              "x = (I + K)^-1 (y - b dt)")
     ref_res = None
     if args.reference:
         from kfjax.nav.reference import load_reference, reference_errors

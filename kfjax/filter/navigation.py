@@ -17,16 +17,38 @@ import jax.numpy as jnp
 import numpy as np
 
 from kfjax.core.errors import ConfigError, FormatError
+from kfjax.core.sensor_errors import MISALIGNMENT_NAMES, compensate, error_matrix
 from kfjax.core.units import DEG_PER_H, UG
 from kfjax.io.data import ImuLog
 from kfjax.nav.strapdown import NavHistory, StrapdownConfig, navigate_jit, static_state
 
 INIT_CHOICES = ("truth", "coarse", "fine")
 
+#: The scale-factor and misalignment keys of a result file (:mod:`kfjax.core.sensor_errors`): key,
+#: number of values, its sigma key, its resolved-flag key, the component names (as the
+#: systematic-calibration filter's state names).
+SENSOR_ERROR_KEYS = tuple(
+    (key, n, sigma_key, flag_key, tuple(f"{triad}_{part}_{c}" for c in comps))
+    for key, n, sigma_key, flag_key, triad, part, comps in (
+        ("gyro_scale_ppm", 3, "gyro_scale_sigma_ppm", "observable_gyro_scale", "gyro", "scale",
+         "xyz"),
+        ("accel_scale_ppm", 3, "accel_scale_sigma_ppm", "observable_accel_scale", "accel",
+         "scale", "xyz"),
+        ("gyro_misalignment_arcsec", 6, "gyro_misalignment_sigma_arcsec",
+         "observable_gyro_misalignment", "gyro", "mis", MISALIGNMENT_NAMES),
+        ("accel_misalignment_arcsec", 6, "accel_misalignment_sigma_arcsec",
+         "observable_accel_misalignment", "accel", "mis", MISALIGNMENT_NAMES),
+    ))
+
 
 @dataclasses.dataclass(frozen=True)
 class BiasCompensation:
-    """Gyro bias (deg/h) and accelerometer bias (micro-g) in body axes, subtracted from the IMU."""
+    """Gyro bias (deg/h) and accelerometer bias (micro-g) in body axes, subtracted from the IMU;
+    optionally the scale factors (ppm) and misalignments (arcsec) of :mod:`kfjax.core.sensor_errors`
+    (``y = (I + K) x + b``, ``K = diag(s) + M``, the six misalignments in the order xy, xz, yx, yz,
+    zx, zy), inverted exactly: ``x = (I + K)^{-1} (y - b dt)`` on the increments.  With the four
+    at zero (the default, and every result file without them) the compensation is the bias
+    subtraction alone, bit for bit as before they existed."""
 
     gyro_bias_deg_per_h: tuple[float, float, float] = (0.0, 0.0, 0.0)
     accel_bias_ug: tuple[float, float, float] = (0.0, 0.0, 0.0)
@@ -37,6 +59,44 @@ class BiasCompensation:
     #: where unknown (a withheld component, a result without sigma): a fine alignment of the
     #: compensated data holds the biases at these
     sigma: tuple | None = None
+    #: scale factors (ppm, x y z) and misalignments (arcsec, xy xz yx yz zx zy) applied; 0 where
+    #: absent or withheld
+    gyro_scale_ppm: tuple = (0.0, 0.0, 0.0)
+    accel_scale_ppm: tuple = (0.0, 0.0, 0.0)
+    gyro_misalignment_arcsec: tuple = (0.0,) * 6
+    accel_misalignment_arcsec: tuple = (0.0,) * 6
+    #: their 1-sigma from the result file (ppm, arcsec; None where unknown or withheld), keyed as
+    #: in the file (``gyro_scale_sigma_ppm`` ...); empty when the file has none
+    sensor_error_sigma: dict = dataclasses.field(default_factory=dict, hash=False)
+
+    @property
+    def gyro_error_matrix(self) -> np.ndarray:
+        """The gyro triad's ``K`` (3, 3), dimensionless."""
+        return error_matrix(self.gyro_scale_ppm, self.gyro_misalignment_arcsec)
+
+    @property
+    def accel_error_matrix(self) -> np.ndarray:
+        """The accelerometer triad's ``K`` (3, 3), dimensionless."""
+        return error_matrix(self.accel_scale_ppm, self.accel_misalignment_arcsec)
+
+    @property
+    def has_scale_or_misalignment(self) -> bool:
+        """Whether any scale factor or misalignment is applied (non-zero)."""
+        return bool(np.any(self.gyro_error_matrix) or np.any(self.accel_error_matrix))
+
+    def compensated_increments(self, log: ImuLog):
+        """``(dtheta, dv, gyro_bias, accel_bias)`` for the navigation of ``log``: without scale
+        factors and misalignments, the log's increments and :meth:`si` (the navigation subtracts
+        ``b dt``, as always); with them, the increments compensated here,
+        ``(I + K)^{-1} (y - b dt)`` per triad, and zero biases (already removed)."""
+        dth, dv = log.increments()
+        if not self.has_scale_or_misalignment:
+            bg, ba = self.si()
+            return dth, dv, bg, ba
+        bg, ba = self.si()
+        dth = compensate(dth, self.gyro_error_matrix, bg, log.dt_s)
+        dv = compensate(dv, self.accel_error_matrix, ba, log.dt_s)
+        return dth, dv, np.zeros(3), np.zeros(3)
 
     def sigma_si(self, default_sigma_si):
         """The biases' 1-sigma (6,) SI: :attr:`sigma` where known (finite), ``default_sigma_si``
@@ -67,7 +127,17 @@ class BiasCompensation:
         components an optimiser result lists in ``uninformed`` (names eps_x ... nab_z: directions
         its objective F does not inform, :mod:`kfjax.optimise.uncertainty`).  The result's
         1-sigma (``gyro_bias_sigma_deg_per_h``, ``accel_bias_sigma_ug``) of the applied
-        components is kept as :attr:`sigma`."""
+        components is kept as :attr:`sigma`.
+
+        Scale factors and misalignments (a systematic calibration's result), when present:
+        ``gyro_scale_ppm``, ``accel_scale_ppm`` (3 numbers), ``gyro_misalignment_arcsec``,
+        ``accel_misalignment_arcsec`` (6 numbers, order xy, xz, yx, yz, zx, zy), each with its
+        sigma (``gyro_scale_sigma_ppm`` ... ``accel_misalignment_sigma_arcsec``) and resolved flags
+        (``observable_gyro_scale``, ``observable_accel_scale``, ``observable_gyro_misalignment``,
+        ``observable_accel_misalignment``), withheld by the same rules as the biases (a flag
+        false, a diverged run, a name in ``uninformed`` such as ``accel_mis_yx``) and where the
+        value is null; the components are named ``gyro_scale_x`` ... ``accel_mis_zy``.  A file
+        without these keys reads as before (no scale or misalignment compensation)."""
         path = Path(path)
         try:
             data = json.loads(path.read_text())
@@ -87,6 +157,7 @@ class BiasCompensation:
             vals[key] = tuple(float(a) for a in v)
         if not isinstance(data, dict):
             return cls(**vals)
+        sensor = _read_sensor_errors(path, data, apply_all) if isinstance(data, dict) else {}
         if apply_all:
             data = {k: v for k, v in data.items()
                     if k not in ("separable_gyro", "separable_accel", "observable_gyro",
@@ -127,8 +198,56 @@ class BiasCompensation:
             sig += [float(a) if isinstance(a, (int, float)) and math.isfinite(a) and a > 0
                     else None for a in v]
         sig = [s if keep[i] else None for i, s in enumerate(sig)]
+        withheld = withheld + sensor.pop("withheld", ())
         return cls(tuple(float(v) for v in x[:3]), tuple(float(v) for v in x[3:]), withheld,
-                   tuple(sig) if any(s is not None for s in sig) else None)
+                   tuple(sig) if any(s is not None for s in sig) else None, **sensor)
+
+
+def _read_sensor_errors(path, data: dict, apply_all: bool) -> dict:
+    """The scale-factor and misalignment fields of :class:`BiasCompensation` from a result file
+    (see :meth:`BiasCompensation.from_json_file`): ``{field: tuple, "sensor_error_sigma": dict,
+    "withheld": tuple}``; {} when the file has none of the keys."""
+    if not any(key in data for key, *_ in SENSOR_ERROR_KEYS):
+        return {}
+    diverged = (not apply_all and isinstance(data.get("consistency"), dict)
+                and data["consistency"].get("verdict") == "diverged")
+    uninformed = data.get("uninformed") if not apply_all else None
+    uninformed = set(uninformed) if isinstance(uninformed, list) else set()
+    out: dict = {}
+    sigmas: dict = {}
+    withheld: list[str] = []
+    for key, n, sigma_key, flag_key, names in SENSOR_ERROR_KEYS:
+        v = data.get(key)
+        if v is None:
+            continue
+        if not (isinstance(v, list) and len(v) == n and all(
+                a is None or (isinstance(a, (int, float)) and not isinstance(a, bool)) for a in v)):
+            raise FormatError(f"{path}: key {key!r} must be a list of {n} numbers (null where "
+                              "not estimated), as written by 'kfjax calibrate --json'")
+        flags = data.get(flag_key) if not apply_all else None
+        flags = flags if isinstance(flags, list) and len(flags) == n else [None] * n
+        s = data.get(sigma_key)
+        s = s if isinstance(s, list) and len(s) == n else [None] * n
+        vals, sig = [], []
+        for i, a in enumerate(v):
+            why = ("no value" if a is None or not math.isfinite(float(a)) else
+                   "not resolved" if flags[i] is False else
+                   "not informed by the optimiser's F" if names[i] in uninformed else
+                   "the filter diverged" if diverged else "")
+            if why:
+                withheld.append(f"{names[i]}: {why}")
+                vals.append(0.0)
+                sig.append(None)
+                continue
+            vals.append(float(a))
+            si = s[i]
+            sig.append(float(si) if isinstance(si, (int, float)) and not isinstance(si, bool)
+                       and math.isfinite(si) and si > 0 else None)
+        out[key] = tuple(vals)
+        sigmas[sigma_key] = tuple(sig)
+    out["sensor_error_sigma"] = sigmas
+    out["withheld"] = tuple(withheld)
+    return out
 
 
 def initial_C_bn(log: ImuLog, init: str, *, window_s: float | None = None):
@@ -204,13 +323,12 @@ def navigate_log(
     else:
         C0, k = _window_alignment(log, init, biases, align_window_s, kf_rate_hz)
         start_s = k * log.dt_s
-    dth, dv = log.increments()
+    dth, dv, bg, ba = (biases or BiasCompensation()).compensated_increments(log)
     prev = None if k == 0 else (jnp.asarray(dth[k - 1]), jnp.asarray(dv[k - 1]))
     dth, dv = dth[k:], dv[k:]
     if dth.shape[0] < max(2, config.decimation):
         raise ConfigError(f"{log.source}: {dth.shape[0]} samples are too few to navigate"
                           + (f" after the {start_s:g} s alignment window" if start_s else ""))
-    bg, ba = (biases or BiasCompensation()).si()
     s0 = static_state(C0, log.latitude_rad, log.longitude_rad, log.height_m)
     _, hist = navigate_jit(jnp.asarray(dth), jnp.asarray(dv), log.dt_s, s0,
                            jnp.asarray(bg), jnp.asarray(ba), config, prev)
@@ -236,8 +354,7 @@ def _window_alignment(log, init, biases, align_window_s, kf_rate_hz, measurement
     if k < 10 * d_fine:
         raise DataError(f"{log.source}: too short to align: the {float(align_window_s):g} s "
                         f"alignment window holds {k} samples (need >= {10 * d_fine})")
-    dth, dv = log.increments()
-    bg, ba = (biases or BiasCompensation()).si()
+    dth, dv, bg, ba = (biases or BiasCompensation()).compensated_increments(log)
     noise = navigation_align_noise(log, kf_rate_hz)
     sig = None
     if init == "fine":
