@@ -67,6 +67,7 @@ nav:
       - Conventions: concepts/conventions.md
       - The loss F: concepts/loss.md
       - The paper and the choices made: concepts/paper.md
+      - Sensor errors and rotation schemes: concepts/sensor-errors.md
   - Guides:
       - Simulated data: guides/simulate.md
       - Data files, import, export, inspect: guides/data.md

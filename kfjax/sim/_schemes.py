@@ -163,6 +163,7 @@ class RotationStep:
         self.validate("step")
 
     def validate(self, where: str) -> None:
+        """Check and normalise the fields (a :class:`ConfigError` naming ``where.field``)."""
         axis = self.axis
         if isinstance(axis, str):
             _axis_vector(f"{where}.axis", axis)
@@ -183,6 +184,7 @@ class RotationStep:
         return _axis_vector("axis", self.axis)
 
     def to_dict(self) -> dict:
+        """The step as a JSON-able dict (a step of the scheme-file format)."""
         return {"axis": self.axis if isinstance(self.axis, str) else list(self.axis),
                 "frame": self.frame, "angle_deg": self.angle_deg, "turn_s": self.turn_s,
                 "dwell_s": self.dwell_s}
