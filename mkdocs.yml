@@ -68,6 +68,7 @@ nav:
       - The loss F: concepts/loss.md
       - The paper and the choices made: concepts/paper.md
       - Sensor errors and rotation schemes: concepts/sensor-errors.md
+      - Systematic calibration: concepts/systematic-calibration.md
   - Guides:
       - Simulated data: guides/simulate.md
       - Data files, import, export, inspect: guides/data.md
@@ -76,6 +77,7 @@ nav:
       - Calibration: guides/calibration.md
       - Minimising F: guides/optimisers.md
       - Sweeps and Monte-Carlo: guides/sweeps.md
+      - Executions and scale-out: guides/distributed.md
       - Moving vehicles and field tests: guides/field.md
       - Compilation and speed: guides/performance.md
   - Validation: validation.md

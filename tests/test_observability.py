@@ -144,3 +144,49 @@ def test_kf_resolution_labels_and_the_one_position_warning():
     static = simulate_static(errors=err, seed=2, duration_s=120.0)
     with pytest.warns(KfjaxWarning, match="one static position.*not resolved: .*eps_x"):
         calibrate_kf([static, static], rotations=[("z", 0.0)], kf_rate_hz=10.0)
+
+
+# --------------------------------------------------------------------------------------------
+# the systematic-calibration models (kfjax.filter.systematic) over rotation sequences
+
+
+def _sequence(turns, C0=None):
+    """Attitudes of the positions of a continuous sequence of body-axis turns."""
+    Cs = [np.eye(3) if C0 is None else C0]
+    for axis, deg in turns:
+        Cs.append(Cs[-1] @ _rot(axis, deg))
+    return Cs
+
+
+THREE_AXIS_TURNS = [("x", 90), ("x", 90), ("y", 90), ("y", 90), ("z", 90), ("x", 90),
+                    ("z", 180), ("y", 90), ("z", 90), ("x", 180)]
+
+
+def test_two_positions_resolve_no_scale_factor_structurally():
+    from kfjax.filter.observability import analyse_sequence
+
+    for model in ("accel", "full"):
+        res = analyse_sequence(_sequence([("z", 180)]), LAT, model=model)
+        assert {"accel_scale_x", "accel_scale_y", "accel_scale_z"} <= set(res.unobservable)
+        assert len(res.state_names) == {"accel": 21, "full": 27}[model]
+
+
+def test_three_axis_resolves_every_state_and_full30_three_fewer():
+    from kfjax.filter.observability import analyse_sequence
+
+    Cs = _sequence(THREE_AXIS_TURNS)
+    assert analyse_sequence(Cs, LAT, model="accel").unobservable == []
+    assert analyse_sequence(Cs, LAT, model="full").unobservable == []
+    r30 = analyse_sequence(Cs, LAT, model="full30")
+    assert r30.rank == 27
+    assert {"gyro_mis_xy", "gyro_mis_yx", "accel_mis_xy", "accel_mis_yx"} <= set(r30.unobservable)
+
+
+def test_cli_model_option(tmp_path, capsys):
+    out = tmp_path / "obs.json"
+    assert main(["observability", "two-position", "--set", "rotation_axis=z", "--model", "accel",
+                 "--json", str(out)]) == 0
+    d = json.loads(out.read_text())
+    assert d["model"] == "accel" and d["n_states"] == 21
+    assert "accel_scale_z" in d["unobservable"]
+    assert "model accel" in capsys.readouterr().out
