@@ -179,3 +179,42 @@ def test_kf_and_least_squares_agree_on_six_positions():
         assert ok.sum() >= (3 if key == "accel_scale" else 4), (key, kf["sigma_over_prior"])
         comb = np.sqrt(sa**2 + sb**2)
         assert np.all(np.abs(a - b)[ok] <= 3.0 * comb[ok]), (key, a, b, comb)
+
+
+def test_cli_model_option(tmp_path, capsys, monkeypatch):
+    """``--model biases`` is the default and runs the 12-state filter (``calibrate_kf``, as
+    without the option: its output unchanged); ``--model accel`` writes the new keys; ``--model``
+    with another method is a ConfigError (exit 2)."""
+    import kfjax.filter.two_position as tp
+    from kfjax.cli import build_parser, main
+
+    log = tmp_path / "six.mcap"
+    assert main(["simulate", "multi-position", "--out", str(log), "--set", "scheme=six-position",
+                 "--set", "rate_hz=10", "--set", "accel_scale_ppm=200,-100,50"]) == 0
+    assert build_parser().parse_args(["calibrate", str(log), "--method", "kf"]).model == "biases"
+    calls = []
+
+    def fake_kf(*a, **k):
+        calls.append({n: v for n, v in k.items() if n != "noise"})
+        from kfjax.core.errors import ConfigError
+
+        raise ConfigError("stop here: the 12-state filter was chosen")
+
+    monkeypatch.setattr(tp, "calibrate_kf", fake_kf)
+    for extra in ([], ["--model", "biases"]):
+        assert main(["calibrate", str(log), "--method", "kf", *extra]) == 2
+    monkeypatch.undo()
+    assert len(calls) == 2 and calls[0] == calls[1]
+    out = tmp_path / "accel.json"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        assert main(["calibrate", str(log), "--method", "kf", "--model", "accel", "--json",
+                     str(out)]) == 0
+    a = json.loads(out.read_text())
+    assert a["model"] == "accel" and len(a["accel_misalignment_arcsec"]) == 6
+    assert all(a["observable_accel_scale"])
+    assert np.allclose(a["accel_scale_ppm"], [200.0, -100.0, 50.0],
+                       atol=3 * np.asarray(a["accel_scale_sigma_ppm"]) + 1.0)
+    assert "accel scale [" in capsys.readouterr().out
+    assert main(["calibrate", str(log), "--method", "two-position-analytic", "--model",
+                 "accel"]) == 2
