@@ -9,9 +9,12 @@ the studies share (:func:`kfjax.filter.align.window_attitude` through ``navigate
 rule).  The fine alignment holds the biases at the posterior 1-sigma of that seed's calibration
 KF (the quick-scale two-position calibration of :mod:`kfjax.studies.study`), as F does, not at the
 wide default prior (0.1 deg/h, 1000 micro-g).  Reported per case: the rms over seeds of the
-heading error (deg) after coarse and after fine alignment (F's and ``navigate``'s, velocity
-updates only), whether fine is no worse, and beside them the fine alignment with the Earth-rate
-measurement too (``fine+earth-rate``, not what F uses).
+heading error (deg) after coarse alignment, after the fine alignment of F, ``navigate`` and the
+studies (``fine``: :data:`kfjax.filter.align.FINE_MEASUREMENTS`, zero-velocity updates) and
+after the fine alignment with the Earth-rate measurement too (``fine+earth-rate``), and whether
+fine is no worse than coarse.  "No worse" is a paired test over the seeds: the mean of
+``e_fine^2 - e_coarse^2`` is not above twice its standard error (``fine_no_worse``); the plain
+comparison of the two rms is ``fine_rms_below_coarse``.
 
     python benchmarks/bench_alignment.py [--seeds N] [--json OUT.json]
 
@@ -45,7 +48,7 @@ def _heading_errors(log, truth_comp, window_s: float) -> dict:
 
     h_true = float(np.degrees(euler_from_dcm(jnp.asarray(initial_attitude(log, "truth")))[2]))
     out = {}
-    for key, init, meas in (("coarse", "coarse", "velocity"), ("fine", "fine", "velocity"),
+    for key, init, meas in (("coarse", "coarse", None), ("fine", "fine", None),
                             ("fine+earth-rate", "fine", "velocity+earth-rate")):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", KfjaxWarning)
@@ -90,8 +93,13 @@ def run(seeds) -> dict:
     cases = {}
     for case, d in errs.items():
         rms = {k: float(np.sqrt(np.mean(np.square(v)))) for k, v in d.items()}
+        diff = np.square(d["fine"]) - np.square(d["coarse"])
+        se = float(np.std(diff, ddof=1) / np.sqrt(len(diff))) if len(diff) > 1 else float("inf")
         cases[case] = {"heading_error_deg": d, "rms_heading_error_deg": rms,
-                       "fine_no_worse": rms["fine"] <= rms["coarse"]}
+                       "mean_sq_diff_fine_minus_coarse_deg2": float(np.mean(diff)),
+                       "mean_sq_diff_se_deg2": se,
+                       "fine_no_worse": bool(np.mean(diff) <= 2.0 * se),
+                       "fine_rms_below_coarse": rms["fine"] <= rms["coarse"]}
     return {"cases": cases, "held_bias_sigma": sigmas}
 
 
@@ -123,11 +131,11 @@ def main(argv=None) -> int:
     }
     Path(args.json).parent.mkdir(parents=True, exist_ok=True)
     Path(args.json).write_text(json.dumps(report, indent=2) + "\n")
-    print(f"{'case':<16}{'coarse rms deg':>16}{'fine rms deg':>14}{'fine+ER rms deg':>17}"
-          "  fine no worse")
+    print(f"{'case':<16}{'coarse rms deg':>16}{'fine rms deg':>14}{'fine+ER rms deg':>19}"
+          "  fine no worse (paired)")
     for case, c in res["cases"].items():
         r = c["rms_heading_error_deg"]
-        print(f"{case:<16}{r['coarse']:>16.4f}{r['fine']:>14.4f}{r['fine+earth-rate']:>17.4f}"
+        print(f"{case:<16}{r['coarse']:>16.4f}{r['fine']:>14.4f}{r['fine+earth-rate']:>19.4f}"
               f"  {c['fine_no_worse']}")
     print(f"({args.seeds} seeds, {report['run_s']:.0f} s; {args.json})")
     return 0

@@ -276,8 +276,8 @@ def _alignment() -> str:
         rows.append([case, r.get("coarse"), r.get("fine"), r.get("fine+earth-rate"),
                      c.get("fine_no_worse")])
     return (source("bench_alignment.json", d) + "\n\n"
-            + table(["case", "coarse rms (deg)", "fine rms (deg)", "fine + Earth rate rms (deg)",
-                     "fine no worse"], rows))
+            + table(["case", "coarse rms (deg)", "fine rms (deg)",
+                     "fine + Earth rate rms (deg)", "fine no worse (paired)"], rows))
 
 
 @gen("earth-rate")

@@ -16,7 +16,17 @@ from the bias priors (an accelerometer bias ``nab`` tilts the level by ``nab / g
 
 **Fine alignment**: :func:`kfjax.filter.kalman.kalman_filter` over the window, started at the coarse
 attitude, with ``estimate_biases=False``: the bias states are held (not updated) but keep their prior
-covariance (a Schmidt consider filter), so the reported sigma includes the bias limit.
+covariance (a Schmidt consider filter), so the reported sigma includes the bias limit.  It updates on
+zero velocity alone (:data:`FINE_MEASUREMENTS`), with the navigation-grade default noise
+(:func:`navigation_align_noise`).  Measured (``benchmarks/bench_alignment.py``, the paper's IMU
+with its true biases, 5 seeds): the rms heading error is 12-37 % above coarse on three of four
+static lead-ins (10 % below on field-long);
+with the noise taken from the data instead (the paper IMU's 0.002 deg/sqrt(h) against the default
+1e-4) it equals coarse (static: 0.0364 against 0.0363 deg), but the shipped PSINS laser-gyro log,
+whose base sways, then navigates to 13 km RMSE in 30 min instead of 0.7 km.  Adding the Earth-rate
+measurement (``"velocity+earth-rate"``, its noise from the data's scatter) changes the simulated
+cases by < 1 % and takes the PSINS log to 0.43 km, but a gyro whose bias is far beyond the held
+prior (MEMS) would read it as attitude error; it is not the default.
 """
 
 from __future__ import annotations
@@ -192,7 +202,7 @@ def fine_align_log(log, start_s=None, window_s=None, heading_deg=None,
             jump=jnp.broadcast_to(jnp.eye(3), (n_kf, 3, 3)),
             jump_phi_var_rad2=jnp.zeros(n_kf),
         )
-        cfg = KalmanConfig(kf_decimation=d, estimate_biases=False)
+        cfg = KalmanConfig(kf_decimation=d, estimate_biases=False, measurements=FINE_MEASUREMENTS)
         res = kalman_filter_jit(data, noise, cfg, gyro_bias_rad_per_s, accel_bias_m_per_s2)
         check_finite(res, data, cfg, where=f"{log.source}: fine alignment")
         C = res.C_bn
@@ -203,6 +213,12 @@ def fine_align_log(log, start_s=None, window_s=None, heading_deg=None,
         r, p, h = (float(a) / DEG for a in euler_from_dcm(C))
         return AlignResult(np.asarray(C), r, p, h, float(sig[0]), float(sig[1]), float(sig[2]),
                            "fine", t0, window_s, np.asarray(P_phi))
+
+
+#: The measurements of every fine alignment (``kfjax align``, ``navigate``, F and the studies):
+#: zero velocity (:class:`kfjax.filter.kalman.KalmanConfig` ``measurements``; see the module
+#: docstring for the Earth-rate measurement's trade-off).
+FINE_MEASUREMENTS = "velocity"
 
 
 #: The initial attitude of a log without truth, for every command and library entry point

@@ -21,9 +21,12 @@ the step's mean gyro output against the known Earth rate, as the analytic two-po
 it: with the estimated attitude ``C_bn_est = (I - [phi x]) C_bn``,
 
     z_w = mean(w~) - b_g - C_bn_est^T w_ie^n = eps + C_bn^T [w_ie^n x] phi + v_w,
-    H_w = [C_bn^T (w_ie x), 0, I, 0],  R_w = arw^2 / T_kf I3
+    H_w = [C_bn^T (w_ie x), 0, I, 0],  R_w = diag(max(arw^2 / T_kf, scatter of the static step means))
 
-(the same gyro white noise drives ``phi``; that correlation is not modelled).  It makes the
+(the same gyro white noise drives ``phi``: over a step ``dphi = -C_bn n T`` with ``n`` the mean
+gyro noise in ``z_w``, so ``cov(phi, v_w) = -C_bn arw^2``, modelled in the update by the
+correlated-noise gain ``K = (P H^T + C)(H P H^T + H C + C^T H^T + R)^-1``;
+``KalmanConfig(earth_rate_correlation=False)`` drops it).  It makes the
 vertical gyro of each static position observable, so an x-up / x-down pair resolves the x gyro as
 the analytic method does.  It relies on the site's latitude and on the gyro scale factor (a 1000
 ppm scale error reads as 0.015 deg/h).  It is not the default: through ``C^T (w_ie x) phi`` it
@@ -133,6 +136,9 @@ class KalmanConfig(eqx.Module):
     - ``measurements``: ``"velocity"`` (the paper's zero-velocity update) or
       ``"velocity+earth-rate"`` (also the static gyro output against the known Earth rate, in the
       steps inside a static segment; see the module docstring).
+    - ``earth_rate_correlation``: model that the Earth-rate measurement's gyro noise is the noise
+      that drove ``phi`` over the same step (True, the default; False treats them as independent,
+      which counts the gyro's information twice).
     """
 
     kf_decimation: int = eqx.field(static=True, default=1)
@@ -150,6 +156,7 @@ class KalmanConfig(eqx.Module):
     unroll: int = eqx.field(static=True, default=1)
     measurements: Literal["velocity", "velocity+earth-rate"] = eqx.field(static=True,
                                                                        default="velocity")
+    earth_rate_correlation: bool = eqx.field(static=True, default=True)
 
     def __check_init__(self):
         if not (isinstance(self.kf_decimation, int) and self.kf_decimation >= 1):
@@ -470,12 +477,39 @@ def _update_velocity_fast(x, P, z, R, gain_mask=None):
     return x, P, y, S, S_inv, K
 
 
-def _update_rows(x, P, y, H, R, use, gain_mask=None):
+#: The median of a chi-square variable with one degree of freedom: ``median(z^2) / this`` is a
+#: variance estimate of ``z`` robust to a few outliers.
+CHI2_1_MEDIAN = 0.454936423119572
+
+
+def earth_rate_noise_var(gyro_mean, hold, arw, T):
+    """The variance (3,) (rad/s)^2 per axis of the Earth-rate measurement's noise: the larger of
+    the white gyro noise over a step, ``arw^2 / T``, and the scatter of the static steps' mean
+    gyro rate in the data, ``median((w_k - w_{k-1})^2) / (2 CHI2_1_MEDIAN)`` over consecutive
+    static steps (robust to the few pairs that straddle a turn or a change of log).  A base that
+    is not at rest (sway, vibration: the shipped PSINS laser-gyro log's 10 Hz step means scatter
+    by 5e-4 rad/s against 1e-7 from its gyro noise) then makes the measurement weak instead of
+    wrong; on a base at rest both agree."""
+    pair = (hold[1:] > 0.5) & (hold[:-1] > 0.5)
+    d2 = jnp.square(gyro_mean[1:] - gyro_mean[:-1])
+    d2 = jnp.where(pair[:, None], d2, jnp.nan)
+    scatter = jnp.nanmedian(d2, axis=0) / (2.0 * CHI2_1_MEDIAN)
+    scatter = jnp.where(jnp.isfinite(scatter), scatter, 0.0)
+    return jnp.maximum(jnp.broadcast_to(arw**2 / T, (3,)), scatter)
+
+
+def _update_rows(x, P, y, H, R, use, gain_mask=None, C=None):
     """A Joseph-form update with a 3-row measurement ``H`` (3, 12), innovation ``y`` (3,) (before
     subtracting ``H x``), noise ``R`` (3, 3); ``use`` 0/1 scales the gain (0: no update, ``P``
-    unchanged).  Returns ``(x, P, nis)`` (``nis`` 0 where not used)."""
+    unchanged).  ``C`` (12, 3): the covariance of the state error with the measurement noise
+    (``None``: uncorrelated), ``S = H P H^T + H C + C^T H^T + R``, ``K = (P H^T + C) S^-1``.
+    Returns ``(x, P, nis)`` (``nis`` 0 where not used)."""
     PHt = _mm(P, H.T)
     S = _mm(H, PHt) + R
+    if C is not None:
+        HC = _mm(H, C)
+        S = S + HC + HC.T
+        PHt = PHt + C
     S = 0.5 * (S + S.T)
     S_inv = inv3_sym(S)
     K = _mm(PHt, S_inv) * use
@@ -485,6 +519,9 @@ def _update_rows(x, P, y, H, R, use, gain_mask=None):
     x = x + _mm(K, innov)
     A = jnp.eye(N_STATES, dtype=P.dtype) - _mm(K, H)
     P = _mm(A, _mm(P, A.T)) + _mm(K, _mm(R, K.T))
+    if C is not None:
+        ACKt = _mm(A, _mm(C, K.T))
+        P = P - ACKt - ACKt.T
     P = 0.5 * (P + P.T)
     return x, P, use * jnp.sum(innov * _mm(S_inv, innov))
 
@@ -617,7 +654,7 @@ def kalman_filter(
     if earth_rate:
         # the mean raw gyro rate of each KF step (rad/s) and the Earth-rate measurement noise
         gyro_mean = data.dtheta_rad.reshape(n_kf, d, 3).sum(axis=1) / T
-        R_w = jnp.eye(3) * noise.arw**2 / T
+        R_w = jnp.diag(earth_rate_noise_var(gyro_mean, data.hold, noise.arw, T))
     else:
         gyro_mean = jnp.zeros((n_kf, 0), jnp.float64)
 
@@ -667,8 +704,11 @@ def kalman_filter(
             z3 = jnp.zeros((3, 3), x.dtype)
             Hw = jnp.concatenate([_mm(C_lin.T, skew(w_ie)), z3, jnp.eye(3), z3], axis=1)
             zw = w_mean - bias[:3] - _mm(nav.C_bn.T, w_ie)
+            # the step's mean gyro noise n drives phi too (dphi = -C_bn n T): cov(phi, n) =
+            # -C_bn arw^2, the correlation of the state error with this measurement's noise
+            Cw = jnp.concatenate([-nav.C_bn * noise.arw**2, jnp.zeros((9, 3), x.dtype)], axis=0)
             x, P, nis_k = _update_rows(x, P, zw, Hw, R_w, (hold > 0.5).astype(x.dtype),
-                                       gain_mask)
+                                       gain_mask, Cw if config.earth_rate_correlation else None)
             nis_w = nis_w + nis_k
 
         # feedback

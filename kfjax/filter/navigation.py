@@ -335,12 +335,14 @@ def navigate_log(
     return hist, summarise(hist, log.dt_s * config.decimation, start_s)
 
 
-def _window_alignment(log, init, biases, align_window_s, kf_rate_hz, measurements="velocity"):
+def _window_alignment(log, init, biases, align_window_s, kf_rate_hz, measurements=None):
     """``(C_bn, k)``: the attitude at the end of the alignment window and the number of samples
     it holds (navigation starts at sample ``k``), exactly as F computes them; ``measurements``,
-    the fine alignment's (F uses ``"velocity"``; ``benchmarks/bench_alignment.py`` compares)."""
+    the fine alignment's (None: :data:`kfjax.filter.align.FINE_MEASUREMENTS`, as F;
+    ``benchmarks/bench_alignment.py`` compares the velocity-only one)."""
     from kfjax.core.errors import DataError
     from kfjax.filter.align import (
+        FINE_MEASUREMENTS,
         alignment_samples,
         navigation_align_noise,
         window_attitude_jit,
@@ -363,6 +365,7 @@ def _window_alignment(log, init, biases, align_window_s, kf_rate_hz, measurement
         sig = jnp.asarray((biases or BiasCompensation()).sigma_si(prior))
     from kfjax.filter.kalman import KalmanConfig
 
+    measurements = FINE_MEASUREMENTS if measurements is None else measurements
     C = window_attitude_jit(init, jnp.asarray(dth[:k]), jnp.asarray(dv[:k]),
                             jnp.asarray(log.dt_s, jnp.float64),
                             jnp.asarray(log.latitude_rad, jnp.float64),

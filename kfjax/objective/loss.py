@@ -34,7 +34,12 @@ import numpy as np
 from kfjax.core.errors import ConfigError, NumericalError
 from kfjax.core.scan import jit_scan_program
 from kfjax.core.units import DEG_PER_H, UG
-from kfjax.filter.align import alignment_samples, navigation_align_noise, window_attitude
+from kfjax.filter.align import (
+    FINE_MEASUREMENTS,
+    alignment_samples,
+    navigation_align_noise,
+    window_attitude,
+)
 from kfjax.filter.cal_data import cal_data_from_logs, kf_decimation_for
 from kfjax.filter.kalman import (
     CalData,
@@ -290,7 +295,7 @@ def build_loss_data(
         align_samples=align_samples,
         residual_stride=residual_stride,
         fine_kalman=KalmanConfig(kf_decimation=d_fine, estimate_biases=False,
-                                 checkpoint=checkpoint),
+                                 checkpoint=checkpoint, measurements=FINE_MEASUREMENTS),
     )
     return LossData(cal=cal, nav=nav, noise=noise, align_noise=align_noise), config
 
