@@ -5,13 +5,16 @@
 - noise-free, the filter told of almost no noise: on a three-axis scheme ``accel`` and ``full``
   recover the true scale factors to 1 ppm, misalignments to 0.3 arcsec, biases to 5e-3 deg/h and
   0.5 micro-g (measured: 0.25 ppm, 0.1 arcsec, 3e-3 deg/h, 0.15 micro-g; the gyro bias is the
-  weakest state, 20 s dwells see it through Earth-rate coupling only); ``full``'s truth is mapped
-  to its frame (the accelerometer x axis and xy plane, :func:`lower_triangular_frame`);
+  weakest state on 20 s dwells: the 12-state filter on the same log without scale factors is
+  7e-4 deg/h off); ``full``'s truth is mapped to its frame (the accelerometer x axis and xy plane,
+  :func:`lower_triangular_frame`);
 - with noise (ARW 1e-3 deg/sqrt(h), VRW 10 micro-g/sqrt(Hz), noise from the data), three seeds:
   every component the filter calls resolved is within 3 sigma (10 seeds per scheme:
   ``benchmarks/bench_systematic.py``);
-- the resolved set: the two-position scheme resolves none of the scale factors, the three-axis
-  scheme all of them;
+- the resolved set: the two-position scheme (20 s dwells) resolves none of the scale factors (the
+  accelerometer's are structurally unobservable; on the 150 s dwells of ``kfjax.sim``'s
+  two-position scheme the full model resolves the north gyro's through the horizontal Earth rate,
+  which the turn reverses: ``benchmarks/bench_systematic.py``), the three-axis scheme all of them;
 - item 6: on a six-position scheme the KF's accelerometer scale factors and misalignments and the
   least-squares multi-position method agree within 3 combined sigma;
 - ``--model biases`` (the default) is the 12-state filter, its output unchanged.

@@ -230,9 +230,15 @@ class ObservabilityResult:
             "state_names": list(self.state_names),
             "model": self.model,
             "latitude_deg": self.latitude_deg,
-            "method": "piece-wise constant system (PWCS) stripped observability matrix over the "
-                      "static positions; rank from orthonormal Krylov bases; degree of "
-                      "observability from its SVD with states in prior 1-sigma units",
+            "method": ("piece-wise constant system (PWCS) stripped observability matrix over the "
+                       "static positions; rank from orthonormal Krylov bases; degree of "
+                       "observability from its SVD with states in prior 1-sigma units"
+                       if self.model == "biases" else
+                       "total observability matrix over the static positions and the turns "
+                       "between them (each turn an exact instantaneous jump of the attitude "
+                       "error by the gyro errors its rate drives); rank from orthonormal Krylov "
+                       "bases; degree of observability from its SVD with states in prior "
+                       "1-sigma units"),
         }
 
 
