@@ -18,7 +18,10 @@ core (``--xla_force_host_platform_device_count``).  Each process compiles every 
 then times them interleaved (``--repeat`` rounds of all candidates and the single jitted
 function); the configurations run ``--rounds`` times in turn.  Every figure is a median over all
 its timings (this machine is shared: timings are noisy).  ``per_eval_over_single`` is the time per
-element over one call of the jitted function in the same process (F, or one KF).
+element over one call of the jitted function in the same process (F, or one KF);
+``max_rel_diff_vs_loop`` the largest elementwise relative difference of the first output from the
+loop's (F; the KF's bias estimates, where an estimate near zero inflates it).  The rule derived
+from it is :func:`kfjax.studies.execution.choose_execution` (its docstring cites the figures).
 
 Writes ``benchmarks/results/sweep_execution.json`` (the machine, the raw timings, the medians, the
 fastest execution per configuration and what :func:`kfjax.studies.execution.choose_execution`

@@ -1,6 +1,8 @@
 """Sweeps and Monte-Carlo across 2 local ``jax.distributed`` processes (kfjax.studies.distributed):
 each process evaluates its share, every process returns the whole result, equal to the
-single-process one (1e-12 relative), through the library and ``kfjax sweep --distributed``."""
+single-process one (1e-12 relative), through the library and ``kfjax sweep --distributed``.
+The sweep is of the navigation pass alone (``direct``) and the Monte-Carlo of the calibration KF,
+so each process compiles each half of F once (the suite's time on 2 cores)."""
 
 from __future__ import annotations
 
@@ -35,13 +37,13 @@ CHILD = textwrap.dedent("""
     cal = kfjax.load_log(os.path.join(d, "cal.mcap"))
     nav = kfjax.load_log(os.path.join(d, "nav.mcap"))
     data, cfg = kfjax.build_loss_data(cal, nav, init="truth", kf_rate_hz=5.0, nav_rate_hz=5.0,
-                                      noise=kfjax.KalmanNoise.from_human())
+                                      noise=kfjax.KalmanNoise.from_human(), direct=True)
     xs, _ = kfjax.bias_grid(np.zeros(6), {0: (-0.05, 0.05)}, 5)
     F = kfjax.sweep_loss(xs, data, cfg, chunk=2)
     mc = kfjax.montecarlo_kf(3, "psins", progress=False, chunk=2, **json.loads(sys.argv[2]))
     rc = main(["sweep", os.path.join(d, "cal.mcap"), os.path.join(d, "nav.mcap"), "--axis", "0",
                "--span=-0.05,0.05", "--n", "5", "--kf-rate-hz", "5", "--nav-rate-hz", "5",
-               "--init", "truth", "--arw", "1e-4", "--vrw", "1", "--chunk", "2",
+               "--init", "truth", "--arw", "1e-4", "--vrw", "1", "--chunk", "2", "--direct",
                "--distributed", "--json", os.path.join(d, "sweep.json")])
     print("RESULT" + json.dumps({"info": info, "F": F.tolist(), "execution": F.execution,
                                  "n_processes": F.n_processes, "mc_error": mc.error.tolist(),
@@ -74,7 +76,7 @@ def test_two_processes_equal_one(tmp_path):
                                       stderr=subprocess.PIPE, text=True))
     # the single-process reference meanwhile: a plain loop of the jitted F, and the KF
     data, cfg = kfjax.build_loss_data(cal, nav, init="truth", kf_rate_hz=5.0, nav_rate_hz=5.0,
-                                      noise=kfjax.KalmanNoise.from_human())
+                                      noise=kfjax.KalmanNoise.from_human(), direct=True)
     xs, _ = kfjax.bias_grid(np.zeros(6), {0: (-0.05, 0.05)}, 5)
     ref = kfjax.sweep_loss(xs, data, cfg, execution="loop", progress=False)
     mc = kfjax.montecarlo_kf(3, "psins", progress=False, execution="loop", **MC)

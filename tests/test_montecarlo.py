@@ -1,4 +1,4 @@
-"""Monte-Carlo of the two-position KF (kfjax.studies.montecarlo): 20 short PSINS seeds batched with vmap,
+"""Monte-Carlo of the two-position KF (kfjax.studies.montecarlo): 20 short PSINS seeds batched,
 each seed's estimate equal to the single-run :func:`kfjax.calibrate_kf`, and the statistics
 (within 3 sigma, NEES, non-finite and non-PSD counts) on synthetic inputs with known answers."""
 
@@ -90,10 +90,10 @@ def test_summarise_counts_and_nees_on_synthetic_inputs():
 
 
 def test_montecarlo_executions_give_the_same_seeds(mc20):
-    """A forced execution (here the plain loop of the jitted KF, with a padded last chunk for
-    lax.map) gives the batched run's numbers for the same seeds, and says which ran."""
-    assert mc20.execution in ("vmap", "devices", "lax-map", "loop") and mc20.n_processes == 1
-    for ex in ("loop", "lax-map"):
+    """A forced execution (the plain loop of the jitted KF) gives the batched run's numbers for
+    the same seeds (auto: lax.map of the whole-loop KF here), and says which ran."""
+    assert mc20.execution in ("vmap", "lax-map") and mc20.n_processes == 1
+    for ex in ("loop",):
         r = montecarlo_kf(3, "psins", progress=False, chunk=2, execution=ex, **SHORT)
         assert r.execution == ex and r.to_dict()["execution"] == ex
         np.testing.assert_allclose(r.error, mc20.error[:3], rtol=1e-12, atol=1e-14)

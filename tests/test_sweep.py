@@ -116,14 +116,14 @@ def test_sharded_sweep_equals_unsharded_and_cli(tmp_path):
     ex = r["executions"]
     assert {k: v[0] for k, v in ex.items()} == {"vmap": "vmap", "devices": "devices",
                                                  "lax-map": "lax-map", "loop": "loop",
-                                                 "auto": "devices"}  # 4 devices, whole loop
+                                                 "auto": "lax-map"}  # the CPU, whole loop
     for k, (_, rel) in ex.items():
         assert rel <= (1e-11 if k == "vmap" else 1e-12), (k, rel)
     assert r["data_spread"] > 1e-4 and r["data_vs_loop"] <= 1e-12
     assert r["rc"] == 0
     s = json.loads((tmp_path / "s.json").read_text())
     assert [a["index"] for a in s["axes"]] == [0, 4] and s["n_devices"] == 4
-    assert s["execution"] == "devices" and s["n_processes"] == 1
+    assert s["execution"] == "lax-map" and s["n_processes"] == 1
     assert np.asarray(s["loss_m"]).shape == (3, 2)
     np.testing.assert_allclose(s["axes"][1]["values"], [-100, 100])
     assert (tmp_path / "s.png").stat().st_size > 1000
@@ -136,11 +136,15 @@ def test_execution_rule_and_bad_options():
     from kfjax.studies.execution import choose_execution
     from kfjax.studies.sweep import sweep_loss
 
-    rule = dict(backend="cpu", workload="F")
-    assert choose_execution(32, n_devices=2, whole_loop=True, **rule) == "devices"
-    assert choose_execution(32, n_devices=1, whole_loop=True, **rule) == "lax-map"
-    assert choose_execution(32, n_devices=1, whole_loop=False, **rule) == "vmap"
-    assert choose_execution(1, n_devices=2, whole_loop=True, **rule) == "loop"
+    # benchmarks/results/sweep_execution.json: lax.map of the whole-loop F is the fastest on the
+    # CPU whatever the host device count, vmap without whole-loop compilation
+    for w in ("F", "kf"):
+        for ndev in (1, 2):
+            assert choose_execution(32, backend="cpu", n_devices=ndev, whole_loop=True,
+                                    workload=w) == "lax-map"
+            assert choose_execution(32, backend="cpu", n_devices=ndev, whole_loop=False,
+                                    workload=w) == "vmap"
+    assert choose_execution(1, backend="cpu", n_devices=2, whole_loop=True) == "loop"
     assert choose_execution(32, backend="gpu", n_devices=1, whole_loop=True) == "vmap"
     with pytest.raises(ConfigError, match="execution 'fast'"):
         sweep_loss(np.zeros((2, 6)), None, None, execution="fast")

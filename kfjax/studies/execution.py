@@ -2,7 +2,9 @@
 
 :func:`kfjax.sweep_loss` and :func:`kfjax.montecarlo_kf` evaluate one pure function (F, or the
 calibration KF) on every element of a batch.  Four executions give the same numbers (each element
-is the same computation; tested to 1e-12 relative in ``tests/test_sweep.py``) at different speeds:
+is the same computation: ``"devices"``, ``"lax-map"`` and ``"loop"`` bitwise, ``"vmap"`` to
+rounding, 1.4e-12 relative on the tiny problem of ``tests/test_sweep.py`` and 2.2e-11 on the
+benchmark's) at different speeds:
 
 - ``"vmap"``: ``jax.jit(jax.vmap(fn))`` over chunks of ``chunk`` elements, each chunk sharded over
   the local devices (``NamedSharding``, ``PartitionSpec("batch")``);
@@ -16,13 +18,13 @@ is the same computation; tested to 1e-12 relative in ``tests/test_sweep.py``) at
 
 ``"auto"`` (the default) picks one by :func:`choose_execution`, the rule measured by
 ``benchmarks/bench_sweep.py`` (``benchmarks/results/sweep_execution.json``; the figures are cited
-in its docstring).
+in its docstring and kept in :data:`MEASURED`): on the CPU ``"lax-map"`` with whole-loop
+compilation (the default), ``"vmap"`` without it; ``"vmap"`` on an accelerator.
 """
 
 from __future__ import annotations
 
 import functools
-import os
 
 import jax
 import numpy as np
@@ -53,30 +55,39 @@ def choose_execution(n: int, *, backend: str | None = None, n_devices: int | Non
     """The execution ``"auto"`` uses for a batch of ``n`` elements: the measured rule.
 
     **Arguments:** ``n`` the batch size; ``backend`` (default ``jax.default_backend()``),
-    ``n_devices`` the local devices the batch may use (default ``jax.local_device_count()``),
+    ``n_devices`` the local devices the batch may use (not used by the measured CPU rule),
     ``whole_loop`` whether scans are whole-loop compiled (default :func:`whole_loop_on`),
     ``workload`` ``"F"`` (the loss: calibration KF + navigation) or ``"kf"`` (the calibration KF
     alone, Monte-Carlo).
     **Returns:** ``"vmap"``, ``"devices"``, ``"lax-map"`` or ``"loop"``.
 
-    The rule (``benchmarks/bench_sweep.py``, 2-core CPU, float64, jax 0.10.2, quick workload;
-    medians of interleaved repeats on a shared machine; ``benchmarks/results/sweep_execution.json``;
-    time per evaluation over one jitted F):
+    The rule, from ``python benchmarks/bench_sweep.py``
+    (``benchmarks/results/sweep_execution.json``: 2-core AMD EPYC shared with other work, load
+    average 6-9, float64, jax 0.10.2; batch 32; each configuration in its own process, run twice
+    in turn, the candidates timed interleaved; medians; time per evaluation as a fraction of one
+    call of the jitted function, and in ms;
+    F on the quick workload, 120 s calibration + 300 s navigation with the KF and the navigation
+    at 200 Hz; kf the Monte-Carlo's KF on 140 s PSINS logs at 10 Hz):
 
     - not the CPU (GPU, TPU): ``"vmap"`` (the batch axis is what an accelerator parallelises;
       not measured here);
     - one element: ``"loop"`` (nothing to batch);
-    - CPU without whole-loop compilation: ``"vmap"``, sharded over the devices (the step cost is
-      kernel launches, which vmap shares among the batch: vmap of 128 0.43-0.82 F per
-      evaluation on one device, issue 16; this benchmark: see :data:`MEASURED`);
-    - CPU with whole-loop compilation and several local devices: ``"devices"`` (each device a
-      hoisted F at a time: about 1/n_devices F per evaluation on idle cores, where vmap of the
-      hoisted loop costs 1.4-1.5 F, more than a loop);
-    - CPU with whole-loop compilation on one device: ``"lax-map"`` (one call a chunk; the
-      same per evaluation as the loop within noise, without a dispatch per point).
+    - CPU with whole-loop compilation (the default): ``"lax-map"``.  F: lax-map 0.119 F per
+      evaluation (5.9 ms), vmap 0.353 (17.5 ms), loop 1.20 (59.5 ms); kf: lax-map 0.60
+      (15.6 ms), vmap 1.33, loop 0.78.  With 2 host devices the map over them ties with lax-map
+      (F: devices 0.158, lax-map 0.136; kf: 0.378 and 0.406): on a machine without an idle core
+      the second device adds no parallelism, so the device count does not enter the rule
+      (``"devices"`` is there to force on a many-core node);
+    - CPU without whole-loop compilation (``KFJAX_WHOLE_LOOP=0``): ``"vmap"``.  F: vmap 0.082 F
+      per evaluation (17.3 ms), lax-map 0.19 (40 ms), loop 1.04 (219 ms); kf: vmap 0.50, lax-map
+      0.69, loop 0.72 (2 host devices: vmap 0.148 and 0.62, the best again).
+
+    A fraction below 1 for a batch of 32 is the work that does not depend on the element (in
+    F, the data's preprocessing) done once a batch.  The fastest sweep measured is lax.map of
+    the whole-loop-compiled F: 5.9 ms an evaluation against 17.3 ms for vmap without it.
     """
     backend = backend or jax.default_backend()
-    n_devices = jax.local_device_count() if n_devices is None else int(n_devices)
+    del n_devices  # measured: no effect on the CPU (below); kept for the rule's signature
     whole_loop = whole_loop_on() if whole_loop is None else bool(whole_loop)
     if workload not in ("F", "kf"):
         raise ConfigError(f"workload {workload!r}: expected 'F' or 'kf'")
@@ -84,16 +95,25 @@ def choose_execution(n: int, *, backend: str | None = None, n_devices: int | Non
         return "vmap"
     if n <= 1:
         return "loop"
-    if not whole_loop:
-        return "vmap"
-    if n_devices > 1:
-        return "devices"
-    return "lax-map"
+    return "lax-map" if whole_loop else "vmap"
 
 
-#: The benchmark's figures behind :func:`choose_execution` (filled in from
-#: ``benchmarks/results/sweep_execution.json``; per evaluation over one jitted F).
-MEASURED: dict = {}
+#: The figures behind :func:`choose_execution` (``benchmarks/results/sweep_execution.json``):
+#: ``{configuration: {workload: {execution: time per evaluation / one jitted call}}}``.
+MEASURED: dict = {
+    "whole_loop_on_devices_1": {"F": {"vmap": 0.353, "lax-map": 0.119, "loop": 1.197},
+                                "kf": {"vmap": 1.328, "lax-map": 0.603, "loop": 0.780}},
+    "whole_loop_on_devices_2": {"F": {"vmap": 0.336, "devices": 0.158, "lax-map": 0.136,
+                                      "loop": 0.967},
+                                "kf": {"vmap": 0.747, "devices": 0.378, "lax-map": 0.406,
+                                       "loop": 0.529}},
+    "whole_loop_off_devices_1": {"F": {"vmap": 0.082, "lax-map": 0.190, "loop": 1.038},
+                                 "kf": {"vmap": 0.500, "lax-map": 0.685, "loop": 0.722}},
+    "whole_loop_off_devices_2": {"F": {"vmap": 0.148, "devices": 0.179, "lax-map": 0.155,
+                                       "loop": 1.112},
+                                 "kf": {"vmap": 0.619, "devices": 0.686, "lax-map": 0.677,
+                                        "loop": 0.957}},
+}
 
 
 def local_mesh(devices=None):
@@ -154,13 +174,3 @@ def device_mapped(fn, n_broadcast: int, mesh):
 def jitted(fn):
     """``jax.jit(fn)`` (one element a call)."""
     return jax.jit(fn)
-
-
-def host_device_flag(xla_flags: str, count: int | None = None) -> str:
-    """``xla_flags`` with ``--xla_force_host_platform_device_count`` (default the CPU count)
-    added, unless it names a count already (the user's value wins): several CPU host devices, for
-    ``"devices"`` and a sharded ``"vmap"``.  Only effective before jax's CPU backend starts."""
-    if "xla_force_host_platform_device_count" in xla_flags:
-        return xla_flags
-    count = int(count or os.cpu_count() or 1)
-    return f"{xla_flags} --xla_force_host_platform_device_count={count}".strip()
