@@ -5,9 +5,11 @@ twelve-position, nineteen-position, turntable-3axis) and each model (``accel``: 
 ``full``: 27), every seed simulates an IMU with the biases, scale factors and misalignments drawn
 per seed (gyro 0.01 deg/h, accelerometer 100 micro-g, scale 300 ppm, misalignment 30 arcsec,
 1-sigma; ``accel`` without gyro scale and misalignment) and white noise (ARW 1e-3 deg/sqrt(h),
-VRW 10 micro-g/sqrt(Hz)) at 10 Hz, and calibrates it with
+VRW 10 micro-g/sqrt(Hz)) at 20 Hz, and calibrates it with
 :func:`kfjax.filter.systematic.calibrate_systematic` (noise from the data, initial attitude the
-truth, KF at 10 Hz).  ``full``'s truth is mapped to its frame
+truth, KF at 10 Hz; at a 10 Hz IMU rate the strapdown's truncation during the 20 deg/s turns of
+nineteen-position shows: one gyro misalignment of ten seeds at 4.4 sigma, measured).  ``full``'s
+truth is mapped to its frame
 (:func:`~kfjax.filter.systematic.lower_triangular_frame`).  Reported per scheme, model and
 component: how many seeds call it resolved and the fraction of those within 3 sigma of the
 truth; per scheme and model the resolved set (the components resolved in every seed), and on the
@@ -36,7 +38,8 @@ sys.path.insert(0, str(HERE))
 SCHEMES = ("two-position", "six-position", "twelve-position", "nineteen-position",
            "turntable-3axis")
 MODELS = ("accel", "full")
-RATE_HZ = 10.0
+RATE_HZ = 20.0
+KF_RATE_HZ = 10.0
 SIGMA = dict(gyro_bias_deg_per_h=0.01, accel_bias_ug=100.0, scale_ppm=300.0,
              misalignment_arcsec=30.0)
 NOISE = dict(arw_deg_per_sqrt_h=1e-3, vrw_ug_per_sqrt_hz=10.0)
@@ -115,7 +118,7 @@ def run(seeds: int) -> dict:
                 with warnings.catch_warnings():
                     warnings.simplefilter("ignore")
                     d = calibrate_systematic(log, model=model, init="truth",
-                                             kf_rate_hz=RATE_HZ).to_dict()
+                                             kf_rate_hz=KF_RATE_HZ).to_dict()
                 tr = _truth(e, model)
                 res_here = set()
                 for key, (skey, okey, names) in KEYS.items():
@@ -178,7 +181,8 @@ def main() -> None:
 
     t0 = time.perf_counter()
     out = run(a.seeds)
-    out.update(benchmark="systematic", seeds=a.seeds, rate_hz=RATE_HZ, sigma=SIGMA, noise=NOISE,
+    out.update(benchmark="systematic", seeds=a.seeds, rate_hz=RATE_HZ, kf_rate_hz=KF_RATE_HZ,
+               sigma=SIGMA, noise=NOISE,
                wall_s=round(time.perf_counter() - t0, 1), machine=machine_info(),
                date=datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
                command="python benchmarks/bench_systematic.py --seeds " + str(a.seeds))
