@@ -164,11 +164,12 @@ def _local_map(fn, batched, broadcast, *, execution, chunk, mesh, progress, desc
         f = ex.jitted(fn)
         dev = mesh.devices.flat[0]
         bc = jax.device_put(broadcast, dev)
+        host = jax.tree_util.tree_map(np.asarray, batched)  # once, not once an element
         bar = _progress(n, desc, _show_progress(progress))
         outs = []
         try:
             for i in range(n):
-                el = jax.tree_util.tree_map(lambda x, i=i: np.asarray(x)[i], batched)
+                el = jax.tree_util.tree_map(lambda x, i=i: x[i], host)
                 res = f(jax.device_put(el, dev), *bc)
                 outs.append(jax.tree_util.tree_map(np.asarray, res))
                 if bar is not None:
