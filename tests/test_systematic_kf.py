@@ -1,10 +1,12 @@
 """The systematic-calibration KF (:mod:`kfjax.filter.systematic`, ``kfjax calibrate --method kf
---model accel|full``) on simulated rotation schemes (``tests/_scheme_sim.py``: 20 Hz, 20 s dwells,
-6 s turns, KF at 10 Hz; one compile per model and log length, reused).
+--model accel|full``) on simulated rotation schemes (``tests/_scheme_sim.py``: schemes of
+:func:`kfjax.sim.simulate_scheme` with 20 s dwells and 6 s turns at 20 Hz, KF at 10 Hz; one compile
+per model and log length, reused).
 
 - noise-free, the filter told of almost no noise: on a three-axis scheme ``accel`` and ``full``
   recover the true scale factors to 1 ppm, misalignments to 0.3 arcsec, biases to 5e-3 deg/h and
-  0.5 micro-g (measured: 0.25 ppm, 0.1 arcsec, 3e-3 deg/h, 0.15 micro-g; the gyro bias is the
+  0.5 micro-g (measured: 0.22 ppm, 0.08 arcsec, 3.2e-3 deg/h, 0.12 micro-g with full, 0.14 ppm,
+  0.05 arcsec, 4e-4 deg/h, 0.08 micro-g with accel; the gyro bias is the
   weakest state on 20 s dwells: the 12-state filter on the same log without scale factors is
   7e-4 deg/h off); ``full``'s truth is mapped to its frame (the accelerometer x axis and xy plane,
   :func:`lower_triangular_frame`);
