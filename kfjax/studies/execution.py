@@ -82,6 +82,12 @@ def choose_execution(n: int, *, backend: str | None = None, n_devices: int | Non
       per evaluation (17.3 ms), lax-map 0.19 (40 ms), loop 1.04 (219 ms); kf: vmap 0.50, lax-map
       0.69, loop 0.72 (2 host devices: vmap 0.148 and 0.62, the best again).
 
+    The batch size does not change the choice: at batch 8
+    (``benchmarks/results/sweep_execution_batch8.json``, one round) lax-map 0.23 F per evaluation
+    against vmap 0.33 and a loop 0.98 with whole-loop compilation, vmap 0.19 against lax-map 0.24
+    without; at batch 128 (``benchmarks/run.py --quick --parts F,batch``, W2) ``sweep_loss``'s
+    lax-map 0.135 F against vmap 0.377.
+
     A fraction below 1 for a batch of 32 is the work that does not depend on the element (in
     F, the data's preprocessing) done once a batch.  The fastest sweep measured is lax.map of
     the whole-loop-compiled F: 5.9 ms an evaluation against 17.3 ms for vmap without it.
