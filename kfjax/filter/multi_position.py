@@ -95,7 +95,8 @@ class MultiPositionResult:
     ``accel_scale_sigma`` (3,) and ``accel_matrix_sigma`` (3, 3): the 1-sigma of ``s`` and ``K``
     from the white noise of the pose means alone (each pose's sample standard deviation over
     the square root of its samples, propagated through the two linear steps; placement errors
-    and bias drift are not in it).
+    and bias drift are not in it); ``accel_bias_sigma_m_per_s2`` (3,) the same for ``b`` (not
+    in the JSON: ``navigate --biases`` would hold the bias at it).
 
     In the convention of :mod:`kfjax.core.sensor_errors` (``y = (I + K') x + b``) the JSON also
     carries ``accel_scale_ppm`` ``= (s - 1) / ppm``, ``accel_misalignment_arcsec`` the
@@ -120,6 +121,7 @@ class MultiPositionResult:
     wall_time_s: float = 0.0
     accel_scale_sigma: np.ndarray | None = None
     accel_matrix_sigma: np.ndarray | None = None
+    accel_bias_sigma_m_per_s2: np.ndarray | None = None
 
     @property
     def gyro_bias_deg_per_h(self) -> np.ndarray:
@@ -282,12 +284,13 @@ def calibrate_multi_position(logs, *, gravity_m_per_s2: float | None = None,
     # 1-sigma from the noise of the pose means: the solution is linear in M
     var = np.array([(np.zeros(3) if p.accel_std_m_per_s2 is None else p.accel_std_m_per_s2) ** 2
                     / p.n_samples for p in poses])  # (P, 3)
-    var_s, var_K = np.zeros(3), np.zeros((3, 3))
+    var_b, var_s, var_K = np.zeros(3), np.zeros(3), np.zeros((3, 3))
     for q in range(M.shape[0]):
         for i in range(3):
             dM = np.zeros_like(M)
             dM[q, i] = 1.0
-            _, ds, dK = _accel_solve(U, M + dM, g)
+            db, ds, dK = _accel_solve(U, M + dM, g)
+            var_b += (db - b) ** 2 * var[q, i]
             var_s += (ds - s) ** 2 * var[q, i]
             var_K += (dK - K) ** 2 * var[q, i]
 
@@ -321,7 +324,7 @@ def calibrate_multi_position(logs, *, gravity_m_per_s2: float | None = None,
         earth_rate_left_rad_per_s=left, gyro_matrix=Kg, gyro_scale_factor=np.diag(Kg).copy(),
         gravity_m_per_s2=g, poses=tuple(poses), rotations=tuple(used),
         wall_time_s=time.perf_counter() - t0, accel_scale_sigma=np.sqrt(var_s),
-        accel_matrix_sigma=np.sqrt(var_K),
+        accel_matrix_sigma=np.sqrt(var_K), accel_bias_sigma_m_per_s2=np.sqrt(var_b),
     )
 
 
