@@ -419,6 +419,119 @@ def _field_tables() -> str:
     return "\n\n".join(out)
 
 
+
+_SCHEME_ORDER = ("two-position", "six-position", "twelve-position", "nineteen-position",
+                 "turntable-3axis")
+
+
+@gen("systematic")
+def _systematic() -> str:
+    d = load("systematic.json")
+    if d is None:
+        return missing("systematic.json")
+    res = d.get("results", [])
+    cols = [(r.get("scheme"), r.get("model")) for r in res]
+    def kv(x):
+        return ", ".join(f"{k} {fmt(v)}" for k, v in (x or {}).items())
+
+    out = [source("systematic.json", d)[:-2] + f"; `{d.get('command', '')}`: "
+           f"{d.get('seeds', '?')} seeds, IMU at {fmt(d.get('rate_hz'))} Hz, KF at "
+           f"{fmt(d.get('kf_rate_hz'))} Hz; truth drawn per seed with 1-sigma "
+           f"{kv(d.get('sigma'))}; noise {kv(d.get('noise'))}.*",
+           "Cell: the seeds in which the component is resolved and within 3 sigma of the truth "
+           "/ the seeds in which it is resolved (`-`: resolved in none)."]
+    for model in ("accel", "full"):
+        mine = [(i, sc) for i, (sc, m) in enumerate(cols) if m == model]
+        mine.sort(key=lambda t: _SCHEME_ORDER.index(t[1]) if t[1] in _SCHEME_ORDER else 99)
+        if not mine:
+            continue
+        names = []
+        for i, _ in mine:
+            names += [c for c in res[i].get("components", {}) if c not in names]
+        rows = []
+        for c in names:
+            cells = []
+            for i, _ in mine:
+                r = res[i].get("components", {}).get(c)
+                if not r or not r.get("resolved"):
+                    cells.append("-")
+                else:
+                    cells.append(f"{r.get('within_3_sigma')}/{r.get('resolved')}")
+            if any(x != "-" for x in cells):
+                rows.append([f"`{c}`", *cells])
+        tot_w = sum(r.get("within_3_sigma", 0) for i, _ in mine
+                    for r in res[i].get("components", {}).values())
+        tot_r = sum(r.get("resolved", 0) for i, _ in mine
+                    for r in res[i].get("components", {}).values())
+        out.append(f"**`--model {model}`**: {tot_w} of {tot_r} resolved components within "
+                   "3 sigma (components resolved by no scheme are left out)")
+        out.append(table(["component", *[sc for _, sc in mine]], rows))
+    rs = []
+    for sc in _SCHEME_ORDER:
+        for r in res:
+            if r.get("scheme") == sc:
+                sets = r.get("resolved_in_every_seed", [])
+                rs.append([sc, r.get("model"), len(sets),
+                           ", ".join(f"`{x}`" for x in sets) or "none", r.get("wall_s")])
+    out.append("Resolved in every seed, per scheme and model:")
+    out.append(table(["scheme", "model", "count", "components", "wall s"], rs))
+    kl = d.get("kf_vs_least_squares_six_position", [])
+    if kl:
+        by = {}
+        for e in kl:
+            by.setdefault(e.get("key"), []).append(e.get("max_ratio"))
+        out.append("The KF (`--model accel`) against least-squares multi-position on "
+                   "six-position, `|KF - LS| / sqrt(sigma_KF^2 + sigma_LS^2)`:")
+        out.append(table(["quantity", "seeds", "max over seeds and axes"],
+                         [[f"`{k}`", len(v), max(v)] for k, v in by.items()]))
+    return "\n\n".join(out)
+
+
+@gen("imucal")
+def _imucal() -> str:
+    d = load("imucal_comparison.json")
+    if d is None:
+        return missing("imucal_comparison.json")
+    out = [source("imucal_comparison.json", d)[:-2] + f"; `{d.get('command', '')}`.*",
+           f"Convention: {fmt(d.get('convention', ''))}."]
+    for e in d.get("sessions", {}).values():
+        src = e.get("imucal_source", {})
+        kf = {r["component"]: r for r in (e.get("kf_accel") or {}).get("rows", [])}
+        out.append(f"**`{e.get('dataset')}`**: imucal's values from `{src.get('path')}` at "
+                   f"{e.get('imucal_repo')} commit `{str(src.get('commit'))[:12]}`: "
+                   f"{fmt(src.get('how', ''))}; kfjax least squares (multi-position) with "
+                   f"imucal's g = {fmt(e.get('gravity_m_per_s2'))} m/s^2 on poses "
+                   f"{fmt(e.get('poses', []))}. Largest |difference| "
+                   f"{fmt(e.get('max_abs_difference'), 2)}, largest |difference| / sigma "
+                   f"{fmt(e.get('max_abs_difference_over_sigma'), 2)}.")
+        header = ["component", "unit", "imucal", "kfjax", "difference", "kfjax 1-sigma",
+                  "difference / sigma"]
+        if kf:
+            header.append("KF `--model accel`")
+        rows = []
+        for r in e.get("rows", []):
+            row = [f"`{r['component']}`", r["unit"], fmt(r["imucal"], 7), fmt(r["kfjax"], 7),
+                   fmt(r["difference"], 2), fmt(r["kfjax_sigma"], 3),
+                   fmt(r["difference_over_sigma"], 2)]
+            if kf:
+                row.append(fmt(kf[r["component"]]["kf"], 4))
+            rows.append(row)
+        out.append(table(header, rows))
+        k = e.get("kf_accel")
+        if k:
+            out.append(f"KF: `{k.get('command')}`: {k.get('verdict')} (mean NIS "
+                       f"{fmt(k.get('nis_mean'), 3)}, 95% bounds {fmt(k.get('nis_bounds'), 3)}),"
+                       f" so it reports no 1-sigma; `--model full`: "
+                       f"{(e.get('kf_full') or {}).get('verdict')} (mean NIS "
+                       f"{fmt((e.get('kf_full') or {}).get('nis_mean'), 3)}). Why: "
+                       f"{fmt(k.get('note', ''))}")
+        lg = e.get("local_gravity")
+        if lg:
+            out.append(f"With kfjax's default local normal gravity "
+                       f"({fmt(lg.get('gravity_m_per_s2'), 6)} m/s^2) the scales move by "
+                       f"{fmt(lg.get('scale_shift_ppm'), 3)} ppm, the bias not.")
+    return "\n\n".join(out)
+
 # ---------------------------------------------------------------------------------------------
 # the CLI reference
 
