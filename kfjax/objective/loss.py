@@ -14,7 +14,9 @@
    the residuals ``r_k = [dp_E, dp_N]`` (m) at every ``residual_stride``-th navigation step.
 3. ``F = sqrt(mean_k |r_k|^2)`` (our reading of the garbled eq. 17; what the paper's tables report).
 
-theta is a pytree: a (6,) array, or :class:`LossParams` with the biases and optional KF noise
+theta is a pytree: a (6,) array (or (15,), (21,): biases, scale factors and misalignments, the
+larger models of :mod:`kfjax.objective.theta`, the navigation then compensated by
+``(I + K)^-1 (y - b dt)``), or :class:`LossParams` with the biases and optional KF noise
 parameters in log form (``log_noise = {"arw": log(rad/sqrt(s)), "vrw": ..., "vel_meas_density": ...,
 "gyro_bias_rw": ..., "accel_bias_rw": ...}``, replacing those fields of the data's
 :class:`~kfjax.filter.kalman.KalmanNoise`), so noise stays positive by construction.
@@ -131,10 +133,53 @@ def _apply_log_noise(noise: KalmanNoise, log_noise) -> KalmanNoise:
     return noise
 
 
+def _sensor_compensation(x, log_noise, data: LossData, config: LossConfig):
+    """The larger models (:mod:`kfjax.objective.theta`): ``(A_g, A_a, bg, ba, sig)`` with
+    ``A = (I + K)^-1`` (3, 3) per triad and ``bg``, ``ba`` (3,) SI the biases in the compensated
+    frame, ``(I + K)^-1 b``, so that ``A y - b' dt = (I + K)^-1 (y - b dt)``; ``sig`` their
+    posterior 1-sigma (6,) SI (None if direct).  Through the calibration pass, the calibration
+    increments are compensated by ``A`` and the 12-state KF runs from ``b'(x)`` on them (its
+    biases are then those of the compensated frame)."""
+    from kfjax.objective.theta import error_matrices
+
+    Kg, Ka = error_matrices(x)
+    eye = jnp.eye(3, dtype=x.dtype)
+    Ag, Aa = jnp.linalg.inv(eye + Kg), jnp.linalg.inv(eye + Ka)
+    b0 = x[:6] * X_SCALE_SI
+    bg, ba = Ag @ b0[:3], Aa @ b0[3:]
+    if config.direct:
+        return Ag, Aa, bg, ba, None
+    noise = _apply_log_noise(data.noise, log_noise)
+    cal = eqx.tree_at(lambda c: (c.dtheta_rad, c.dv_m_per_s), data.cal,
+                      (data.cal.dtheta_rad @ Ag.T, data.cal.dv_m_per_s @ Aa.T))
+    res = kalman_filter(cal, noise, config.kalman, bg, ba)
+    sig = jnp.concatenate([res.gyro_bias_sigma_rad_per_s, res.accel_bias_sigma_m_per_s2])
+    return Ag, Aa, res.gyro_bias_rad_per_s, res.accel_bias_m_per_s2, sig
+
+
+def calibrated_theta(theta, data: LossData, config: LossConfig) -> jax.Array:
+    """The theta the navigation pass uses (scaled units, the layout of
+    :mod:`kfjax.objective.theta`): theta with its six biases replaced by the calibration pass's
+    (``theta`` itself if direct), the biases in the convention ``x = (I + K)^-1 (y - b dt)``."""
+    x, _ = _split_theta(theta)
+    bg, ba = calibrated_biases(theta, data, config)
+    return jnp.concatenate([jnp.concatenate([bg, ba]) / X_SCALE_SI, x[6:]])
+
+
 def calibrated_biases(theta, data: LossData, config: LossConfig, with_sigma: bool = False):
     """``b(theta)``: the biases (SI, (3,), (3,)) after the calibration pass (or ``x`` if direct).
-    ``with_sigma``: also their posterior 1-sigma (6,) SI (None if direct)."""
+    ``with_sigma``: also their posterior 1-sigma (6,) SI (None if direct).  For a theta of a
+    larger model (:mod:`kfjax.objective.theta`) the biases of the convention ``y = (I + K) x + b``
+    (``(I + K) b'`` of the compensated frame)."""
     x, log_noise = _split_theta(theta)
+    if x.shape[-1] != 6:
+        Ag, Aa, bg, ba, sig = _sensor_compensation(x, log_noise, data, config)
+        if config.direct:
+            b0 = x[:6] * X_SCALE_SI
+            bg, ba = b0[:3], b0[3:]
+        else:
+            bg, ba = jnp.linalg.solve(Ag, bg), jnp.linalg.solve(Aa, ba)
+        return (bg, ba, sig) if with_sigma else (bg, ba)
     b0 = x * X_SCALE_SI
     if config.direct:
         return (b0[:3], b0[3:], None) if with_sigma else (b0[:3], b0[3:])
@@ -161,8 +206,19 @@ def _nav_attitude(bg, ba, data: LossData, config: LossConfig, bias_sigma=None):
 
 
 def residuals(theta, data: LossData, config: LossConfig) -> jax.Array:
-    """Horizontal position errors ``r_k = [east, north]`` (m), shape (n_kept, 2)."""
-    bg, ba, sig = calibrated_biases(theta, data, config, with_sigma=True)
+    """Horizontal position errors ``r_k = [east, north]`` (m), shape (n_kept, 2).
+
+    A theta of 6 components (or :class:`LossParams` with 6) is the six-bias path; of 15 or 21
+    (:mod:`kfjax.objective.theta`) the navigation (and its alignment window) reads the increments
+    compensated by ``(I + K)^-1 (y - b dt)`` per triad, differentiable in K."""
+    x, log_noise = _split_theta(theta)
+    if x.shape[-1] != 6:
+        Ag, Aa, bg, ba, sig = _sensor_compensation(x, log_noise, data, config)
+        nav = eqx.tree_at(lambda n: (n.dtheta_rad, n.dv_m_per_s), data.nav,
+                          (data.nav.dtheta_rad @ Ag.T, data.nav.dv_m_per_s @ Aa.T))
+        data = eqx.tree_at(lambda d: d.nav, data, nav)
+    else:
+        bg, ba, sig = calibrated_biases(theta, data, config, with_sigma=True)
     C0 = _nav_attitude(bg, ba, data, config, sig)
     nav = data.nav
     initial = static_state(C0, nav.lat_rad, nav.lon_rad, nav.height_m)
@@ -301,8 +357,12 @@ def build_loss_data(
 
 
 def check_loss_inputs(theta, data: LossData) -> None:
-    """Precision checks of F's inputs (PrecisionError on float32 or x64 off)."""
+    """Precision checks of F's inputs (PrecisionError on float32 or x64 off; ConfigError on a
+    theta of another length than 6, 15 or 21)."""
+    from kfjax.objective.theta import model_for_size
+
     x, _ = _split_theta(theta)
+    model_for_size(x.shape[-1])
     require_float64(x, data.cal.dtheta_rad, data.nav.dtheta_rad, what="loss F input")
 
 
