@@ -48,13 +48,31 @@ KF_NOTES = {
                  "the turns from one pose to the next are cut out, so the log's attitude jumps "
                  "by 90-180 deg from one sample to the next with no gyro signal, which no "
                  "strapdown filter can follow (the least squares uses the pose means only).",
-    "example": "the session is continuous (the hand motions between the poses are in it), but "
-               "the accel model carries no gyro scale states and this MEMS gyro's scale errors "
-               "are 1-3 % (imucal's turns integrate to -372, -355, -359 deg): a 180 deg flip "
-               "leaves degrees of attitude error, 0.1-0.6 m/s^2 of gravity in the horizontal; "
-               "--model full with the same priors diverges: errors this large are outside the "
-               "filter's small-error linearisation (not diagnosed further).",
+    "example": "the session is continuous (the hand motions between the poses are in it) and "
+               "the poses and turns are labelled, yet the filter's innovations are far above "
+               "its noise. Not the gyro scale alone (the accel model has none; this MEMS gyro's "
+               "is 1-3 % off, imucal's turns integrating to -372, -355, -359 deg): with the gyro "
+               "first compensated by kfjax's own multi-position gyro matrix and bias the mean "
+               "NIS falls only from 536 to 385 (kf_accel_gyro_compensated); --model full "
+               "diverges. Hand-held transitions of MEMS errors this large (0.5 m/s^2 biases, "
+               "3 % scales) are outside the filter's small-error model; not diagnosed further.",
 }
+
+
+def gyro_compensated_example(path: Path) -> None:
+    """The example session with its gyro compensated by kfjax's multi-position gyro matrix (from
+    the three turns) and gyro bias, written to ``path``."""
+    import dataclasses
+
+    import numpy as np
+
+    import kfjax
+    from kfjax.filter.multi_position import calibrate_multi_position
+
+    log = kfjax.datasets.imucal_ferraris()
+    r = calibrate_multi_position(log, gravity_m_per_s2=9.81)
+    w = (np.asarray(log.gyro) - r.gyro_bias_rad_per_s) @ np.linalg.inv(r.gyro_matrix).T
+    kfjax.save_log(path, dataclasses.replace(log, gyro=w))
 
 
 def run_kf(name: str, model: str = "accel") -> dict:
@@ -156,6 +174,16 @@ def main() -> None:
             cf = full["result"].get("consistency") or {}
             entry["kf_full"] = {"command": full["command"], "verdict": cf.get("verdict"),
                                 "nis_mean": cf.get("nis_mean"), "warning": full["stderr"]}
+            if session == "example":
+                with tempfile.TemporaryDirectory() as d:
+                    p = Path(d) / "example_gyro_compensated.mcap"
+                    gyro_compensated_example(p)
+                    gc = run_kf(str(p))
+                cg = gc["result"].get("consistency") or {}
+                entry["kf_accel_gyro_compensated"] = {
+                    "what": "the KF --model accel (same priors) on the session with its gyro "
+                            "compensated by kfjax's multi-position gyro matrix and bias",
+                    "verdict": cg.get("verdict"), "nis_mean": cg.get("nis_mean")}
         sessions[session] = entry
     out = {
         "benchmark": "imucal_comparison",

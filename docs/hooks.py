@@ -525,6 +525,10 @@ def _imucal() -> str:
                        f"{(e.get('kf_full') or {}).get('verdict')} (mean NIS "
                        f"{fmt((e.get('kf_full') or {}).get('nis_mean'), 3)}). Why: "
                        f"{fmt(k.get('note', ''))}")
+            gc = e.get("kf_accel_gyro_compensated")
+            if gc:
+                out.append(f"Gyro compensated first: {gc.get('verdict')} (mean NIS "
+                           f"{fmt(gc.get('nis_mean'), 3)}).")
         lg = e.get("local_gravity")
         if lg:
             out.append(f"With kfjax's default local normal gravity "
