@@ -4,7 +4,7 @@ External facts: the sensor model ``y = (I + K) x + b`` (kfjax.core.sensor_errors
 its exact inverse applied to a noise-free log simulated with it gives the error-free increments
 and F at the true theta equals F of the error-free log; a central difference of a smooth function
 agrees with its derivative to O(h^2).  Logs are small (the turntable-3axis scheme with 2 s dwells
-and 3 s turns at 10 Hz, 126 s), the navigation from the true attitude in F's direct form.
+and 3 s turns at 10 Hz, 57 s the navigation from the true attitude in F's direct form.
 """
 
 from __future__ import annotations
@@ -34,8 +34,8 @@ TRUTH = T.from_sensor_errors("full", GYRO_B, ACCEL_B, **SENSOR)
 KW = dict(rate_hz=10.0, latitude_deg=40.0)
 
 
-def _scheme():
-    return sim.scheme("turntable-3axis").with_times(dwell_s=2.0, turn_s=3.0, initial_dwell_s=2.0)
+def _scheme(turn_s=3.0):
+    return sim.scheme("turntable-3axis").with_times(dwell_s=2.0, turn_s=turn_s, initial_dwell_s=2.0)
 
 
 def _data(log):
@@ -59,7 +59,9 @@ def noisy():
     err = ImuErrorModel(gyro_bias_deg_per_h=GYRO_B, accel_bias_ug=ACCEL_B,
                         arw_deg_per_sqrt_h=ARW_DEG_PER_SQRT_H,
                         vrw_ug_per_sqrt_hz=VRW_UG_PER_SQRT_HZ, **SENSOR)
-    return [_data(sim.simulate_scheme(_scheme(), errors=err, seed=k, **KW))
+    # the scheme's own 9 s turns: the 3 s turns' mechanisation error at 10 Hz (7e-3 m of F, not in
+    # the noise model) would bias a misalignment by 3.9 sigma
+    return [_data(sim.simulate_scheme(_scheme(turn_s=9.0), errors=err, seed=k, **KW))
             for k in (1, 2)]
 
 
@@ -113,3 +115,47 @@ def test_gradient_against_central_differences(clean):
     err = np.abs(fd - g)
     # relative to the gradient's norm (components span 6 decades: nab against gyro_scale)
     assert np.max(err) < 1e-6 * np.linalg.norm(g), (err.max(), np.linalg.norm(g))
+
+
+@pytest.fixture(scope="module")
+def fits(noisy):
+    (d1, cfg), _ = noisy
+    return {m: minimise_loss(d1, cfg, "gauss-newton", model=m, max_steps=20,
+                             diagnose=m == "full") for m in ("biases", "full")}
+
+
+def test_gauss_newton_recovers_what_F_informs_and_generalises(noisy, fits):
+    (_, cfg), (d2, _) = noisy
+    full = fits["full"]
+    th, sig = np.asarray(full.extra["theta"]), full.extra["sigma_x"]
+    assert full.extra["theta_names"] == list(T.theta_names("full")) and len(th) == 21
+    np.testing.assert_array_equal(full.x, th[:6])
+    unin = set(full.extra["uninformed"])
+    # a rotating log informs the gyro scale factors and all six gyro misalignments; the
+    # accelerometer scale factors act along gravity (the vertical channel) but in the turns
+    # (measured: uninformed the three accel scale factors; the gyro biases (prior 0.1 deg/h) at
+    # 0.06-0.08 deg/h, above half their prior, in a 57 s log)
+    assert {"accel_scale_x", "accel_scale_y", "accel_scale_z"} <= unin
+    assert not unin & {n for n in T.theta_names("full") if n.startswith("gyro_")}
+    informed = [i for i, n in enumerate(T.theta_names("full")) if n not in unin]
+    z = np.array([(th[i] - TRUTH[i]) / sig[i] for i in informed])
+    # each informed component within 3 sigma (measured max |z| 1.3)
+    assert np.all(np.abs(z) < 3.0), dict(zip([T.theta_names("full")[i] for i in informed], z))
+    # the held-out log (another noise seed): F of the full fit against the biases-only fit
+    # (measured 0.10 m against 1.38 m)
+    f_full = float(loss_jit(jnp.asarray(th), d2, cfg))
+    f_bias = float(loss_jit(jnp.asarray(fits["biases"].x), d2, cfg))
+    assert f_full < 0.5 * f_bias, (f_full, f_bias)
+
+
+def test_levenberg_marquardt_and_the_accel_model(noisy, fits):
+    (d1, cfg), (d2, _) = noisy
+    res = minimise_loss(d1, cfg, "levenberg-marquardt", model="accel", max_steps=10,
+                        diagnose=False)
+    # the accel model (15) on a log with gyro scale factors and misalignments too: it cannot fit
+    # those, F only decreases from the start
+    assert len(res.extra["theta"]) == 15 and res.loss_m < 0.5 * res.loss_history_m[0]
+    with pytest.raises(ConfigError, match="map fits the six biases"):
+        minimise_loss(d1, cfg, "map", model="full")
+    with pytest.raises(ConfigError, match="model must be one of"):
+        minimise_loss(d1, cfg, "gauss-newton", model="full30")

@@ -15,8 +15,10 @@ from kfjax.objective.loss import (
     LossConfig,
     LossData,
     calibrated_biases,
+    calibrated_theta,
     check_loss_inputs,
 )
+from kfjax.objective.theta import prior_sigma, theta_names
 from kfjax.optimise._base import OptimiseResult, run_solver
 from kfjax.optimise._problem import N_BIAS, Problem, nav_jacobian, problem_for
 from kfjax.optimise.adagrad import AdaGrad
@@ -46,6 +48,12 @@ SIGMA_SOURCE = {
            "(the calibration KF's estimate and covariance); where F does not inform a component "
            "its sigma is the prior's",
 }
+#: Gauss-Newton's relative singular-value cut-off (y's units) for the larger models, unless
+#: ``rcond`` is given: F's horizontal position does not see a common accelerometer scale factor
+#: (it scales the specific force along gravity, the vertical channel), measured on a rotating
+#: turntable-3axis log at 1.8e-9 of the largest singular value (the next 1.2e-5); the default
+#: 1e-10 lets a full step send it to 3e6 ppm.
+LARGE_MODEL_RCOND = 1e-7
 #: What the result's ``x`` is (``extra["x_meaning"]``, the JSON's ``x_meaning``).
 X_MEANING = {
     "through-kf": "x (deg/h x3, micro-g x3, body axes) is the optimiser's variable: the bias "
@@ -90,9 +98,15 @@ def jacobian_diagnostics(problem: Problem, y, n_runs: int = 64) -> dict:
     prior).  One forward-mode Jacobian of the navigation pass (6 columns) and, but for ``map``,
     ``n_runs`` Monte-Carlo navigation passes (:func:`kfjax.optimise.map.noise_whitening`)."""
     b = jnp.asarray(calibrated_x(problem.theta(jnp.asarray(y)), problem.data, problem.config))
-    direct = Problem(data=problem.data, config=dataclasses.replace(problem.config, direct=True))
+    direct = Problem(data=problem.data, config=dataclasses.replace(problem.config, direct=True),
+                     model=problem.model)
     J = np.asarray(nav_jacobian(direct, b))
     scale = prior_scale(problem.data.noise)
+    labels = {}
+    if problem.model != "biases":  # the larger theta: its names, the systematic KF's prior sigma
+        scale = prior_sigma(problem.model, scale)
+        labels = dict(names=theta_names(problem.model),
+                      coordinates=problem.describe_y()[:problem.n_theta])
     if problem.residual_weight is not None:  # map: its own whitening (at its prior mean)
         weight = np.asarray(problem.residual_weight)
     else:
@@ -101,17 +115,22 @@ def jacobian_diagnostics(problem: Problem, y, n_runs: int = 64) -> dict:
     prior = (None if problem.prior_sqrt_info is None
              else np.asarray(problem.prior_sqrt_info)[:N_BIAS, :N_BIAS])
     rep = laplace_report(J, weight, scale, np.asarray(b),
-                         prior_sqrt_info=prior)
+                         prior_sqrt_info=prior, **labels)
     rep["at"] = "the biases the navigation uses (calibrated_x)"
     return rep
 
 
 _calibrated = eqx.filter_jit(calibrated_biases)
+_calibrated_theta = eqx.filter_jit(calibrated_theta)
 
 
 def calibrated_x(theta, data: LossData, config: LossConfig) -> np.ndarray:
     """The biases the navigation pass uses at ``theta`` (after the calibration pass; ``x`` itself
-    in direct mode), (6,) in scaled units (deg/h, micro-g)."""
+    in direct mode), (6,) in scaled units (deg/h, micro-g); for a theta of a larger model
+    (:mod:`kfjax.objective.theta`) the whole theta the navigation uses (15 or 21, the biases
+    calibrated, the scale factors and misalignments as given)."""
+    if np.shape(theta)[-1] != N_BIAS:
+        return np.asarray(_calibrated_theta(theta, data, config))
     bg, ba = _calibrated(theta, data, config)
     return np.concatenate([np.asarray(bg), np.asarray(ba)]) / X_SCALE_SI
 
@@ -129,6 +148,7 @@ def minimise_loss(
     diagnose: bool = True,
     map_options: dict | None = None,
     target_m: float | None = None,
+    model: str = "biases",
     **solver_options,
 ) -> OptimiseResult:
     """Calibrate the biases by minimising F with ``method`` (:data:`METHODS`).
@@ -142,7 +162,9 @@ def minimise_loss(
     ``diagnose`` (the result's own uncertainty, :func:`jacobian_diagnostics`: one forward-mode
     Jacobian of the navigation pass; ``map`` always), ``map_options``
     (:func:`kfjax.optimise.map_problem` keywords), solver options (e.g. ``eta``, ``step_size``,
-    ``rtol``), ``target_m`` (stop once F <= it).
+    ``rtol``), ``target_m`` (stop once F <= it), ``model`` (``"biases"``, the six; ``"accel"`` or
+    ``"full"``: theta with the scale factors and misalignments of :mod:`kfjax.objective.theta`,
+    F's navigation compensated by all of them; not with ``map`` or ``learn_noise``).
     **Returns:** :class:`OptimiseResult`; ``extra["calibrated_x"]`` the biases the navigation
     uses (after the calibration pass from the estimate; equal to ``x`` in direct mode),
     ``extra["map"]`` the prior and weighting, ``extra["x_meaning"]`` what ``x`` is
@@ -150,13 +172,24 @@ def minimise_loss(
     :func:`jacobian_diagnostics`, ``extra["sigma_x"]`` its 1-sigma of the biases the navigation
     uses (6, deg/h and micro-g; None where F does not inform the component), ``extra["uninformed"]``
     the components F does not inform (names from eps_x ... nab_z) and ``extra["sigma_source"]``
-    (:data:`SIGMA_SOURCE`).  No KF sigma is copied onto the result.
+    (:data:`SIGMA_SOURCE`).  No KF sigma is copied onto the result.  A larger ``model`` adds
+    ``extra["model"]``, ``extra["theta"]`` (the estimate, 15 or 21 values in
+    ``extra["theta_names"]``' units: deg/h, micro-g, ppm, arcsec; ``result.x`` stays its six
+    biases) and ``calibrated_x``, ``sigma_x``, ``uninformed`` over all of theta.
     """
     t0 = time.perf_counter()
+    if model != "biases" and method == "gauss-newton" and "rcond" not in solver_options:
+        solver_options = dict(solver_options, rcond=LARGE_MODEL_RCOND)
     solver = make_solver(method, fd=fd, **solver_options)
-    problem = problem_for(data, config, learn_noise)
-    check_loss_inputs(problem.y0(x0)[:6], data)
+    problem = problem_for(data, config, learn_noise, model=model)
+    check_loss_inputs(problem.y0(x0)[:problem.n_theta], data)
     extra = {}
+    if model != "biases":
+        if method == "map":
+            raise ConfigError(f"map fits the six biases with the KF's prior; model {model!r} is "
+                              "for the other methods")
+        extra["model"] = model
+        extra["theta_names"] = list(theta_names(model))
     if method == "map":
         if problem.noise_fields:
             raise ConfigError("map fits the biases the navigation uses directly, with the KF's "
@@ -177,6 +210,8 @@ def minimise_loss(
         extra["sigma_source"] = SIGMA_SOURCE["map" if method == "map" else "fit"]
     extra["calibrated_x"] = calibrated_x(problem.theta(jnp.asarray(res.y)), data,
                                          problem.config).tolist()
+    if model != "biases":
+        extra["theta"] = np.asarray(res.y[:problem.n_theta]).tolist()
     res.extra.update(extra)
     res.wall_time_s = time.perf_counter() - t0
     return res

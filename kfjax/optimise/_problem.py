@@ -3,6 +3,9 @@
 ``y = [x (6), log_noise (one per learned noise field)]``: the six biases in scaled units
 (``[eps (deg/h), nab (micro-g)]``, body axes) followed by the learned KF noise parameters in log
 form (``log(arw rad/sqrt(s))``, ...; :data:`kfjax.objective.loss.LOG_NOISE_FIELDS`).
+With ``model="accel"`` or ``"full"`` (:mod:`kfjax.objective.theta`) the six biases are followed
+by the scale factors (ppm) and misalignments (arcsec) that model estimates, ``y = [theta (15 or
+21)]`` (no learned noise), and F's navigation is compensated by all of them.
 A flat vector keeps every solver (finite differences per coordinate, AdaGrad's per-coordinate
 accumulator, a Jacobian of shape (m, n)) the same for both cases; :meth:`Problem.theta` turns it
 back into the ``theta`` pytree that :func:`kfjax.loss` reads.
@@ -28,6 +31,7 @@ from kfjax.objective.loss import (
     loss,
     residual_vector,
 )
+from kfjax.objective.theta import THETA_MODELS, theta_names, theta_units
 
 #: Number of bias coordinates in y.
 N_BIAS = 6
@@ -39,7 +43,9 @@ class Problem(eqx.Module):
     **Fields:** ``data`` (:class:`~kfjax.LossData`), ``config`` (:class:`~kfjax.LossConfig`),
     ``noise_fields`` (names of the learned log-noise parameters, static), ``prior_mean`` (n,) and
     ``prior_sqrt_info`` (n, n) (None without a prior), ``residual_weight`` (k, m) applied to the
-    navigation residual vector (None: unweighted, ``sum r^2 = F^2``).
+    navigation residual vector (None: unweighted, ``sum r^2 = F^2``), ``model`` (static: the
+    theta layout, ``"biases"`` (6), ``"accel"`` (15), ``"full"`` (21);
+    :mod:`kfjax.objective.theta`).
     """
 
     data: LossData
@@ -48,19 +54,41 @@ class Problem(eqx.Module):
     prior_mean: jax.Array | None = None
     prior_sqrt_info: jax.Array | None = None
     residual_weight: jax.Array | None = None
+    model: str = eqx.field(static=True, default="biases")
 
     def __check_init__(self):
+        if self.model not in THETA_MODELS:
+            raise ConfigError(f"model must be one of {', '.join(THETA_MODELS)}, got "
+                              f"{self.model!r}")
+        if self.model != "biases" and self.noise_fields:
+            raise ConfigError(f"model {self.model!r}: learned noise is for the six-bias model only "
+                              "(drop --learn-noise)")
         for k in self.noise_fields:
             if k not in LOG_NOISE_FIELDS:
                 raise ConfigError(f"unknown noise field {k!r}; expected one of {LOG_NOISE_FIELDS}")
 
     @property
+    def n_theta(self) -> int:
+        """Length of theta (6, 15 or 21) at the start of y."""
+        return THETA_MODELS[self.model]
+
+    @property
     def size(self) -> int:
-        return N_BIAS + len(self.noise_fields)
+        return self.n_theta + len(self.noise_fields)
 
     def y0(self, x0=None) -> jax.Array:
-        """The starting y: ``x0`` (default 0) and the data's own noise in log form."""
-        x = jnp.zeros(N_BIAS) if x0 is None else jnp.asarray(x0, jnp.float64).reshape(N_BIAS)
+        """The starting y: ``x0`` (default 0; for a larger model 6 biases, the rest 0, or its
+        whole theta) and the data's own noise in log form."""
+        n = self.n_theta
+        if x0 is None:
+            x = jnp.zeros(n)
+        else:
+            x = jnp.asarray(x0, jnp.float64).reshape(-1)
+            if x.size == N_BIAS and n > N_BIAS:
+                x = jnp.concatenate([x, jnp.zeros(n - N_BIAS)])
+            if x.size != n:
+                raise ConfigError(f"x0 has {x.size} values; model {self.model!r} has {n} "
+                                  f"(or give the {N_BIAS} biases)")
         logs = [jnp.log(jnp.asarray(getattr(self.data.noise, k), jnp.float64)).reshape(1)
                 for k in self.noise_fields]
         return jnp.concatenate([x, *logs]) if logs else x
@@ -68,7 +96,7 @@ class Problem(eqx.Module):
     def theta(self, y):
         """y -> the ``theta`` pytree of :func:`kfjax.loss`."""
         if not self.noise_fields:
-            return y[:N_BIAS]
+            return y[:self.n_theta]
         log_noise = {k: y[N_BIAS + i] for i, k in enumerate(self.noise_fields)}
         return LossParams(x=y[:N_BIAS], log_noise=log_noise)
 
@@ -103,8 +131,8 @@ class Problem(eqx.Module):
 
     def describe_y(self) -> list[str]:
         """Names of y's coordinates (with units)."""
-        names = ["eps_x (deg/h)", "eps_y (deg/h)", "eps_z (deg/h)",
-                 "nab_x (micro-g)", "nab_y (micro-g)", "nab_z (micro-g)"]
+        names = [f"{n} ({u})" for n, u in zip(theta_names(self.model), theta_units(self.model),
+                                                  strict=True)]
         return names + [f"log {k}" for k in self.noise_fields]
 
 
@@ -114,9 +142,11 @@ def nav_jacobian(problem: Problem, y) -> jax.Array:
     return jax.jacfwd(problem.nav_residuals)(y)
 
 
-def problem_for(data: LossData, config: LossConfig, learn_noise=False) -> Problem:
+def problem_for(data: LossData, config: LossConfig, learn_noise=False,
+                model: str = "biases") -> Problem:
     """A :class:`Problem` over the biases, plus KF noise parameters when ``learn_noise`` is True
-    (``("arw", "vrw")``) or a tuple of names from :data:`kfjax.objective.loss.LOG_NOISE_FIELDS`."""
+    (``("arw", "vrw")``) or a tuple of names from :data:`kfjax.objective.loss.LOG_NOISE_FIELDS`;
+    ``model`` ("biases", "accel", "full"): the theta layout (:mod:`kfjax.objective.theta`)."""
     if learn_noise is True:
         fields = ("arw", "vrw")
     elif not learn_noise:
@@ -128,4 +158,4 @@ def problem_for(data: LossData, config: LossConfig, learn_noise=False) -> Proble
     for k in fields:
         if not np.all(np.asarray(getattr(data.noise, k)) > 0):
             raise ConfigError(f"cannot learn {k} in log form: the data's value is not positive")
-    return Problem(data=data, config=config, noise_fields=fields)
+    return Problem(data=data, config=config, noise_fields=fields, model=model)

@@ -75,14 +75,18 @@ def prior_scale(noise) -> np.ndarray:
                            np.asarray(noise.accel_bias0_sigma_m_per_s2, np.float64)]) / _SCALE_SI
 
 
-def laplace_report(jacobian, weight, scale, b, *, prior_sqrt_info=None) -> dict:
+def laplace_report(jacobian, weight, scale, b, *, prior_sqrt_info=None, names=None,
+                   coordinates=None) -> dict:
     """The posterior of b and the uninformed components (module docstring).
 
     **Arguments:** ``jacobian`` (m, 6) ``dr/db`` of the scaled navigation residual vector (m per
     scaled unit), ``weight`` (k, m) the residuals' whitening (``C^-1/2 J+``,
     :func:`kfjax.optimise.map.noise_whitening`), ``scale`` (6,) the prior sigma yardstick
     (:func:`prior_scale`), ``b`` (6,) the estimate (scaled units); ``map``: ``prior_sqrt_info``
-    (6, 6) its KF prior's ``L^-1`` (scaled units).
+    (6, 6) its KF prior's ``L^-1`` (scaled units).  A theta of a larger model
+    (:mod:`kfjax.objective.theta`: biases, scale factors in ppm, misalignments in arcsec): n
+    columns, ``scale`` (n,) (:func:`kfjax.objective.theta.prior_sigma`), ``names`` (n,) its
+    component names and ``coordinates`` (n,) their labels with units; the rule is the same.
     **Returns:** a dict (JSON-ready): ``sigma`` (6, scaled units; None for a component F does not
     see at all), ``sigma_over_prior``, ``covariance`` (6, 6, scaled units), ``uninformed``
     (names), ``singular_values`` (whitened, prior-scaled, strongest first: 1 / the sigma along
@@ -120,15 +124,19 @@ def laplace_report(jacobian, weight, scale, b, *, prior_sqrt_info=None) -> dict:
     cov = cov_s * np.outer(scale, scale)
     sig = np.sqrt(np.diag(cov))
     null_share = np.sum(Vz**2, axis=0)
-    uninformed = [BIAS_NAMES[i] for i in range(6)
+    names = BIAS_NAMES if names is None else tuple(names)
+    n = len(names)
+    uninformed = [names[i] for i in range(n)
                   if sig[i] > UNINFORMED_SIGMA_RATIO * scale[i]
                   or null_share[i] >= UNINFORMED_SHARE]
-    sigma = [None if null_share[i] >= UNINFORMED_SHARE else float(sig[i]) for i in range(6)]
+    sigma = [None if null_share[i] >= UNINFORMED_SHARE else float(sig[i]) for i in range(n)]
+    if coordinates is None:
+        coordinates = ["eps_x (deg/h)", "eps_y (deg/h)", "eps_z (deg/h)",
+                       "nab_x (micro-g)", "nab_y (micro-g)", "nab_z (micro-g)"]
     out.update(
-        coordinates=["eps_x (deg/h)", "eps_y (deg/h)", "eps_z (deg/h)",
-                     "nab_x (micro-g)", "nab_y (micro-g)", "nab_z (micro-g)"],
+        coordinates=list(coordinates),
         sigma=sigma,
-        sigma_over_prior=dict(zip(BIAS_NAMES, (sig / scale).tolist(), strict=True)),
+        sigma_over_prior=dict(zip(names, (sig / scale).tolist(), strict=True)),
         uninformed=uninformed,
         singular_values=sv.tolist(),
         direction_sigma_over_prior=[float(1.0 / v) if v > 0 else None for v in sv],
