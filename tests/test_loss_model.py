@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -20,7 +21,7 @@ from kfjax.core.errors import ConfigError
 from kfjax.filter import systematic
 from kfjax.filter.kalman import KalmanNoise
 from kfjax.objective import theta as T
-from kfjax.objective.loss import build_loss_data, loss_and_grad_jit, loss_jit
+from kfjax.objective.loss import build_loss_data, loss, loss_and_grad_jit, loss_jit
 from kfjax.optimise import minimise_loss
 from kfjax.sim import ImuErrorModel
 
@@ -108,12 +109,13 @@ def test_gradient_against_central_differences(clean):
     _, g = loss_and_grad_jit(th, d1, cfg)
     g = np.asarray(g)
     h = 1e-2  # scaled units (deg/h, micro-g, ppm, arcsec): F is smooth on that scale
-    fd = np.zeros_like(g)
-    for i in range(th.size):
-        e = jnp.zeros(th.size).at[i].set(h)
-        fd[i] = (float(loss_jit(th + e, d1, cfg)) - float(loss_jit(th - e, d1, cfg))) / (2 * h)
+    E = h * jnp.eye(th.size)
+    f = np.asarray(jax.jit(jax.vmap(loss, in_axes=(0, None, None)), static_argnums=2)(
+        jnp.concatenate([th + E, th - E]), d1, cfg))
+    fd = (f[: th.size] - f[th.size:]) / (2 * h)
     err = np.abs(fd - g)
-    # relative to the gradient's norm (components span 6 decades: nab against gyro_scale)
+    # relative to the gradient's norm (components span 6 decades: nab against gyro_scale;
+    # measured 5.3e-9 of it, per component 2.5e-10 to 1.5e-6 of its own value, nab_z the largest)
     assert np.max(err) < 1e-6 * np.linalg.norm(g), (err.max(), np.linalg.norm(g))
 
 
@@ -139,10 +141,11 @@ def test_gauss_newton_recovers_what_F_informs_and_generalises(noisy, fits):
     assert not unin & {n for n in T.theta_names("full") if n.startswith("gyro_")}
     informed = [i for i, n in enumerate(T.theta_names("full")) if n not in unin]
     z = np.array([(th[i] - TRUTH[i]) / sig[i] for i in informed])
-    # each informed component within 3 sigma (measured max |z| 1.3)
+    # each informed component within 3 sigma (measured max |z| 1.97, nab_x; the gyro scale
+    # factors to 2-5 ppm, the misalignments to 0.3-0.9 arcsec)
     assert np.all(np.abs(z) < 3.0), dict(zip([T.theta_names("full")[i] for i in informed], z))
     # the held-out log (another noise seed): F of the full fit against the biases-only fit
-    # (measured 0.10 m against 1.38 m)
+    # (measured 0.049 m against 0.668 m; F at the true theta there 0.103 m)
     f_full = float(loss_jit(jnp.asarray(th), d2, cfg))
     f_bias = float(loss_jit(jnp.asarray(fits["biases"].x), d2, cfg))
     assert f_full < 0.5 * f_bias, (f_full, f_bias)
