@@ -2,8 +2,10 @@
 
 The standard: the literature ``nineteen-position`` scheme (Xie Bo et al. 2011, as PSINS runs it:
 18 turns of 90 deg in 9 s, 20 s dwells, 9.0 min).  The design
-(:func:`kfjax.filter.scheme_design.design_scheme`, model ``full``): the same axes and positions,
-a shorter total time (``--budget-s``), the turn angles and the dwells chosen by gradient descent
+(:func:`kfjax.filter.scheme_design.design_scheme`, model ``full``): the standard's axes without
+the steps ``--drop`` (default the 14th turn, the first of the second +z pair, which an
+unconstrained design shrinks to a few degrees: 18 positions), a shorter total time
+(``--budget-s``), the turn angles and the dwells chosen by gradient descent
 (``optax.adam`` on the exact gradient of the KF's predicted covariance) to reach the standard's
 predicted sigma of every scale factor and misalignment (the smooth maximum of
 ``sigma_i / sigma_std,i``), turns at the standard's peak rate (20 deg/s).
@@ -17,7 +19,7 @@ per seed, ARW 1e-3 deg/sqrt(h), VRW 10 micro-g/sqrt(Hz)), the systematic KF
 truth): the fraction of the resolved components within 3 sigma of the truth (in the filter's
 frame, ``lower_triangular_frame``) and the filter's sigma over the predicted one (median, max).
 
-    python benchmarks/bench_scheme_design.py [--seeds 10] [--budget-s 500] [--json OUT]
+    python benchmarks/bench_scheme_design.py [--seeds 10] [--budget-s 520] [--drop 13] [--json OUT]
 
 (default ``benchmarks/results/scheme_design.json``; the designed scheme is also written as a
 scheme file, ``benchmarks/results/scheme_design_scheme.json``, for
@@ -43,7 +45,7 @@ RATE_HZ = 10.0
 SIGMA = dict(gyro_bias_deg_per_h=0.01, accel_bias_ug=100.0, scale_ppm=300.0,
              misalignment_arcsec=30.0)
 NOISE = dict(arw_deg_per_sqrt_h=1e-3, vrw_ug_per_sqrt_hz=10.0)
-DESIGN = dict(steps=300, learning_rate=0.05, sharpness=50.0, refine=1, target_fraction=0.98)
+DESIGN = dict(steps=300, learning_rate=0.05, sharpness=100.0, refine=1, target_fraction=0.97)
 
 
 def _names():
@@ -118,7 +120,20 @@ def describe(sch, P) -> dict:
             "scheme": sch.to_dict()}
 
 
-def run(seeds: int, budget_s: float) -> dict:
+def start_scheme(drop):
+    """The standard scheme without the steps ``drop`` (indices): one position fewer each."""
+    import dataclasses
+
+    from kfjax.sim import scheme
+
+    std = scheme(STANDARD)
+    if not drop:
+        return std
+    return dataclasses.replace(std, name=f"{STANDARD}-minus-{len(drop)}", steps=tuple(
+        s for i, s in enumerate(std.steps) if i not in drop))
+
+
+def run(seeds: int, budget_s: float, drop=()) -> dict:
     import jax
     import numpy as np
 
@@ -129,8 +144,9 @@ def run(seeds: int, budget_s: float) -> dict:
     std = scheme(STANDARD)
     t0 = time.perf_counter()
     P_std = predicted_covariance(std, MODEL)
-    r = design_scheme(std, MODEL, target_scheme=std, budget_s=budget_s,
-                      name="nineteen-position-designed", **DESIGN)
+    start = start_scheme(drop)
+    r = design_scheme(start, MODEL, target_scheme=std, budget_s=budget_s,
+                      name=f"designed-{start.n_positions}-position", **DESIGN)
     design_s = time.perf_counter() - t0
     P_des = predicted_covariance(r.scheme, MODEL)
     out = {"standard": describe(std, P_std), "designed": describe(r.scheme, P_des)}
@@ -170,19 +186,24 @@ def print_table(out: dict) -> None:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--seeds", type=int, default=10)
-    ap.add_argument("--budget-s", type=float, default=500.0)
+    ap.add_argument("--budget-s", type=float, default=520.0)
+    ap.add_argument("--drop", default="13",
+                    help="steps of the standard scheme left out of the start (indices, comma "
+                         "separated; '' for none): each one position fewer")
     ap.add_argument("--json", default=str(HERE / "results" / "scheme_design.json"))
     a = ap.parse_args()
     from _machine import machine_info
 
     t0 = time.perf_counter()
-    out = run(a.seeds, a.budget_s)
+    drop = tuple(int(v) for v in a.drop.split(",") if v.strip())
+    out = run(a.seeds, a.budget_s, drop)
     out.update(benchmark="scheme_design", standard=out.pop("standard"), seeds=a.seeds,
-               budget_s=a.budget_s, model=MODEL, rate_hz=RATE_HZ, sigma=SIGMA, noise=NOISE,
+               budget_s=a.budget_s, drop=list(drop), model=MODEL, rate_hz=RATE_HZ, sigma=SIGMA,
+               noise=NOISE,
                design=DESIGN, wall_s=round(time.perf_counter() - t0, 1), machine=machine_info(),
                date=datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
                command=(f"python benchmarks/bench_scheme_design.py --seeds {a.seeds} "
-                        f"--budget-s {a.budget_s:g}"))
+                        f"--budget-s {a.budget_s:g} --drop '{a.drop}'"))
     print_table(out)
     p = Path(a.json)
     p.parent.mkdir(parents=True, exist_ok=True)
