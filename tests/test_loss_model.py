@@ -162,3 +162,13 @@ def test_levenberg_marquardt_and_the_accel_model(noisy, fits):
         minimise_loss(d1, cfg, "map", model="full")
     with pytest.raises(ConfigError, match="model must be one of"):
         minimise_loss(d1, cfg, "gauss-newton", model="full30")
+
+
+def test_cli_model_option_for_the_optimisers(tmp_path):
+    from kfjax.cli import main
+
+    # --model is the KF's or F's theta; map and the closed-form methods refuse it (before reading)
+    missing = str(tmp_path / "none.mcap")
+    for method in ("map", "two-position-analytic", "multi-position"):
+        assert main(["calibrate", missing, "--nav", missing, "--method", method,
+                     "--model", "full"]) == 2

@@ -26,7 +26,10 @@ MODEL_HELP = ("--method kf: the filter's error states: biases (the paper's 12-st
               "default), accel (21: + accelerometer scale factors and six misalignments against "
               "the gyro triad), full (27: + gyro scale factors and six misalignments, the "
               "accelerometer's lower-triangular yx, zx, zy as PSINS). Scale factors and "
-              "misalignments need rotations about several axes (kfjax observability --model)")
+              "misalignments need rotations about several axes (kfjax observability --model). "
+              "The optimisers of F but map: F's theta, the same components (6, 15 or 21; "
+              "kfjax.objective.theta), the navigation log compensated by all of them (it must "
+              "rotate to inform them)")
 
 
 def add_model_option(p, analysis: bool = False) -> None:

@@ -25,6 +25,22 @@ def check_holdout(nav, holdout) -> None:
                           "F compares position with the site, so hold out a log of the same site")
 
 
+def _sensor_error_sigma(model: str, sig) -> dict:
+    """The sigma keys of the scale factors and misalignments (``gyro_scale_sigma_ppm`` ...) from
+    the optimiser's 1-sigma over theta (None where F does not inform or the model does not
+    estimate the component)."""
+    from kfjax.core.sensor_errors import MISALIGNMENT_NAMES
+    from kfjax.objective.theta import theta_names
+
+    by_name = dict(zip(theta_names(model), sig, strict=True))
+    out = {}
+    for triad in ("gyro", "accel"):
+        out[f"{triad}_scale_sigma_ppm"] = [by_name.get(f"{triad}_scale_{c}") for c in "xyz"]
+        out[f"{triad}_misalignment_sigma_arcsec"] = [by_name.get(f"{triad}_mis_{m}")
+                                                     for m in MISALIGNMENT_NAMES]
+    return out
+
+
 def run_optimiser(args, t0: float) -> int:
     import jax.numpy as jnp
 
@@ -32,8 +48,8 @@ def run_optimiser(args, t0: float) -> int:
     from kfjax._commands._common import load_input, write_json
     from kfjax.filter.align import default_init
     from kfjax.objective.loss import build_loss_data, evaluate
+    from kfjax.objective.theta import theta_names, to_sensor_errors
     from kfjax.optimise import minimise_loss
-    from kfjax.optimise.uncertainty import BIAS_NAMES
 
     if not args.nav:
         raise ConfigError(f"--method {args.method} minimises F over a navigation log: give "
@@ -56,20 +72,27 @@ def run_optimiser(args, t0: float) -> int:
                   nav_rate_hz=args.kf_rate_hz, align_window_s=args.align_s,
                   feedback=args.feedback)
     data, cfg = build_loss_data(logs, nav, direct=args.direct, **common)
+    model = getattr(args, "model", "biases")
     res = minimise_loss(data, cfg, args.method, max_steps=args.max_steps, fd=args.fd,
-                        learn_noise=args.learn_noise)
-    b = np.asarray(res.extra["calibrated_x"])
+                        learn_noise=args.learn_noise, model=model)
+    b = np.asarray(res.extra["calibrated_x"])  # 6, or the larger theta (kfjax.objective.theta)
     out = {
         "method": args.method,
         "gyro_bias_deg_per_h": b[:3].tolist(),
-        "accel_bias_ug": b[3:].tolist(),
+        "accel_bias_ug": b[3:6].tolist(),
     }
+    if model != "biases":  # the result keys of kfjax.core.sensor_errors, 0 where not estimated
+        out.update(to_sensor_errors(b))
+        out["model"] = model
+        out["theta_names"] = res.extra["theta_names"]
     # the optimiser's own 1-sigma (kfjax.optimise.uncertainty; null where F does not inform the
     # component), never the KF's
     if "sigma_x" in res.extra:
         sig = list(res.extra["sigma_x"])
         out["gyro_bias_sigma_deg_per_h"] = sig[:3]
-        out["accel_bias_sigma_ug"] = sig[3:]
+        out["accel_bias_sigma_ug"] = sig[3:6]
+        if model != "biases":
+            out.update(_sensor_error_sigma(model, sig))
         out["sigma_source"] = res.extra["sigma_source"]
         out["uninformed"] = list(res.extra["uninformed"])
     out.update(res.to_dict())
@@ -95,7 +118,7 @@ def run_optimiser(args, t0: float) -> int:
     if tr is not None:
         out["truth"] = tr
     print(f"{args.method}: gyro bias [{', '.join(f'{v:.5f}' for v in b[:3])}] deg/h, accel bias "
-          f"[{', '.join(f'{v:.2f}' for v in b[3:])}] micro-g; F {res.loss_history_m[0]:.3f} -> "
+          f"[{', '.join(f'{v:.2f}' for v in b[3:6])}] micro-g; F {res.loss_history_m[0]:.3f} -> "
           f"{res.loss_m:.3f} m in {res.iterations} iterations ({res.termination}; "
           f"{res.evaluations['loss']} F, {res.evaluations['gradient']} gradient, "
           f"{res.evaluations['jacobian']} Jacobian evaluations, {res.wall_time_s:.1f} s)"
@@ -103,12 +126,17 @@ def run_optimiser(args, t0: float) -> int:
     if "jacobian" in res.extra:
         j = res.extra["jacobian"]
         sig = res.extra["sigma_x"]
-        fmt = [".5f"] * 3 + [".2f"] * 3
+        names = theta_names(model)
+        fmt = [".5f"] * 3 + [".2f"] * (len(names) - 3)
         print("  1-sigma (the optimiser's own, Laplace): "
               + ", ".join(f"{n} {'uninformed' if v is None else format(v, f)}"
-                          for n, v, f in zip(BIAS_NAMES, sig, fmt, strict=True))
-              + " (deg/h, micro-g)")
-        print(f"  F informs {j['rank']} of 6 bias directions (posterior sigma <= "
+                          for n, v, f in zip(names, sig, fmt, strict=True))
+              + (" (deg/h, micro-g)" if model == "biases" else
+                 " (deg/h, micro-g, ppm, arcsec)"))
+        if model != "biases":
+            print("  " + ", ".join(f"{n} {v:.2f}" for n, v in zip(names[6:], b[6:], strict=True))
+                  + " (ppm, arcsec)")
+        print(f"  F informs {j['rank']} of {len(names)} directions (posterior sigma <= "
               f"{j['sigma_ratio']:g} of the KF's bias prior); condition number "
               f"{j['condition_number']:.3g}")
         if res.extra["uninformed"]:

@@ -15,7 +15,9 @@ metadata or --rotation). --method kf runs the paper's 12-state Kalman filter (cl
 velocity updates) and reports 1-sigma; two-position-analytic is the classical baseline;
 multi-position calibrates accelerometer bias, scale and cross-axis matrix and the gyro bias from
 >= 6 static poses with nominal attitudes in the segments (imucal's Ferraris layout). The other
-methods minimise F over the biases (they need --nav): adagrad-fd is the paper's Algorithm 1
+methods minimise F over the biases (they need --nav; with --model accel|full, but for map, over
+the biases, scale factors and misalignments of kfjax.objective.theta, the JSON then with the
+sensor-error keys and sigmas that 'kfjax navigate --biases' applies): adagrad-fd is the paper's Algorithm 1
 (AdaGrad on forward differences, eta 0.005, from x = 0), adagrad the same on the autodiff gradient,
 gd fixed-step gradient descent, line-search steepest descent with an Armijo line search, bfgs,
 gauss-newton and levenberg-marquardt (optimistix), map a least-squares fit regularised by the KF's
@@ -82,10 +84,12 @@ def run(args) -> int:
 
     t0 = time.perf_counter()
     model = getattr(args, "model", "biases")
-    if model != "biases" and args.method != "kf":
-        raise ConfigError(f"--model {model} is a model of the calibration KF: use it with "
-                          "--method kf")
-    if model != "biases" and (args.nav or args.plot or args.measurements != "velocity"):
+    if model != "biases" and args.method in ("two-position-analytic", "multi-position", "map"):
+        raise ConfigError(f"--model {model} is a model of the calibration KF (--method kf) or of "
+                          "F's theta (the optimisers but map: biases, scale factors and "
+                          f"misalignments, kfjax.objective.theta); not of --method {args.method}")
+    if model != "biases" and args.method == "kf" and (
+            args.nav or args.plot or args.measurements != "velocity"):
         raise ConfigError(f"--model {model}: --nav, --plot and --measurements "
                           "velocity+earth-rate are for the 12-state filter (--model biases)")
     if args.method == "multi-position":  # static poses with nominal attitudes (>= 6)
