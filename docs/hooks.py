@@ -280,6 +280,28 @@ def _alignment() -> str:
                      "fine + Earth rate rms (deg)", "fine no worse (paired)"], rows))
 
 
+@gen("map-holdout")
+def _map_holdout() -> str:
+    d = load("map_holdout.json")
+    if d is None:
+        return missing("map_holdout.json")
+    rows = []
+    for case, c in d.get("cases", {}).items():
+        m = c.get("mean_holdout_m", {})
+        rows.append([case, m.get("kf"), m.get("map"),
+                     f"{c.get('seeds_map_no_worse')} / {c.get('n_seeds')}", c.get("map_no_worse")])
+    out = table(["held-out log", "KF mean RMSE (m)", "map mean RMSE (m)", "seeds map <= KF",
+                 "map no worse (paired)"], rows)
+    c = d.get("cases", {}).get("same-attitude", {})
+    comps = ["eps_x", "eps_y", "eps_z", "nab_x", "nab_y", "nab_z"]
+    crow = [["map - KF (rms)"] + [c.get("rms_map_minus_kf", {}).get(k) for k in comps]]
+    for meth in ("kf", "map"):
+        e = c.get("rms_error_vs_truth", {}).get(meth, {})
+        crow.append([f"{meth} error vs truth (rms)"] + [e.get(k) for k in comps])
+    return (source("map_holdout.json", d) + "\n\n" + out + "\n\n"
+            + table(["same-attitude log, over seeds (deg/h, micro-g)"] + comps, crow))
+
+
 @gen("earth-rate")
 def _earth_rate() -> str:
     d = load("bench_earth_rate.json")

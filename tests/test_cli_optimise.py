@@ -68,6 +68,11 @@ def test_calibrate_optimiser_json(logs, tmp_path, method, extra, capsys):
         assert r["jacobian"]["rank"] >= 1
     if method == "map":
         assert "prior_x" in r["map"] and "gyro_bias_sigma_deg_per_h" in r
+        # the fit moves off its prior (the KF) where the navigation log informs a direction: the
+        # result is not the iterate of least F (the start), which map's objective trades away
+        x = np.array(r["gyro_bias_deg_per_h"] + r["accel_bias_ug"])
+        moved = np.abs(x - np.array(r["map"]["prior_x"])) / np.array(r["map"]["prior_sigma"])
+        assert moved.max() > 1e-3, moved
     assert png.stat().st_size > 10_000
     assert method in stdout
     # the result is what `kfjax navigate --biases` applies

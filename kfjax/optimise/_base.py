@@ -11,6 +11,8 @@ A solver is a final :class:`equinox.Module` with three pure methods (optimistix'
 - ``final_eval``: whether the last iterate still needs one F evaluation after the loop;
 - ``return_best``: whether the result is the best iterate seen (optimistix's ``BestSoFar``
   policy, for solvers whose F need not decrease: Gauss-Newton's full steps) instead of the last;
+  best by F, so not for a problem whose objective is not F (a prior or a residual weighting, as
+  ``map``'s: the iterate of least F there is the start, the KF's estimate);
 - ``start_steps``: steps that only evaluate and accept the start (optimistix's first step
   evaluates y0 and moves nowhere), run on top of ``max_steps`` so that ``max_steps`` counts
   iterations (moves from y0) for every solver: ``--max-steps 10`` gives 10 iterations.
@@ -260,7 +262,9 @@ def run_solver(solver: AbstractSolver, problem: Problem, y0, *, method: str,
             y_final, f_final = (ys_h[i], float(fs_h[i])) if fs_h.size else (y_final, f_final)
             code = NONFINITE_LOSS
     elif fs_h.size:
-        i = int(np.argmin(fs_h)) if solver.return_best else -1
+        # the best iterate by F, unless the solver minimises something else than F (a prior, a
+        # residual weighting: map), whose optimum F alone would undo
+        i = int(np.argmin(fs_h)) if solver.return_best and not problem.weighted else -1
         y_final, f_final = ys_h[i], float(fs_h[i])
     else:
         f_final = float("nan")

@@ -162,9 +162,11 @@ class _Seed:
     """One seed of a held-out study: the fitted problem, the logs as direct-mode data (in sample and
     held out) and the truth."""
 
-    def __init__(self, seed, imu, scale, bias_prior="spec"):
+    def __init__(self, seed, imu, scale, bias_prior="spec",
+                 holdout_attitude_deg=HOLDOUT_ATTITUDE_DEG):
         kf_rate = scale.get("kf_rate_hz", 10.0)
-        self.cal, nav, nav2, self.x_true = simulate_study_data(seed, imu, scale)
+        self.cal, nav, nav2, self.x_true = simulate_study_data(
+            seed, imu, scale, holdout_attitude_deg=holdout_attitude_deg)
         kw = dict(init="truth", kf_rate_hz=kf_rate, nav_rate_hz=kf_rate,
                   noise=study_noise(self.cal, imu, bias_prior))
         self.data, self.cfg = build_loss_data(self.cal, nav, **kw)
@@ -191,18 +193,21 @@ def holdout_study(seeds, *, imu: str = "paper", scale: dict | None = None,
                   methods=("kf", "two-position-analytic", "adagrad-fd", "gauss-newton",
                            "levenberg-marquardt", "map"),
                   max_steps: int = 200, ls_max_steps: int = 30, bias_prior: str = "spec",
-                  progress=None) -> dict:
+                  holdout_attitude_deg=HOLDOUT_ATTITUDE_DEG, progress=None) -> dict:
     """Over ``seeds``: per method, the calibrated biases' error against the truth (scaled units,
     per axis), the in-sample F and the held-out RMSE (the second log navigated with the calibrated
     biases).  ``kf`` is the calibration KF alone (F's calibration pass from x = 0);
     ``two-position-analytic`` the classical method; the others minimise F from x = 0
     (``max_steps`` for the first-order ones, ``ls_max_steps`` for the rest).  The KF's noise is
-    the log's true white noise with bias priors by ``bias_prior`` (:func:`study_noise`)."""
+    the log's true white noise with bias priors by ``bias_prior`` (:func:`study_noise`).  The
+    held-out log's body attitude is ``holdout_attitude_deg`` (roll, pitch, heading deg; ``(0, 0,
+    0)``: the fitted log's own attitude).  Per seed (``per_seed``) each method also keeps its
+    calibrated biases (``biases``, scaled units)."""
     scale = dict(QUICK_SCALE if scale is None else scale)
-    rows = {m: {"error": [], "in_sample_m": [], "holdout_m": [], "wall_time_s": []}
+    rows = {m: {"error": [], "in_sample_m": [], "holdout_m": [], "wall_time_s": [], "biases": []}
             for m in methods}
     for seed in seeds:
-        sd = _Seed(seed, imu, scale, bias_prior)
+        sd = _Seed(seed, imu, scale, bias_prior, holdout_attitude_deg)
         for m in methods:
             t0 = time.perf_counter()
             if m == "kf":
@@ -217,10 +222,11 @@ def holdout_study(seeds, *, imu: str = "paper", scale: dict | None = None,
             else:
                 raise ValueError(f"unknown method {m!r}")
             rows[m]["wall_time_s"].append(time.perf_counter() - t0)
+            rows[m]["biases"].append(np.asarray(b, float).tolist())
             sd.score(rows[m], b)
     summary = _summary(rows)
     return {"imu": imu, "seeds": list(map(int, seeds)), "scale": scale, "methods": list(methods),
-            "bias_prior": bias_prior, "holdout_attitude_deg": list(HOLDOUT_ATTITUDE_DEG),
+            "bias_prior": bias_prior, "holdout_attitude_deg": list(map(float, holdout_attitude_deg)),
             "per_seed": rows, "summary": summary,
             "units": "error: deg/h (gyro x, y, z), micro-g (accelerometer x, y, z); RMSE: m"}
 
