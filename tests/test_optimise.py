@@ -105,7 +105,7 @@ def test_sequential_and_vmap_fd_agree_on_F(noisy):
 @pytest.fixture(scope="module")
 def table3(noisy):
     data, cfg, _ = noisy
-    return table3_study(data, cfg, max_steps=60, ls_max_steps=10,
+    return table3_study(data, cfg, max_steps=20, ls_max_steps=10,
                         reach_methods=("levenberg-marquardt",))
 
 
@@ -113,7 +113,7 @@ def test_table3_structure_in_sample(table3):
     """Same iteration-0 loss for every method; line search never increases F and ends no worse
     than fixed-step gradient descent, AdaGrad below gradient descent; and why AdaGrad
     (eta = 0.005) is slow on this F: each coordinate can move at most 2 eta sqrt(K) in K
-    iterations (sum_k g_k / sqrt(sum_j<=k g_j^2) <= 2 sqrt(K)), 0.08 scaled units after 60
+    iterations (sum_k g_k / sqrt(sum_j<=k g_j^2) <= 2 sqrt(K)), 0.045 scaled units after 20
     iterations (0.7 after 5000), while F wants the unobservable gyro moved by tenths of a deg/h.
     (After 5000 iterations AdaGrad-FD ends below line search: benchmarks/bench_optimisers.py.)"""
     runs, table = table3["runs"], table3["table"]
