@@ -69,6 +69,7 @@ nav:
       - The paper and the choices made: concepts/paper.md
       - Sensor errors and rotation schemes: concepts/sensor-errors.md
       - Systematic calibration: concepts/systematic-calibration.md
+      - Schemes designed by gradient: concepts/scheme-design.md
   - Guides:
       - Simulated data: guides/simulate.md
       - Data files, import, export, inspect: guides/data.md
@@ -91,6 +92,7 @@ nav:
       - notebooks/05_real_data.ipynb
       - notebooks/06_sweeps.ipynb
       - notebooks/07_field_tests.ipynb
+      - notebooks/08_beyond_biases.ipynb
   - Reference:
       - Command line: reference/cli.md
       - API:
