@@ -2,7 +2,9 @@
 arrays from logs (``cal_data``), its noise from the data (``kf_noise``), the innovation consistency
 verdict (``consistency``), coarse and fine alignment (``align``), navigating a log from its
 alignment with a bias compensation (``navigation``), two-position (``two_position``) and
-multi-position (``multi_position``) calibration.
+multi-position (``multi_position``) calibration, the systematic calibration of scale factors and
+misalignments (``systematic``, ``observability``) and rotation schemes designed through its
+covariance (``scheme_design``, which reads the schemes of :mod:`kfjax.sim`).
 
-May import: ``kfjax.core``, ``kfjax.io``, ``kfjax.noise``, ``kfjax.nav``.
+May import: ``kfjax.core``, ``kfjax.io``, ``kfjax.sim``, ``kfjax.noise``, ``kfjax.nav``.
 """

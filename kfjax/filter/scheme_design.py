@@ -14,7 +14,9 @@ times; the axes and the initial attitude are the fixed structure, :class:`Scheme
 - a turn of angle ``A`` in ``tau`` about the unit body axis ``a`` (a NAV axis is ``C_k^T a_n``)
   follows the simulator's profile :func:`kfjax.sim.smooth_rotation_angle`,
   ``C(t) = C_k exp(theta(t) [a x])``: each sample has the attitude at its start, the interval
-  mean body rate ``(theta(t1) - theta(t0)) / dt a + C_mid^T w_ie^n`` and ``f_b = C_mid^T f^n``;
+  mean body rate ``(theta(t1) - theta(t0)) / dt a + mean(C(t)^T) w_ie^n`` and
+  ``f_b = mean(C(t)^T) f^n`` (6-node Gauss-Legendre, as the simulator), and the filter's
+  navigation-frame specific force ``C dv_sf / dt`` from the sample's compensated increment;
 - each KF step is the filter's: the product of the per-sample second-order transitions
   ``I + F dt + (F dt)^2 / 2`` (:func:`~kfjax.filter.systematic.error_rows`), the predict
   ``P <- Phi (P + Q/2) Phi^T + Q/2`` with ``Q = diag(q) T``, and the zero-velocity update with
@@ -23,12 +25,15 @@ times; the axes and the initial attitude are the fixed structure, :class:`Scheme
 Two grids (``grid``): ``"kf"`` (default) is the filter's own: steps of ``1 / kf_rate_hz`` s, each of
 ``imu_rate_hz / kf_rate_hz`` samples, so every dwell and turn must last a whole number of KF steps;
 it equals the KF's final covariance on a log of the scheme (``tests/test_scheme_design.py``:
-sigma to 1e-6 relative on a noise-free log).  A tuple ``(steps_per_dwell, steps_per_turn,
-samples_per_step)`` fixes the number of steps of every piece instead, each ``tau / steps`` long, so
-the covariance is a smooth function of the durations too (the density-form noise keeps the
-information of a dwell nearly independent of its step count: nineteen-position's sigma on the grid
-``(10, 6, 6)`` are within a few percent of the KF grid's, ``benchmarks/bench_scheme_design.py``
-prints both).
+every sigma to 1e-4 relative on a noise-free six-position log at 50 Hz, measured 1.3e-5; 1.8e-3 at
+10 Hz, where the hand-held 90 deg/s turns make the filter's and this per-sample quadrature
+differ; over 10 seeds of nineteen-position at 10 Hz the filter's sigma equal these to 1e-4).
+The trajectory of this grid is built in NumPy (the step counts follow the durations).  A tuple
+``(steps_per_dwell, steps_per_turn, samples_per_step)`` fixes the number of steps of every piece
+instead, each ``tau / steps`` long, built in JAX (a ``lax.scan`` over the steps), so the
+covariance is a smooth function of the durations and angles too (the density-form noise keeps
+the information of a dwell nearly independent of its step count: on the grid ``(10, 6, 6)`` the
+sigma are within 3 to 7 percent of the KF grid's on six-position and turntable-3axis).
 
 **The design** (:func:`design_scheme`): from a starting scheme (its axes, frames and number of
 positions kept) and a total time ``budget_s``, every turn at the largest rate
