@@ -1,8 +1,8 @@
 """Held out, over 10 seeds, for a quiet (PSINS-class) IMU and for the paper's: the regularised
 `map` fit is no worse than the KF alone on a second navigation log (the body rolled 90 deg:
 another geometry) and on the error against the true biases; the unregularised least-squares fit
-is measured beside them.  And learning the KF's
-noise through F runs end to end on irregular (Gauss-Markov, Student-t) noise."""
+is measured beside them.  And learning the KF's noise through F, on irregular (Gauss-Markov,
+Student-t) noise, does not save an unregularised fit held out."""
 
 from __future__ import annotations
 
@@ -44,12 +44,18 @@ def test_map_no_worse_than_kf_held_out(imu):
           f"bias error ratio {e['levenberg-marquardt'] / e['kf']:.3f}")
 
 
-def test_noise_learning_runs_and_is_reported():
+def test_noise_learning_does_not_rescue_an_unregularised_fit_held_out():
+    """What the study shows (10 seeds in benchmarks/results/table3_study.json: held-out mean
+    RMSE KF 27.6 m, LM 2764 m, LM learning the log noise 2822 m): on irregular noise the
+    unregularised fit, with or without the learned noise, goes below the KF in sample and far
+    above it held out.  Learning the noise through F is no substitute for a prior."""
     res = noise_learning_study(range(2), scale=QUICK_SCALE, max_steps=6)
     s = res["summary"]
     for v, row in s.items():
         print(v, row)
-        assert np.isfinite(row["mean_holdout_m"])
+    for v in ("levenberg-marquardt", "levenberg-marquardt+noise"):
+        assert s[v]["mean_in_sample_m"] < s["kf"]["mean_in_sample_m"], v
+        assert s[v]["mean_holdout_m"] > 2.0 * s["kf"]["mean_holdout_m"], v
     learned = res["per_seed"]["levenberg-marquardt+noise"]["learned_log_noise"]
     assert all(set(d) == {"arw", "vrw"} for d in learned)
     # the noise did move from the nominal white-noise values

@@ -129,7 +129,7 @@ def calibrated_x(theta, data: LossData, config: LossConfig) -> np.ndarray:
     in direct mode), (6,) in scaled units (deg/h, micro-g); for a theta of a larger model
     (:mod:`kfjax.objective.theta`) the whole theta the navigation uses (15 or 21, the biases
     calibrated, the scale factors and misalignments as given)."""
-    if np.shape(theta)[-1] != N_BIAS:
+    if not hasattr(theta, "x") and np.shape(theta)[-1] != N_BIAS:  # LossParams: the biases
         return np.asarray(_calibrated_theta(theta, data, config))
     bg, ba = _calibrated(theta, data, config)
     return np.concatenate([np.asarray(bg), np.asarray(ba)]) / X_SCALE_SI
