@@ -213,7 +213,16 @@ def test_psins_lasergyro_cli(tmp_path, capsys):
     bi = np.array(j["fit"]["gyro_bias_instability_deg_per_h"])
     print(f"PSINS laser gyro: ARW {arw} deg/sqrt(h), bias instability {bi} deg/h")
     # The log was taken on a vehicle "with some disturbance" (PROVENANCE.md): real motion
-    # dominates the gyro curves over the whole 30 min, so these are upper bounds on the sensor
-    # noise.  Still they must sit between navigation-grade (1e-4 deg/sqrt(h)) and MEMS-grade.
-    assert np.all((arw > 1e-4) & (arw < 1.0))
-    assert np.all(np.isfinite(bi))
+    # dominates the gyro curves over the whole 30 min (a hump near 0.15 s, no flat floor), which
+    # the five noise terms do not describe.  Every term adds to AVAR, so none may alone exceed the
+    # curve: each fitted term stays within the 3-sigma upper confidence limit of every point (the
+    # unbounded fit put ARW 0.082 deg/sqrt(h) on x, above the curve at tau = 147-185 s).
+    from kfjax.core.units import FLICKER_AVAR_COEFF
+    from kfjax.noise.allan import CAP_CI, chi2_interval
+
+    hi = chi2_interval(gyro, np.array(j["edf_gyro"]), CAP_CI)[1]  # deg/h
+    white = (60.0 * arw[:, None]) ** 2 / tau[None, :]  # (deg/h)^2: N in deg/h sqrt(s)
+    floor = FLICKER_AVAR_COEFF * bi[:, None] ** 2 * np.ones_like(tau)[None, :]
+    assert np.all(white <= hi**2 * (1 + 1e-9)) and np.all(floor <= hi**2 * (1 + 1e-9))
+    # the white term bounds the ARW the KF may take from this log: at most the curve at 185 s
+    assert np.all(60.0 * arw / np.sqrt(tau[-1]) <= hi[:, -1])

@@ -379,13 +379,38 @@ def _design(tau_s: np.ndarray) -> np.ndarray:
     )
 
 
+#: The confidence level of the per-term cap of the fit (:func:`term_caps`): 3-sigma, so that on a
+#: curve the model does describe the cap binds on none of its ~40 points by chance (at 1-sigma it
+#: cut a white-noise ARW by 18 %).
+CAP_CI = 0.9973
+#: Without an edf, the slack of the cap over the measured AVAR.
+CAP_SLACK_NO_EDF = 3.0
+
+
+def term_caps(tau_s: np.ndarray, avar: np.ndarray, edf=None) -> np.ndarray:
+    """The largest square coefficient (5,) of each noise term that the curve allows: every term of
+    the model adds to AVAR, so none can alone exceed the measured AVAR anywhere; the bound is the
+    :data:`CAP_CI` upper confidence limit of each point (:func:`chi2_interval`, with ``edf``) or
+    :data:`CAP_SLACK_NO_EDF` times the point."""
+    avar = np.asarray(avar, dtype=np.float64)
+    if edf is None:
+        hi = CAP_SLACK_NO_EDF * avar
+    else:
+        hi = chi2_interval(np.sqrt(avar), np.asarray(edf, dtype=np.float64), CAP_CI)[1] ** 2
+    return np.min(hi[:, None] / _design(tau_s), axis=0)
+
+
 def _nnls_coefficients(tau_s: np.ndarray, avar: np.ndarray, terms=TERMS, edf=None) -> np.ndarray:
-    """[Q, N, B, K, R] >= 0 from a weighted non-negative least-squares fit of AVAR.
+    """[Q, N, B, K, R] >= 0 from a weighted, bounded least-squares fit of AVAR.
 
     Weights 1/AVAR (relative error), times sqrt(edf / 2) when ``edf`` is given (the inverse
-    relative standard error of each AVAR point, capped at :data:`EDF_WEIGHT_CAP`).
+    relative standard error of each AVAR point, capped at :data:`EDF_WEIGHT_CAP`).  Each term is
+    bounded by :func:`term_caps`: on a curve the five terms do not describe (a vibration hump, no
+    flat floor) an unbounded fit trades one region against another and can put a term above the
+    curve itself (the PSINS laser-gyro log: a flicker floor 0.664 B of 3.3 deg/h where the
+    measured deviation falls to 1.1 deg/h); bounded, no term exceeds what the data show.
     """
-    from scipy.optimize import nnls
+    from scipy.optimize import lsq_linear
 
     w = 1.0 / avar
     if edf is not None:
@@ -394,9 +419,10 @@ def _nnls_coefficients(tau_s: np.ndarray, avar: np.ndarray, terms=TERMS, edf=Non
     use = np.array([t in terms for t in TERMS])
     a = a[:, use]
     scale = np.linalg.norm(a, axis=0)
-    sol, _ = nnls(a / scale, avar * w)
+    cap = term_caps(tau_s, avar, edf)[use] * scale
+    sol = lsq_linear(a / scale, avar * w, bounds=(np.zeros(use.sum()), cap), method="bvls").x
     coef2 = np.zeros(len(TERMS))
-    coef2[use] = sol / scale
+    coef2[use] = np.clip(sol, 0.0, cap) / scale
     return np.sqrt(coef2)
 
 
