@@ -32,8 +32,10 @@ rate ramp R            R^2 tau^2 / 2           +1          deg/h/h / micro-g/s
 Two readings of the curve, both always computed:
 
 * ``"fit"`` (**the reported one**, ``method="nnls"``): a least-squares fit of the sum of the five
-  AVAR terms above, with non-negative coefficients (``scipy.optimize.nnls``), each point weighted
-  by 1/AVAR (a fit of relative error, so every tau counts alike on the log-log plot).  It accounts
+  AVAR terms above, with non-negative coefficients each bounded so that its term alone stays
+  within the 3-sigma upper confidence limit of every point (:func:`term_caps`; bounded least
+  squares, ``scipy.optimize.lsq_linear``), each point weighted by 1/AVAR (a fit of relative
+  error, so every tau counts alike on the log-log plot).  It accounts
   for the overlap of neighbouring terms, which biases the slope readings whenever the regions are
   not decades apart (e.g. the floor minimum also holds ARW and RRW: min sigma^2 = (0.664 B)^2 +
   2 N K / sqrt(3) for white noise plus RRW).
