@@ -273,3 +273,25 @@ def test_cli_multi_position(tmp_path, capsys):
         cli.main(["simulate", "--help"])
     text = capsys.readouterr().out
     assert "multi-position" in text and all(n in text for n in sim.SCHEMES)
+
+
+def test_a_scheme_that_turns_most_of_its_time_loads(tmp_path):
+    """A turntable scheme with 2 s dwells and 9 s turns rotates 80 % of the time (median rate
+    about 9 deg/s): the gyro unit check reads its static fifth, so the log loads (it was refused
+    as 'in deg/h?'), while the same samples labelled in deg/h (x 3600 too large) are refused."""
+    from kfjax.io.load import load_log
+    from kfjax.io.validate import validate_log
+
+    sch = sim.scheme("turntable-3axis").with_times(dwell_s=2.0, initial_dwell_s=2.0)
+    log = sim.simulate_scheme(sch, seed=0, rate_hz=10.0, errors=ImuErrorModel())
+    rates = np.linalg.norm(log.rates()[0], axis=1)
+    assert np.median(rates) > 0.1  # the old rule's bound (rad/s)
+    validate_log(log)
+    out = tmp_path / "t.mcap"
+    from kfjax.io.mcap import write_log
+
+    write_log(out, log)
+    assert load_log(out).n_samples == log.n_samples
+    bad = dataclasses.replace(log, gyro=log.gyro * 3600.0)
+    with pytest.raises(Exception, match="implausible"):
+        validate_log(bad)
