@@ -167,6 +167,24 @@ def _scaled_som(pairs, state_sigma, time_unit_s, meas_sigma) -> np.ndarray:
 IN_ROW_SPACE_TOL = 1e-2
 
 
+def _degree_per_state(B, s, Vt) -> np.ndarray:
+    """The SVD degree of observability of each state (n,): 0 for a state outside the observable
+    row space ``B`` (r, n; orthonormal rows, within :data:`IN_ROW_SPACE_TOL`), else
+    ``(1 / s_0) / sqrt(sum_i Vt[i, k]^2 / s_i^2)`` over the ``r`` nonzero singular values
+    ``s`` of the observability matrix (rows ``Vt``)."""
+    r, n = B.shape[0], Vt.shape[1]
+    deg = np.zeros(n)
+    for k in range(n):
+        e = np.zeros(n)
+        e[k] = 1.0
+        outside = np.linalg.norm(e - B.T @ (B @ e)) if r else 1.0
+        if outside > IN_ROW_SPACE_TOL:
+            continue
+        w = np.sum(Vt[:r, k] ** 2 / s[:r] ** 2)
+        deg[k] = (1.0 / s[0]) / np.sqrt(w) if w > 0 else 0.0
+    return deg
+
+
 def degree_of_observability(pairs, state_sigma, time_unit_s: float = 1.0,
                             meas_sigma=None) -> tuple[np.ndarray, np.ndarray]:
     """``(degree (12,), singular values)`` of the scaled stripped observability matrix (module
@@ -179,17 +197,7 @@ def degree_of_observability(pairs, state_sigma, time_unit_s: float = 1.0,
     # the row space from the well-conditioned Krylov basis (scaled the same way)
     S = np.diag(state_sigma)
     B = _krylov_basis([(np.linalg.solve(S, F @ S), H @ S) for F, H in pairs])
-    r = B.shape[0]
-    deg = np.zeros(N)
-    for k in range(N):
-        e = np.zeros(N)
-        e[k] = 1.0
-        outside = np.linalg.norm(e - B.T @ (B @ e)) if r else 1.0
-        if outside > IN_ROW_SPACE_TOL:
-            continue
-        w = np.sum(Vt[:r, k] ** 2 / s[:r] ** 2)
-        deg[k] = (1.0 / s[0]) / np.sqrt(w) if w > 0 else 0.0
-    return deg, s
+    return _degree_per_state(B, s, Vt), s
 
 
 @dataclasses.dataclass(frozen=True)
@@ -508,16 +516,7 @@ def analyse_sequence(attitudes, lat_rad: float, height_m: float = 0.0, model: st
             M = M @ F
     Q = np.vstack(blocks)
     _, s, Vt = np.linalg.svd(Q, full_matrices=False)
-    r = B.shape[0]
-    deg = np.zeros(n)
-    for k in range(n):
-        e = np.zeros(n)
-        e[k] = 1.0
-        outside = np.linalg.norm(e - B.T @ (B @ e)) if r else 1.0
-        if outside > IN_ROW_SPACE_TOL:
-            continue
-        w = np.sum(Vt[:r, k] ** 2 / s[:r] ** 2)
-        deg[k] = (1.0 / s[0]) / np.sqrt(w) if w > 0 else 0.0
+    deg = _degree_per_state(B, s, Vt)
     degree = {nm: float(v) for nm, v in zip(names, deg, strict=True)}
     return ObservabilityResult(
         rank=int(rank), rank_per_position=per_pos, degree_of_observability=degree,

@@ -592,10 +592,10 @@ def calibrate_systematic(logs, model: str = "accel", init: str | None = None,
     from kfjax.filter.consistency import assess
     from kfjax.filter.kf_noise import choose_kalman_noise
     from kfjax.filter.two_position import (
-        NOISE_SOURCE_TEXT,
         BiasEstimate,
         _as_list,
         _positions_from_data,
+        noise_note,
         resolution,
     )
 
@@ -628,11 +628,7 @@ def calibrate_systematic(logs, model: str = "accel", init: str | None = None,
         sig6 = np.concatenate([sig[6:9] / DEG_PER_H, sig[9:12] / UG])
         prior6 = np.concatenate([np.asarray(noise.gyro_bias0_sigma_rad_per_s) / DEG_PER_H,
                                  np.asarray(noise.accel_bias0_sigma_m_per_s2) / UG])
-        note = ""
-        if "arw_deg_per_sqrt_h" in noise_info:
-            note = (f"ARW {noise_info['arw_deg_per_sqrt_h']:.3g} deg/sqrt(h), VRW "
-                    f"{noise_info['vrw_ug_per_sqrt_hz']:.3g} micro-g/sqrt(Hz) "
-                    f"({NOISE_SOURCE_TEXT.get(noise_info.get('source'), 'given')})")
+        note = noise_note(noise_info)
         cons = assess(res.nis_sum, res.n_updates, est6, np.zeros(6), prior6, noise_note=note,
                       where=f"{logs[0].source}: systematic calibration KF",
                       noise_source=noise_info.get("source"))

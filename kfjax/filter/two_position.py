@@ -336,6 +336,16 @@ NOISE_SOURCE_TEXT = {"data": "from the data", "allan-fit": "from the Allan fit",
                      "given": "given", "default": "the defaults"}
 
 
+def noise_note(noise_info: dict) -> str:
+    """The consistency message's account of the KF noise: ARW, VRW and where they came from
+    (:data:`NOISE_SOURCE_TEXT`); empty when ``noise_info`` holds no ARW."""
+    if "arw_deg_per_sqrt_h" not in noise_info:
+        return ""
+    return (f"ARW {noise_info['arw_deg_per_sqrt_h']:.3g} deg/sqrt(h), VRW "
+            f"{noise_info['vrw_ug_per_sqrt_hz']:.3g} micro-g/sqrt(Hz) "
+            f"({NOISE_SOURCE_TEXT.get(noise_info.get('source'), 'given')})")
+
+
 def _structurally_unobservable(logs, rotations, measurements) -> list[str]:
     """The bias components the structural analysis of the positions
     (:func:`kfjax.filter.observability.analyse_logs`) finds unobservable; [] where the positions
@@ -439,11 +449,7 @@ def calibrate_kf(
                                      np.broadcast_to(accel_bias0_ug, 3)]).astype(np.float64)
         prior_sig = np.concatenate([np.asarray(noise.gyro_bias0_sigma_rad_per_s) / DEG_PER_H,
                                     np.asarray(noise.accel_bias0_sigma_m_per_s2) / UG])
-        note = ""
-        if "arw_deg_per_sqrt_h" in noise_info:
-            note = (f"ARW {noise_info['arw_deg_per_sqrt_h']:.3g} deg/sqrt(h), VRW "
-                    f"{noise_info['vrw_ug_per_sqrt_hz']:.3g} micro-g/sqrt(Hz) "
-                    f"({NOISE_SOURCE_TEXT.get(noise_info.get('source'), 'given')})")
+        note = noise_note(noise_info)
         cons = assess(res.nis_sum, res.n_updates, est, prior_mean, prior_sig, noise_note=note,
                       where=f"{logs[0].source}: calibration KF",
                       noise_source=noise_info.get("source"),
