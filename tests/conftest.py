@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import gzip
 import os
+import shutil
+import tempfile
 from pathlib import Path
 
 import jax
@@ -20,6 +22,23 @@ os.environ.setdefault("KFJAX_QUICK", "1")
 # The suite does not write compiled programs into the user's cache folder (the CLI would:
 # kfjax.core.compile_cache; tests/test_compile_cache.py tests it in a temporary folder).
 os.environ.setdefault("KFJAX_COMPILE_CACHE", "0")
+# One temporary compile cache for the whole session instead: the suite compiles the same programs
+# (F, its gradient, each optimiser's loop on the quick-scale logs) in several tests, in the CLI's
+# subprocesses and in the notebooks' kernels, and JAX's persistent cache lets the later ones load
+# what the first one compiled (a cached program is the one XLA would compile: same results).  The
+# first process makes the folder (the xdist workers and every subprocess inherit it) and removes
+# it at the end of the session.
+_SESSION_CACHE_ENV = "KFJAX_TEST_SESSION_JAX_CACHE"
+_OWN_CACHE = _SESSION_CACHE_ENV not in os.environ
+if _OWN_CACHE:
+    os.environ[_SESSION_CACHE_ENV] = tempfile.mkdtemp(prefix="kfjax-tests-jax-cache-")
+os.environ["JAX_COMPILATION_CACHE_DIR"] = os.environ[_SESSION_CACHE_ENV]
+jax.config.update("jax_compilation_cache_dir", os.environ[_SESSION_CACHE_ENV])
+
+
+def pytest_unconfigure(config):
+    if _OWN_CACHE and not hasattr(config, "workerinput"):
+        shutil.rmtree(os.environ[_SESSION_CACHE_ENV], ignore_errors=True)
 
 
 def _gunzip_shipped(tmp_path_factory, relative: str) -> Path:

@@ -1,5 +1,6 @@
 """kfjax.enable_compile_cache: compiled programs written to a folder and loaded by a later
-process (in subprocesses with their own environment: the suite itself runs with the cache off)."""
+process (in subprocesses with their own environment: the suite itself runs with a temporary session
+cache of its own, tests/conftest.py)."""
 
 import json
 import os
@@ -32,6 +33,7 @@ print(json.dumps(out))
 def _run(folder):
     env = dict(os.environ, JAX_PLATFORMS="cpu")
     env.pop("KFJAX_COMPILE_CACHE", None)
+    env.pop("JAX_COMPILATION_CACHE_DIR", None)  # the suite's own session cache (conftest.py)
     r = subprocess.run([sys.executable, "-c", SCRIPT, str(folder)], capture_output=True,
                        text=True, env=env, timeout=300)
     assert r.returncode == 0, r.stderr[-2000:]

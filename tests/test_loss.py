@@ -141,6 +141,78 @@ def test_paper_noise_scale():
     assert 0.5 < floor / Ft < 2.0
 
 
+def _static_ins_position_variance(T_s, rate_hz, arw_deg_per_sqrt_h, vrw_ug_per_sqrt_hz, lat_rad,
+                                  height_m):
+    """E|dr_h(t)|^2 (m^2) at each navigation step of a static pure-inertial navigation started
+    from the true state with exact bias compensation, from white gyro and accelerometer noise
+    alone: the psi-angle error model (Benson 1975; Titterton & Weston, Strapdown Inertial
+    Navigation Technology, 2nd ed., sec. 12.3), local level ENU, vertical channel held, states
+    (dr_E, dr_N, dv_E, dv_N, psi_E, psi_N, psi_U):
+
+        dr' = dv
+        dv' = -psi x f^n - 2 Omega_ie^n x dv - (g / R) dr,    f^n = (0, 0, g)
+        psi' = -Omega_ie^n x psi - (gyro noise),     dv' += accelerometer noise
+
+    with the Schuler term from the gravity error of the position error.  Discretised exactly
+    (Van Loan) at the navigation step and propagated as a covariance, independently of kfjax's
+    mechanisation and of its filter's error model."""
+    from scipy.linalg import expm
+
+    w_ie, a, e2 = 7.292115e-5, 6378137.0, 6.69437999014e-3
+    s2 = np.sin(lat_rad) ** 2
+    r_m = a * (1 - e2) / (1 - e2 * s2) ** 1.5 + height_m
+    r_n = a / np.sqrt(1 - e2 * s2) + height_m
+    g = 9.7803253359 * (1 + 0.00193185265241 * s2) / np.sqrt(1 - e2 * s2) - 3.086e-6 * height_m
+    wn, wu = w_ie * np.cos(lat_rad), w_ie * np.sin(lat_rad)
+    A = np.zeros((7, 7))
+    A[0, 2] = A[1, 3] = 1.0
+    A[2, 5], A[3, 4] = -g, g
+    A[2, 3], A[3, 2] = 2 * wu, -2 * wu
+    A[2, 0], A[3, 1] = -g / r_n, -g / r_m
+    A[4:, 4:] = -np.array([[0.0, -wu, wn], [wu, 0.0, 0.0], [-wn, 0.0, 0.0]])
+    Qc = np.zeros((7, 7))
+    Qc[2, 2] = Qc[3, 3] = (vrw_ug_per_sqrt_hz * 1e-6 * 9.80665) ** 2  # (m/s^2)^2 / Hz
+    Qc[4, 4] = Qc[5, 5] = Qc[6, 6] = np.radians(arw_deg_per_sqrt_h / 60.0) ** 2  # rad^2 / s
+    dt = 1.0 / rate_hz
+    M = np.zeros((14, 14))
+    M[:7, :7], M[:7, 7:], M[7:, 7:] = -A * dt, Qc * dt, A.T * dt
+    E = expm(M)
+    Phi = E[7:, 7:].T
+    Qd = Phi @ E[:7, 7:]
+    P, out = np.zeros((7, 7)), []
+    for _ in range(int(round(T_s * rate_hz))):
+        P = Phi @ P @ Phi.T + Qd
+        out.append(P[0, 0] + P[1, 1])
+    return np.asarray(out)
+
+
+@pytest.mark.parametrize("noise", ["gyro", "accelerometer"])
+def test_direct_F_at_the_truth_matches_the_error_propagation(noise):
+    """F(true) against its expected value: with the biases compensated exactly and the attitude
+    true, the direct F of an hour's static navigation is the navigation's noise floor, and over
+    seeds the mean of F^2 equals the psi-angle model's mean E|dr_h(t)|^2 (within 3 standard
+    errors of the Monte-Carlo mean).  Gyro noise (ARW 0.002 deg/sqrt(h)): the tilt random walk
+    through g and the Schuler loop (without the Schuler term the model gives 5.2x the F^2);
+    accelerometer noise (VRW 100 micro-g/sqrt(Hz), ARW 1e-5): the velocity random walk."""
+    arw, vrw = (2e-3, 5.0) if noise == "gyro" else (1e-5, 100.0)
+    err = ImuErrorModel(arw_deg_per_sqrt_h=arw, vrw_ug_per_sqrt_hz=vrw)
+    T, rate, seeds = 3600.0, 4.0, 32
+    ds = []
+    for seed in range(seeds):
+        cal, nav = simulate_paper(seed, errors=err, rate_hz=rate, static1_s=10.0,
+                                  rotation_s=18.0, static2_s=10.0, navigation_duration_s=T)
+        data, cfg = build_loss_data(cal, nav, init="truth", direct=True)
+        ds.append(data)
+    stacked = jax.tree_util.tree_map(lambda *a: jnp.stack(a), *ds)
+    F = np.asarray(jax.jit(jax.vmap(lambda d: loss(jnp.zeros(6), d, cfg)))(stacked))
+    expected = float(np.mean(_static_ins_position_variance(
+        T, rate, arw, vrw, float(nav.latitude_rad), float(nav.height_m))))
+    mean, se = float(np.mean(F**2)), float(np.std(F**2, ddof=1) / np.sqrt(seeds))
+    print(f"{noise} noise: mean F^2 = {mean:.1f} +- {se:.1f} m^2 over {seeds} seeds, "
+          f"expected {expected:.1f} m^2 (ratio {mean / expected:.3f})")
+    assert abs(mean - expected) < 3 * se
+
+
 def test_bad_input(noise_free):
     cal, nav, data, cfg, _, _ = noise_free
     with pytest.raises(DataError, match="too short to align"):

@@ -45,6 +45,23 @@ def test_a_rotation_the_gravity_contradicts_is_refused(tmp_path, capsys):
     assert len(err) == 1 and "z,180 does not match the data" in err[0]
 
 
+def test_rotations_are_written_as_pairs_or_strings_and_mistakes_are_named():
+    """The library's ``rotations``: ``[("y", 180.0)]`` and the command line's ``["y,180"]`` give
+    the same calibration; a string in place of the list, a pair too long, a bad axis or angle
+    raise a ConfigError that says how to write it (not a TypeError from inside)."""
+    logs, _ = _pair(0, rolls=(0.0, 180.0), duration_s=60.0)
+    a = calibrate_analytic(logs, rotations=[("y", 180.0)])
+    b = calibrate_analytic(logs, rotations=["y,180"])
+    c = calibrate_analytic(logs, rotations=[(np.array([0.0, 1.0, 0.0]), "180")])
+    np.testing.assert_array_equal(a.x_scaled, b.x_scaled)
+    np.testing.assert_allclose(a.x_scaled, c.x_scaled, rtol=0, atol=1e-12)
+    for bad, msg in (("y,180", "must be a list"), ([("y", 180.0, 1.0)], "per gap"),
+                     (["y;180"], "AXIS,ANGLE_DEG"), ([("w", 180.0)], "rotation axis"),
+                     ([("y", "half")], "must be a number"), ([("y", float("nan"))], "finite")):
+        with pytest.raises(ConfigError, match=msg):
+            calibrate_analytic(logs, rotations=bad)
+
+
 def test_earth_rate_resolves_the_vertical_gyro_of_x_up_x_down():
     """Separate x-up / x-down logs: the velocity-only KF leaves the x gyro (vertical in both) at
     its prior; with the Earth-rate measurement it is resolved, within 2 sigma of the analytic

@@ -93,11 +93,51 @@ def _mean_specific_force(log) -> np.ndarray:
     return np.asarray(log.rates()[1], np.float64).mean(axis=0)
 
 
-def check_rotation_count(logs, rotations) -> None:
-    """Raise :class:`ConfigError` unless ``rotations`` (None, or one per gap between separate logs)
-    fits ``logs``; the message says what to give instead."""
+#: How ``rotations`` is written (for the messages).
+ROTATIONS_FORMAT = ("one (axis, angle_deg) per gap between consecutive logs: the body turned by "
+                    "angle_deg about its own axis ('x', '-y', ... or a 3-vector), e.g. "
+                    "[('y', 180.0)] or ['y,180']")
+
+
+def normalise_rotations(rotations) -> list[tuple] | None:
+    """``rotations`` as a list of ``(axis, angle_deg)``: each entry a pair ``(axis, angle_deg)``
+    (``axis`` "x", "-y", ... or a 3-vector; ``angle_deg`` in degrees) or the command line's string
+    ``"AXIS,ANGLE_DEG"`` (``"y,180"``).  None stays None.  Anything else raises
+    :class:`ConfigError` saying how to write it (:data:`ROTATIONS_FORMAT`)."""
+    if rotations is None:
+        return None
+    if isinstance(rotations, (str, bytes)) or not hasattr(rotations, "__len__"):
+        raise ConfigError(f"rotations must be a list, {ROTATIONS_FORMAT}; got {rotations!r}")
+    out = []
+    for r in rotations:
+        if isinstance(r, str):
+            parts = [p.strip() for p in r.split(",")]
+            if len(parts) != 2:
+                raise ConfigError(f"rotation {r!r}: expected 'AXIS,ANGLE_DEG' (e.g. 'y,180')")
+            axis, angle = parts
+        else:
+            try:
+                axis, angle = r
+            except (TypeError, ValueError):
+                raise ConfigError(f"rotation {r!r}: expected {ROTATIONS_FORMAT}") from None
+        try:
+            angle = float(angle)
+        except (TypeError, ValueError):
+            raise ConfigError(f"rotation {r!r}: the angle must be a number (deg)") from None
+        if not np.isfinite(angle):
+            raise ConfigError(f"rotation {r!r}: the angle must be finite")
+        _relative_rotation(axis, angle)  # checks the axis
+        out.append((axis, angle))
+    return out
+
+
+def check_rotation_count(logs, rotations) -> list[tuple] | None:
+    """``rotations`` normalised (:func:`normalise_rotations`); raise :class:`ConfigError` unless
+    they (None, or one per gap between separate logs) fit ``logs``; the message says what to give
+    instead."""
+    rotations = normalise_rotations(rotations)
     if rotations is None or len(rotations) == len(logs) - 1:
-        return
+        return rotations
     if len(logs) == 1:
         raise ConfigError(
             f"{logs[0].source}: --rotation is the turn between separate static logs; this is one "
@@ -195,7 +235,7 @@ def cal_data_from_logs(
     d = int(kf_decimation)
     base = logs[0]
     check_same_rate(logs)
-    check_rotation_count(logs, rotations)
+    rotations = check_rotation_count(logs, rotations)
     dth_all, dv_all, hold_all, jump_all, jvar_all = [], [], [], [], []
     for j, lg in enumerate(logs):
         n_kf = lg.n_samples // d

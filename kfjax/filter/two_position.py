@@ -4,8 +4,10 @@ baseline) and the Kalman-filter method (:mod:`kfjax.filter.kalman`), for both ki
 **Kinds of data.**  (1) one continuous log: static position 1, a rotation (the INS tracks it through
 the gyros), static position 2, with segment metadata; (2) two or more separate static logs whose
 nominal relative rotation comes from their static-segment attitudes or is given as
-``rotations=[(axis, angle_deg), ...]`` (the body turned by ``angle_deg`` about its own axis; "x axis
-up, then x axis down" is ``("y", 180)``).
+``rotations=[(axis, angle_deg), ...]``, one per gap between consecutive logs (the body turned by
+``angle_deg`` about its own ``axis``: "x", "-y", ... or a 3-vector; "x axis up, then x axis down"
+is ``("y", 180)``, or the command line's string ``"y,180"``; see
+:func:`kfjax.filter.cal_data.normalise_rotations`).
 
 **Analytic method.**  In each static position k the mean outputs are
 ``m_k = R_k^T u_1 + b`` with ``u_1`` the reference vector in the body axes of position 1
@@ -208,7 +210,7 @@ def static_positions(logs, rotations=None):
             out.append((lg, s, R.copy()))
             prev = s
         return out
-    check_rotation_count(logs, rotations)
+    rotations = check_rotation_count(logs, rotations)
     R = np.eye(3)
     prev_C = None
     f_first = None

@@ -18,7 +18,10 @@ A solver is a final :class:`equinox.Module` with three pure methods (optimistix'
   iterations (moves from y0) for every solver: ``--max-steps 10`` gives 10 iterations.
 
 :func:`run_solver` runs ``chunk`` iterations at a time inside one jitted ``lax.scan`` (no Python
-between iterations; steps after termination are skipped with ``lax.cond``), keeps the loss and
+between iterations; steps after termination are skipped with ``lax.cond``).  The chunk is always
+``chunk`` long and ``max_steps`` is a traced value, so one compiled program serves every
+``max_steps`` (a rerun with another ``--max-steps`` compiles nothing new; a run shorter than a
+chunk skips the rest of it, at about a microsecond a skipped step).  It keeps the loss and
 iterate history on the host, stops on the solver's criterion, on ``max_steps`` or on a non-finite
 loss (returning the best finite iterate), and shows a progress bar in a terminal.
 """
@@ -213,7 +216,7 @@ def run_solver(solver: AbstractSolver, problem: Problem, y0, *, method: str,
     target = -np.inf if target_m is None else float(target_m)
     y0 = jnp.asarray(y0, jnp.float64)
     state = eqx.filter_jit(solver.init)(problem, y0)
-    n = min(solver.chunk, step_limit)
+    n = int(solver.chunk)  # not min(chunk, step_limit): the scan length is a static shape
     k = jnp.array(0, jnp.int64)
     ys_all, fs_all = [], []
     bar = _progress(step_limit, method, progress)
