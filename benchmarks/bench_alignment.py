@@ -8,7 +8,8 @@ the true biases and aligned over its static lead-in by the one alignment that ``
 the studies share (:func:`kfjax.filter.align.window_attitude` through ``navigate_log``'s window
 rule).  The fine alignment holds the biases at the posterior 1-sigma of that seed's calibration
 KF (the quick-scale two-position calibration of :mod:`kfjax.studies.study`), as F does, not at the
-wide default prior (0.1 deg/h, 1000 micro-g).  Reported per case: the rms over seeds of the
+wide default prior (0.1 deg/h, 1000 micro-g), and takes that calibration's white noise (as F and
+`kfjax navigate --biases RESULT.json` do), not the navigation-grade defaults.  Reported per case: the rms over seeds of the
 heading error (deg) after coarse alignment, after the fine alignment of F, ``navigate`` and the
 studies (``fine``: :data:`kfjax.filter.align.FINE_MEASUREMENTS`, zero-velocity updates) and
 after the fine alignment with the Earth-rate measurement too (``fine+earth-rate``), and whether
@@ -63,6 +64,7 @@ def run(seeds) -> dict:
     import numpy as np
 
     from kfjax.core.units import DEG_PER_H, UG
+    from kfjax.filter.align import white_noise_human
     from kfjax.filter.navigation import BiasCompensation
     from kfjax.objective.loss import calibrated_biases
     from kfjax.sim import simulate_field, simulate_static
@@ -78,7 +80,8 @@ def run(seeds) -> dict:
         x = np.asarray(sd.x_true)
         errors = IMUS["paper"](seed)
         comp = BiasCompensation(tuple(map(float, x[:3])), tuple(map(float, x[3:])),
-                                sigma=tuple(map(float, sig_h)))
+                                sigma=tuple(map(float, sig_h)),
+                                white_noise=white_noise_human(sd.data.noise))
         for case in CASES:
             if case == "static":
                 log = simulate_static(errors=errors, seed=seed + 300_007, duration_s=300.0,
@@ -124,7 +127,8 @@ def main(argv=None) -> int:
         "machine": machine_info(),
         "config": {"seeds": args.seeds, "imu": "paper", "rate_hz": 20.0, "window_s": 300.0,
                    "kf_rate_hz": 10.0, "biases": "true, held at the seed's calibration "
-                                                  "posterior sigma"},
+                                                  "posterior sigma",
+                   "fine_alignment_white_noise": "the seed's calibration's"},
         **res,
         "fine_no_worse_everywhere": all(c["fine_no_worse"] for c in res["cases"].values()),
         "run_s": time.perf_counter() - t0,

@@ -90,3 +90,42 @@ def test_fine_heading_no_worse_than_coarse_with_the_true_biases():
     rms_c, rms_f = np.sqrt(np.mean(np.square(err_c))), np.sqrt(np.mean(np.square(err_f)))
     print(f"heading error rms: coarse {rms_c:.4f} deg, fine {rms_f:.4f} deg")
     assert rms_f <= rms_c
+
+
+def test_a_calibration_result_aligns_navigate_as_F_does(logs, tmp_path):
+    """Through the calibration pass (not direct) F's fine alignment holds the biases at the
+    calibration's posterior and takes its white noise; `kfjax navigate --biases RESULT.json
+    --apply-all` reads both from the result file (``noise``, the sigma keys) and starts from the
+    same attitude (1e-12) with the same RMSE (1e-6).  Without the noise the alignment differs."""
+    from kfjax.filter.align import white_noise_human
+    from kfjax.objective.loss import calibrated_biases
+
+    cal, nav = logs
+    window = 120.0
+    p_cal, p_nav, p_res = tmp_path / "cal.mcap", tmp_path / "nav.mcap", tmp_path / "r.json"
+    save_log(p_cal, cal)
+    save_log(p_nav, nav)
+    assert main(["calibrate", str(p_cal), "--method", "kf", "--init", "coarse",
+                 "--json", str(p_res)]) == 0
+    comp = BiasCompensation.from_json_file(p_res, apply_all=True)
+    res = json.loads(p_res.read_text())
+    assert comp.white_noise == (res["noise"]["arw_deg_per_sqrt_h"],
+                                res["noise"]["vrw_ug_per_sqrt_hz"])
+    data, cfg = build_loss_data(cal, nav, init="fine", kf_rate_hz=10.0, nav_rate_hz=None,
+                                align_window_s=window, cal_init="coarse")
+    np.testing.assert_allclose(white_noise_human(data.noise), comp.white_noise, rtol=1e-12)
+    bg, ba, sig = calibrated_biases(jnp.zeros(6), data, cfg, with_sigma=True)
+    # the result file holds the same calibration as F's pass from x = 0
+    np.testing.assert_allclose(np.concatenate([bg, ba]) / X_SCALE_SI,
+                               comp.gyro_bias_deg_per_h + comp.accel_bias_ug, rtol=1e-9)
+    C_F = np.asarray(_nav_attitude(bg, ba, data, cfg, sig))
+    C_nav, _ = _window_alignment(nav, "fine", comp, window, 10.0)
+    np.testing.assert_allclose(np.asarray(C_nav), C_F, rtol=0, atol=1e-12)
+    no_noise = BiasCompensation(comp.gyro_bias_deg_per_h, comp.accel_bias_ug, sigma=comp.sigma)
+    C_default, _ = _window_alignment(nav, "fine", no_noise, window, 10.0)
+    assert np.max(np.abs(np.asarray(C_default) - C_F)) > 1e-9
+    F0 = float(loss_jit(jnp.zeros(6), data, cfg))
+    out = tmp_path / "n.json"
+    assert main(["navigate", str(p_nav), "--biases", str(p_res), "--apply-all", "--init", "fine",
+                 "--align-s", str(window), "--json", str(out)]) == 0
+    assert json.loads(out.read_text())["horizontal_rmse_m"] == pytest.approx(F0, rel=1e-6)

@@ -17,16 +17,18 @@ from the bias priors (an accelerometer bias ``nab`` tilts the level by ``nab / g
 **Fine alignment**: :func:`kfjax.filter.kalman.kalman_filter` over the window, started at the coarse
 attitude, with ``estimate_biases=False``: the bias states are held (not updated) but keep their prior
 covariance (a Schmidt consider filter), so the reported sigma includes the bias limit.  It updates on
-zero velocity alone (:data:`FINE_MEASUREMENTS`), with the navigation-grade default noise
-(:func:`navigation_align_noise`).  Measured (``benchmarks/bench_alignment.py``, the paper's IMU
-with its true biases, 5 seeds): the rms heading error is 12-37 % above coarse on three of four
-static lead-ins (10 % below on field-long);
-with the noise taken from the data instead (the paper IMU's 0.002 deg/sqrt(h) against the default
-1e-4) it equals coarse (static: 0.0364 against 0.0363 deg), but the shipped PSINS laser-gyro log,
-whose base sways, then navigates to 13 km RMSE in 30 min instead of 0.7 km.  Adding the Earth-rate
-measurement (``"velocity+earth-rate"``, its noise from the data's scatter) changes the simulated
-cases by < 1 % and takes the PSINS log to 0.43 km, but a gyro whose bias is far beyond the held
-prior (MEMS) would read it as attitude error; it is not the default.
+zero velocity alone (:data:`FINE_MEASUREMENTS`), with the white noise of the calibration whose
+estimate compensates the data (:func:`navigation_align_noise`; the navigation-grade defaults
+without one).  Measured (``benchmarks/bench_alignment.py``, the paper's IMU with its true biases
+held at the calibration's posterior, 5 seeds, rms heading error against coarse): with the
+defaults' noise (ARW 1e-4 deg/sqrt(h) against the IMU's 0.002) 12-37 % above coarse on three of
+four static lead-ins; with the calibration's noise no worse than coarse on all four by a paired
+test over the seeds (field-straight 0.0337 against 0.0297 deg, field-turns 0.0266 / 0.0185,
+field-long 0.0218 / 0.0200, static 0.0364 / 0.0363).  Adding the Earth-rate measurement
+(``"velocity+earth-rate"``, its noise from the data's scatter) brings all four to coarse or
+below (0.0296, 0.0183, 0.0200, 0.0360) and takes the shipped PSINS laser-gyro log's navigation
+from 1.21 to 0.85 km maximum error, but a gyro whose bias is far beyond the held prior (MEMS)
+would read it as attitude error (the level too, not only the heading); it is not the default.
 """
 
 from __future__ import annotations
@@ -41,7 +43,7 @@ import numpy as np
 from kfjax.core import earth as earth
 from kfjax.core.errors import DataError
 from kfjax.core.rotation import dcm_from_euler, dcm_from_euler_np, dcm_from_rotvec, euler_from_dcm
-from kfjax.core.units import DEG
+from kfjax.core.units import DEG, DEG_PER_SQRT_H, UG_PER_SQRT_HZ
 from kfjax.filter.cal_data import kf_decimation_for
 from kfjax.filter.kalman import (
     CalData,
@@ -278,13 +280,44 @@ def alignment_samples(log, window_s: float, kf_decimation: int) -> int:
     return int(round(window * log.rate_hz)) // d * d
 
 
-def navigation_align_noise(nav_log, kf_rate_hz=None) -> KalmanNoise:
-    """The noise of a navigation's fine alignment, the same for `kfjax navigate` and F: the
-    filter's defaults (:meth:`KalmanNoise.from_human`, a navigation-grade IMU).  Not the noise
-    from the log's data: on a real log vehicle sway and dither read as white noise (the PSINS
-    laser-gyro log: 0.5 deg/sqrt(h) from the data, a fine alignment that navigates to 39 km in
-    25 min against 2.6 km with the defaults)."""
-    return KalmanNoise.from_human()
+def navigation_align_noise(nav_log, kf_rate_hz=None, white_noise=None) -> KalmanNoise:
+    """The noise of a navigation's fine alignment, the same for `kfjax navigate` and F.
+
+    ``white_noise``: the white noise of the calibration whose estimate compensates the log (the
+    same IMU), a :class:`KalmanNoise` (its ``arw`` and ``vrw`` are taken) or ``(ARW
+    deg/sqrt(h), VRW micro-g/sqrt(Hz))`` (:attr:`kfjax.filter.navigation.BiasCompensation.
+    white_noise`, from the result file); the rest are the filter's defaults
+    (:meth:`KalmanNoise.from_human`).  F's fine alignment takes its calibration pass's noise,
+    `kfjax navigate --biases RESULT.json` the result's.  A filter told less noise than the IMU
+    has fits a line to the tilt's random walk instead of taking its end points and aligns worse
+    than the coarse gyrocompass (the paper's IMU, ARW 0.002 deg/sqrt(h), with the defaults' 1e-4:
+    rms heading error 0.040 deg against coarse 0.030 over 5 field drives; with its own noise
+    0.034, ``benchmarks/bench_alignment.py``).
+
+    Without a calibration (None): the defaults, a navigation-grade IMU.  Not the noise from the
+    navigation log's own data: on a real log vehicle sway and dither read as white noise (the
+    PSINS laser-gyro log: 0.5 deg/sqrt(h) from the data, a fine alignment that navigates to 39
+    km in 25 min against 2.6 km with the defaults)."""
+    base = KalmanNoise.from_human()
+    if white_noise is None:
+        return base
+    if isinstance(white_noise, KalmanNoise):
+        arw, vrw = white_noise.arw, white_noise.vrw
+    else:
+        arw_h, vrw_h = white_noise
+        given = KalmanNoise.from_human(arw_deg_per_sqrt_h=arw_h, vrw_ug_per_sqrt_hz=vrw_h)
+        arw, vrw = given.arw, given.vrw
+    return eqx.tree_at(lambda k: (k.arw, k.vrw), base, (arw, vrw))
+
+
+def white_noise_human(noise: KalmanNoise) -> tuple[float, float]:
+    """``(ARW deg/sqrt(h), VRW micro-g/sqrt(Hz))`` of a :class:`KalmanNoise` (the RMS over the axes
+    where it has one value per axis), as :attr:`kfjax.filter.navigation.BiasCompensation.white_noise`
+    holds it."""
+    def rms(v):
+        return float(np.sqrt(np.mean(np.square(np.asarray(v, np.float64)))))
+
+    return rms(noise.arw) / DEG_PER_SQRT_H, rms(noise.vrw) / UG_PER_SQRT_HZ
 
 
 def window_attitude(init: str, dtheta_rad, dv_m_per_s, dt_s, lat_rad, lon_rad, height_m,

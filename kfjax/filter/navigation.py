@@ -68,6 +68,11 @@ class BiasCompensation:
     #: their 1-sigma from the result file (ppm, arcsec; None where unknown or withheld), keyed as
     #: in the file (``gyro_scale_sigma_ppm`` ...); empty when the file has none
     sensor_error_sigma: dict = dataclasses.field(default_factory=dict, hash=False)
+    #: the white noise of the calibration that produced the compensation, ``(ARW deg/sqrt(h),
+    #: VRW micro-g/sqrt(Hz))`` (the result file's ``noise.arw_deg_per_sqrt_h`` and
+    #: ``noise.vrw_ug_per_sqrt_hz``), None when unknown: a fine alignment of the compensated data
+    #: (the same IMU) uses it (:func:`kfjax.filter.align.navigation_align_noise`)
+    white_noise: tuple | None = None
 
     @property
     def gyro_error_matrix(self) -> np.ndarray:
@@ -127,7 +132,9 @@ class BiasCompensation:
         components an optimiser result lists in ``uninformed`` (names eps_x ... nab_z: directions
         its objective F does not inform, :mod:`kfjax.optimise.uncertainty`).  The result's
         1-sigma (``gyro_bias_sigma_deg_per_h``, ``accel_bias_sigma_ug``) of the applied
-        components is kept as :attr:`sigma`.
+        components is kept as :attr:`sigma`, the calibration's white noise (``noise`` with
+        ``arw_deg_per_sqrt_h`` and ``vrw_ug_per_sqrt_hz``, as ``kfjax calibrate --json`` writes
+        it) as :attr:`white_noise`.
 
         Scale factors and misalignments (a systematic calibration's result), when present:
         ``gyro_scale_ppm``, ``accel_scale_ppm`` (3 numbers), ``gyro_misalignment_arcsec``,
@@ -200,7 +207,21 @@ class BiasCompensation:
         sig = [s if keep[i] else None for i, s in enumerate(sig)]
         withheld = withheld + sensor.pop("withheld", ())
         return cls(tuple(float(v) for v in x[:3]), tuple(float(v) for v in x[3:]), withheld,
-                   tuple(sig) if any(s is not None for s in sig) else None, **sensor)
+                   tuple(sig) if any(s is not None for s in sig) else None, **sensor,
+                   white_noise=_read_white_noise(data))
+
+
+def _read_white_noise(data: dict) -> tuple | None:
+    """``(ARW deg/sqrt(h), VRW micro-g/sqrt(Hz))`` from a result file's ``noise`` section; None
+    unless both are finite positive numbers."""
+    noise = data.get("noise")
+    if not isinstance(noise, dict):
+        return None
+    vals = [noise.get(k) for k in ("arw_deg_per_sqrt_h", "vrw_ug_per_sqrt_hz")]
+    if all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v > 0
+           for v in vals):
+        return tuple(float(v) for v in vals)
+    return None
 
 
 def _read_sensor_errors(path, data: dict, apply_all: bool) -> dict:
@@ -357,7 +378,7 @@ def _window_alignment(log, init, biases, align_window_s, kf_rate_hz, measurement
         raise DataError(f"{log.source}: too short to align: the {float(align_window_s):g} s "
                         f"alignment window holds {k} samples (need >= {10 * d_fine})")
     dth, dv, bg, ba = (biases or BiasCompensation()).compensated_increments(log)
-    noise = navigation_align_noise(log, kf_rate_hz)
+    noise = navigation_align_noise(log, kf_rate_hz, (biases or BiasCompensation()).white_noise)
     sig = None
     if init == "fine":
         prior = np.concatenate([np.asarray(noise.gyro_bias0_sigma_rad_per_s),

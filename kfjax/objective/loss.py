@@ -85,8 +85,9 @@ class NavData(eqx.Module):
 
 class LossData(eqx.Module):
     """Everything F reads: ``cal`` (:class:`CalData`), ``nav`` (:class:`NavData`), ``noise``
-    (:class:`KalmanNoise` of the calibration pass), ``align_noise`` (the noise of the navigation's fine alignment,
-    the one `kfjax navigate` uses, :func:`kfjax.filter.align.navigation_align_noise`; None:
+    (:class:`KalmanNoise` of the calibration pass), ``align_noise`` (the noise of the navigation's
+    fine alignment, :func:`kfjax.filter.align.navigation_align_noise`: the calibration pass's white
+    noise, the defaults if direct; `kfjax navigate --biases RESULT.json` uses the result's; None:
     ``noise``)."""
 
     cal: CalData
@@ -340,8 +341,9 @@ def build_loss_data(
                     f"alignment window holds {align_samples} of {n} samples (need >= "
                     f"{10 * d_fine}, and >= {10 * d_nav} samples left to navigate after it)"
                 )
-            if init == "fine":
-                align_noise = navigation_align_noise(nav_log, kf_rate_hz)
+            if init == "fine":  # the calibration pass's white noise (none if direct)
+                align_noise = navigation_align_noise(nav_log, kf_rate_hz,
+                                                     None if direct else noise)
     config = LossConfig(
         kalman=KalmanConfig(kf_decimation=d_kf, feedback=feedback, checkpoint=checkpoint,
                             measurements=measurements),

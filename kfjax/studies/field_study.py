@@ -24,6 +24,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from kfjax.core.units import DEG_PER_H, UG
+from kfjax.filter.align import white_noise_human
 from kfjax.filter.navigation import BiasCompensation, navigate_log
 from kfjax.nav.reference import reference_errors, reference_from_log
 from kfjax.objective.loss import calibrated_biases
@@ -106,6 +107,7 @@ def _field_study(seeds, methods, scenarios, imu, scale, field_scale, field_rate_
         # 1-sigma (as F does), not at the wide default prior
         _, _, sig = calibrated_biases(jnp.zeros(6), sd.data, sd.cfg, with_sigma=True)
         held_sigma = tuple(float(v) for v in np.asarray(sig) / _HUMAN)
+        white = white_noise_human(sd.data.noise)  # and aligns with the calibration's white noise
         est, walls = {}, {}
         for m in methods:
             t0 = time.perf_counter()
@@ -124,7 +126,7 @@ def _field_study(seeds, methods, scenarios, imu, scale, field_scale, field_rate_
             for m in methods:
                 b = est[m]
                 comp = BiasCompensation(tuple(map(float, b[:3])), tuple(map(float, b[3:])),
-                                        sigma=held_sigma)
+                                        sigma=held_sigma, white_noise=white)
                 hist, summ = navigate_log(log, init=init, biases=comp, align_window_s=static_s)
                 r = reference_errors(log, hist, summ.nav_start_s, ref)
                 row["field"][name][m] = {k: v for k, v in r.items() if k != "series"}
