@@ -33,7 +33,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -41,7 +40,8 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 sys.path.insert(0, str(HERE))
-TAG = "BENCH_SWEEP_RESULT "
+from _child import emit, run_child  # noqa: E402
+
 CANDIDATES = ("vmap", "devices", "lax-map", "loop")
 
 
@@ -143,13 +143,7 @@ def _run(config, spec):
     if config["devices"] > 1:
         flags = f"{flags} --xla_force_host_platform_device_count={config['devices']}".strip()
     env["XLA_FLAGS"] = flags
-    p = subprocess.run([sys.executable, str(Path(__file__).resolve()), "--_child",
-                        json.dumps(spec)], env=env, capture_output=True, text=True,
-                       timeout=3600, check=False)
-    for line in reversed(p.stdout.splitlines()):
-        if line.startswith(TAG):
-            return json.loads(line[len(TAG):])
-    return {"error": f"exit {p.returncode}: {(p.stderr or p.stdout)[-2000:]}"}
+    return run_child(__file__, ["--_child", json.dumps(spec)], env=env, timeout_s=3600)
 
 
 def main(argv=None) -> int:
@@ -161,7 +155,7 @@ def main(argv=None) -> int:
     ap.add_argument("--_child", default=None, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args._child:
-        print(TAG + json.dumps(_child(json.loads(args._child))), flush=True)
+        emit(_child(json.loads(args._child)))
         return 0
     import numpy as np
     from _machine import machine_info

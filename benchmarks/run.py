@@ -51,7 +51,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import subprocess
 import sys
 import tempfile
 import time
@@ -62,6 +61,7 @@ from kfjax.core import whole_loop
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 sys.path.insert(0, str(HERE))
+from _child import emit, run_child  # noqa: E402
 
 #: (name, comparison, threshold) of issue 9's targets.
 TARGETS = (
@@ -87,7 +87,6 @@ WORKLOADS = {"W1": (None, None), "W2": (10.0, 10.0)}
 DEFAULT_PARTS = ("F", "grad", "batch", "passes", "numpy", "kf_peers", "pyins", "montecarlo",
                  "distributed", "optimisers", "io")
 EXTRA_PARTS = ("loss", "navigation", "table3")
-RESULT_TAG = "RUN_PY_RESULT "
 
 
 # --------------------------------------------------------------------------------------------
@@ -369,21 +368,7 @@ def _run_child(part, spec, timeout_s):
     if spec.get("host_devices"):
         env["XLA_FLAGS"] = (env.get("XLA_FLAGS", "") + " --xla_force_host_platform_device_count="
                             f"{int(spec['host_devices'])}").strip()
-    t0 = time.perf_counter()
-    try:
-        proc = subprocess.run([sys.executable, str(Path(__file__).resolve()), "--_part", part,
-                               json.dumps(spec)], capture_output=True, text=True, env=env,
-                              timeout=timeout_s, check=False)
-    except subprocess.TimeoutExpired:
-        return {"error": f"timed out after {timeout_s} s"}
-    wall = time.perf_counter() - t0
-    for line in reversed(proc.stdout.splitlines()):
-        if line.startswith(RESULT_TAG):
-            res = json.loads(line[len(RESULT_TAG):])
-            res["part_wall_s"] = wall
-            return res
-    tail = (proc.stderr or proc.stdout)[-1500:]
-    return {"error": f"exit {proc.returncode}: {tail}", "part_wall_s": wall}
+    return run_child(__file__, ["--_part", part, json.dumps(spec)], env=env, timeout_s=timeout_s)
 
 
 def _get(d, *keys):
@@ -559,7 +544,7 @@ def main(argv=None) -> int:
         res = PARTS[args._part[0]](json.loads(args._part[1]))
         if isinstance(res, dict):
             res["whole_loop"] = whole_loop.requested()
-        print(RESULT_TAG + json.dumps(res), flush=True)
+        emit(res)
         return 0
 
     _setup()

@@ -265,6 +265,23 @@ def _montecarlo() -> str:
             + "\n\n" + table(["component"] + cols, rows))
 
 
+@gen("checkpoint")
+def _checkpoint() -> str:
+    d = load("bench_checkpoint.json")
+    if d is None:
+        return missing("bench_checkpoint.json")
+    rows = []
+    for name, r in d.get("variants", {}).items():
+        if "error" in r:
+            rows.append([name, "failed", "", "", "", ""])
+            continue
+        rows.append([name, r["F"]["run_s"], r["F"]["compile_s"], r["grad"]["run_s"],
+                     r["grad"]["compile_s"], r.get("grad_rel_diff")])
+    return (source("bench_checkpoint.json", d) + f" ({d.get('config', {}).get('workload')})\n\n"
+            + table(["variant", "F run (s)", "F compile (s)", "grad run (s)", "grad compile (s)",
+                     "grad relative difference"], rows))
+
+
 @gen("alignment")
 def _alignment() -> str:
     d = load("bench_alignment.json")

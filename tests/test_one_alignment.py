@@ -111,6 +111,7 @@ def test_a_calibration_result_aligns_navigate_as_F_does(logs, tmp_path):
     res = json.loads(p_res.read_text())
     assert comp.white_noise == (res["noise"]["arw_deg_per_sqrt_h"],
                                 res["noise"]["vrw_ug_per_sqrt_hz"])
+    assert BiasCompensation.from_estimate(res, apply_all=True) == comp  # the same from Python
     data, cfg = build_loss_data(cal, nav, init="fine", kf_rate_hz=10.0, nav_rate_hz=None,
                                 align_window_s=window, cal_init="coarse")
     np.testing.assert_allclose(white_noise_human(data.noise), comp.white_noise, rtol=1e-12)

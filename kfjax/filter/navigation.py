@@ -152,6 +152,20 @@ class BiasCompensation:
             raise ConfigError(f"{path}: biases file not found") from None
         except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
             raise FormatError(f"{path}: not a readable JSON calibration result ({exc})") from None
+        return cls._from_mapping(data, path, apply_all)
+
+    @classmethod
+    def from_estimate(cls, estimate, *, apply_all: bool = False) -> BiasCompensation:
+        """The compensation of a calibration result in Python (a
+        :class:`kfjax.filter.two_position.BiasEstimate`, or the dict its ``to_dict()`` and
+        ``kfjax calibrate --json`` write), by the rules of :meth:`from_json_file`: unresolved
+        components withheld unless ``apply_all``, the sigma and the white noise kept."""
+        data = estimate.to_dict() if hasattr(estimate, "to_dict") else estimate
+        return cls._from_mapping(data, f"{getattr(estimate, 'method', 'calibration')} result",
+                                 apply_all)
+
+    @classmethod
+    def _from_mapping(cls, data, path, apply_all: bool) -> BiasCompensation:
         vals = {}
         for key in ("gyro_bias_deg_per_h", "accel_bias_ug"):
             v = data.get(key) if isinstance(data, dict) else None
