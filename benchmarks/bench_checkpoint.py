@@ -13,7 +13,8 @@ minus a later one), run time (median of the later calls) and value:
 - ``opt-level-1`` / ``opt-level-0``: the default checkpointing compiled with
   ``xla_backend_optimization_level`` 1 / 0 (``jax.jit(compiler_options=...)``).
 
-    python benchmarks/bench_checkpoint.py [--quick] [--repeat 3] [--json OUT.json]
+    python benchmarks/bench_checkpoint.py [--quick] [--repeat 3] [--rounds 1]
+        [--variants default,opt-level-1,...] [--json OUT.json]
 
 (default ``benchmarks/results/bench_checkpoint.json``; W1 takes about 5 minutes on 2 cores).
 """
@@ -91,6 +92,11 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--quick", action="store_true")
     p.add_argument("--repeat", type=int, default=3)
+    p.add_argument("--variants", default=",".join(VARIANTS),
+                   help="comma-separated subset of " + ", ".join(VARIANTS))
+    p.add_argument("--rounds", type=int, default=1,
+                   help="run the variants this many times, interleaved; each figure is the "
+                        "median over the rounds (the spread is in the JSON)")
     p.add_argument("--json", default=str(HERE / "results" / "bench_checkpoint.json"))
     p.add_argument("--_child", help=argparse.SUPPRESS)
     args = p.parse_args(argv)
@@ -113,18 +119,36 @@ def main(argv=None) -> int:
         paths = {"cal": str(Path(tmp) / "cal.mcap"), "nav": str(Path(tmp) / "nav.mcap")}
         kfjax.save_log(paths["cal"], cal)
         kfjax.save_log(paths["nav"], nav)
-        for name, variant in VARIANTS.items():
-            spec = {**paths, "repeat": args.repeat, **variant}
-            env = {k: v for k, v in os.environ.items() if k != "JAX_COMPILATION_CACHE_DIR"}
-            env["KFJAX_COMPILE_CACHE"] = "0"
-            r = run_child(__file__, ["--_child", json.dumps(spec)], env=env, timeout_s=3000)
-            if "error" in r:
-                rows[name] = r
-                print(f"{name}: failed\n{r['error']}", file=sys.stderr)
+        names = [v.strip() for v in args.variants.split(",") if v.strip()]
+        unknown = [v for v in names if v not in VARIANTS]
+        if unknown or "default" not in names:
+            p.error(f"--variants: unknown {unknown}" if unknown else
+                    "--variants must include default (the ratios' base)")
+        runs = {name: [] for name in names}
+        for rnd in range(max(1, args.rounds)):
+            for name in names:
+                spec = {**paths, "repeat": args.repeat, **VARIANTS[name]}
+                env = {k: v for k, v in os.environ.items() if k != "JAX_COMPILATION_CACHE_DIR"}
+                env["KFJAX_COMPILE_CACHE"] = "0"
+                r = run_child(__file__, ["--_child", json.dumps(spec)], env=env, timeout_s=3000)
+                if "error" in r:
+                    print(f"{name}: failed\n{r['error']}", file=sys.stderr)
+                    runs[name].append(r)
+                    continue
+                runs[name].append(r)
+                print(f"round {rnd}: {name}: F {r['F']['run_s']:.3f} s, grad "
+                      f"{r['grad']['run_s']:.3f} s", file=sys.stderr, flush=True)
+        for name, rs in runs.items():
+            ok = [r for r in rs if "error" not in r]
+            if not ok:
+                rows[name] = rs[-1]
                 continue
-            rows[name] = {**variant, **r}
-            print(f"{name}: F {rows[name]['F']['run_s']:.3f} s, grad "
-                  f"{rows[name]['grad']['run_s']:.3f} s", file=sys.stderr, flush=True)
+            row = {**VARIANTS[name], "rounds": ok, "whole_loop": ok[0]["whole_loop"]}
+            for key in ("F", "grad"):
+                row[key] = {m: statistics.median(r[key][m] for r in ok)
+                            for m in ("run_s", "compile_s", "first_call_s")}
+                row[key]["value"] = ok[0][key]["value"]
+            rows[name] = row
     base = rows.get("default", {})
     for name, row in rows.items():
         if "error" in row or "error" in base:
@@ -140,7 +164,7 @@ def main(argv=None) -> int:
            "date": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
            "machine": machine_info(),
            "config": {"workload": "W1 quick" if args.quick else "W1",
-                      "rate_hz": 200.0, "repeat": args.repeat,
+                      "rate_hz": 200.0, "repeat": args.repeat, "rounds": args.rounds,
                       "cal_samples": cal.n_samples, "nav_samples": nav.n_samples},
            "variants": rows, "run_s": time.perf_counter() - t_start}
     Path(args.json).parent.mkdir(parents=True, exist_ok=True)
