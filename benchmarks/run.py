@@ -63,23 +63,28 @@ ROOT = HERE.parent
 sys.path.insert(0, str(HERE))
 from _child import emit, run_child  # noqa: E402
 
-#: (name, comparison, threshold) of issue 9's targets.
+#: (name, comparison, threshold) of the speed issue's targets (issue 16 item 6; the names of issue
+#: 9's that it does not restate keep their thresholds).  ``montecarlo_nees_verdict`` is the NEES
+#: against its two-sided 95 % bounds: a conservative filter is reported as conservative, not met.
 TARGETS = (
-    ("speedup_F_vs_numpy", ">=", 75.0),
+    ("speedup_F_vs_numpy", ">=", 100.0),
     ("F_W1_s", "<=", 0.5),
-    ("grad_over_F_W1", "<=", 3.0),
+    ("grad_over_F_W1", "<=", 4.0),
     ("grad_peak_rss_over_forward", "<=", 1.5),
     ("grad_over_fd_vmap", "<=", 1.0),
     ("speedup_best_vs_adagrad_fd_vmap", ">=", 300.0),
     ("speedup_best_vs_adagrad_fd_seq", ">=", 1000.0),
     ("vmap128_per_eval_over_F", "<=", 0.1),
-    ("speedup_kf_vs_dynamax", ">=", 2.0),
+    ("speedup_kf_vs_dynamax", ">=", 3.0),
+    ("speedup_kf_full_pass_vs_dynamax", ">=", 1.0),
     ("speedup_nav_vs_pyins", ">=", 3.0),
     ("speedup_nav_vs_pyins_kernel", ">=", 1.0),
     ("compile_F_s", "<=", 2.0),
-    ("compile_grad_s", "<=", 4.0),
+    ("compile_grad_s", "<=", 6.0),
+    ("compile_grad_cached_s", "<=", 1.0),
     ("montecarlo_within_3sigma", ">=", 0.99),
     ("montecarlo_nonfinite", "==", 0),
+    ("montecarlo_nees_verdict", "==", "consistent"),
     ("sweep128_per_eval_over_F", "<=", 0.35),
     ("distributed_equal", "==", True),
 )
@@ -440,6 +445,9 @@ def headline(parts) -> tuple[dict, dict]:
         "compile_grad_W2_s": _get(g2, "compile_s"),
         "montecarlo_within_3sigma": _get(parts, "montecarlo", "within_3sigma"),
         "montecarlo_nonfinite": _get(parts, "montecarlo", "nonfinite"),
+        "montecarlo_nees_mean": _get(parts, "montecarlo", "summary", "nees_mean"),
+        "montecarlo_nees_bounds_95": _get(parts, "montecarlo", "summary", "nees_bounds_95"),
+        "montecarlo_nees_verdict": _get(parts, "montecarlo", "summary", "nees_verdict"),
     }
     # whole-loop compilation on / off, side by side in this run (the *_plain parts: off)
     for w in ("W1", "W2"):
@@ -468,6 +476,7 @@ def headline(parts) -> tuple[dict, dict]:
            "speedup_nav_vs_pyins_kernel": _get(parts, "pyins", "skipped"),
            "montecarlo_within_3sigma": _get(parts, "montecarlo", "skipped"),
            "montecarlo_nonfinite": _get(parts, "montecarlo", "skipped"),
+           "montecarlo_nees_verdict": _get(parts, "montecarlo", "skipped"),
            "distributed_equal": (_get(parts, "distributed", "skipped")
                                  or _get(parts, "distributed", "error"))}
     for k, v in h.items():
@@ -481,7 +490,8 @@ def targets_table(h) -> list[dict]:
     rows = []
     for name, op, thr in TARGETS:
         v = h.get(name)
-        shown = str(thr).lower() if isinstance(thr, bool) else format(thr, "g")
+        shown = (str(thr).lower() if isinstance(thr, bool) else thr if isinstance(thr, str)
+                 else format(thr, "g"))
         rows.append({"name": name, "value": v, "target": f"{op} {shown}",
                      "met": None if v is None else bool(ops[op](v, thr))})
     return rows
