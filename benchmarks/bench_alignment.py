@@ -9,10 +9,10 @@ the studies share (:func:`kfjax.filter.align.window_attitude` through ``navigate
 rule).  The fine alignment holds the biases at the posterior 1-sigma of that seed's calibration
 KF (the quick-scale two-position calibration of :mod:`kfjax.studies.study`), as F does, not at the
 wide default prior (0.1 deg/h, 1000 micro-g), and takes that calibration's white noise (as F and
-`kfjax navigate --biases RESULT.json` do), not the navigation-grade defaults.  Reported per case: the rms over seeds of the
-heading error (deg) after coarse alignment, after the fine alignment of F, ``navigate`` and the
-studies (``fine``: :data:`kfjax.filter.align.FINE_MEASUREMENTS`, zero-velocity updates) and
-after the fine alignment with the Earth-rate measurement too (``fine+earth-rate``), and whether
+`kfjax navigate --biases RESULT.json` do), not the navigation-grade defaults.  Reported per case:
+the rms over seeds of the heading error (deg) after coarse alignment, after the fine alignment
+of F, ``navigate`` and the studies (``fine``: :data:`kfjax.filter.align.FINE_MEASUREMENTS`,
+zero-velocity updates) and after the fine alignment with the Earth-rate measurement too (``fine+earth-rate``), and whether
 fine is no worse than coarse.  "No worse" is a paired test over the seeds: the mean of
 ``e_fine^2 - e_coarse^2`` is not above twice its standard error (``fine_no_worse``); the plain
 comparison of the two rms is ``fine_rms_below_coarse``.

@@ -129,4 +129,8 @@ def test_a_calibration_result_aligns_navigate_as_F_does(logs, tmp_path):
     out = tmp_path / "n.json"
     assert main(["navigate", str(p_nav), "--biases", str(p_res), "--apply-all", "--init", "fine",
                  "--align-s", str(window), "--json", str(out)]) == 0
-    assert json.loads(out.read_text())["horizontal_rmse_m"] == pytest.approx(F0, rel=1e-6)
+    nav_res = json.loads(out.read_text())
+    assert nav_res["horizontal_rmse_m"] == pytest.approx(F0, rel=1e-6)
+    assert nav_res["alignment"]["white_noise"] == "the calibration result's"
+    assert nav_res["alignment"]["arw_deg_per_sqrt_h"] == comp.white_noise[0]
+    assert nav_res["alignment"]["held_bias_sigma"] == list(comp.sigma)

@@ -21,7 +21,10 @@ HELP = """Navigate a static IMU log pure-inertially from rest at its site and re
 position error (the site is the truth: the IMU did not move). The vertical channel is held.
 JSON keys: horizontal_rmse_m, horizontal_max_m, final_position_error_m [east, north],
 max_velocity_error_m_per_s, duration_s, nav_rate_hz, nav_start_s, init, biases; with --series also
-series {t_s, east_m, north_m} at >= 1 Hz.
+series {t_s, east_m, north_m} at >= 1 Hz. With --init fine also alignment {held_bias_sigma,
+white_noise, arw_deg_per_sqrt_h, vrw_ug_per_sqrt_hz}: the fine alignment holds the compensated
+biases at the result's 1-sigma and assumes the result's white noise (its noise section: the same
+IMU), else the filter's navigation-grade defaults.
 
 With --reference truth|REF.mcap (a moving log, e.g. 'kfjax simulate field-straight'): the errors
 against the reference trajectory (the log's own truth series, or REF.mcap's) at the reference
@@ -84,6 +87,13 @@ def run(args) -> int:
               "biases": {"gyro_bias_deg_per_h": list(biases.gyro_bias_deg_per_h),
                          "accel_bias_ug": list(biases.accel_bias_ug),
                          "withheld": list(biases.withheld)}}
+    if init == "fine":  # what the fine alignment held the biases at and which noise it assumed
+        result["alignment"] = {
+            "held_bias_sigma": None if biases.sigma is None else list(biases.sigma),
+            "white_noise": ("the calibration result's" if biases.white_noise is not None
+                            else "the filter's navigation-grade defaults"),
+            "arw_deg_per_sqrt_h": None if biases.white_noise is None else biases.white_noise[0],
+            "vrw_ug_per_sqrt_hz": None if biases.white_noise is None else biases.white_noise[1]}
     if biases.has_scale_or_misalignment:
         for key in ("gyro_scale_ppm", "accel_scale_ppm", "gyro_misalignment_arcsec",
                     "accel_misalignment_arcsec"):

@@ -290,9 +290,9 @@ def navigation_align_noise(nav_log, kf_rate_hz=None, white_noise=None) -> Kalman
     (:meth:`KalmanNoise.from_human`).  F's fine alignment takes its calibration pass's noise,
     `kfjax navigate --biases RESULT.json` the result's.  A filter told less noise than the IMU
     has fits a line to the tilt's random walk instead of taking its end points and aligns worse
-    than the coarse gyrocompass (the paper's IMU, ARW 0.002 deg/sqrt(h), with the defaults' 1e-4:
-    rms heading error 0.040 deg against coarse 0.030 over 5 field drives; with its own noise
-    0.034, ``benchmarks/bench_alignment.py``).
+    than the coarse gyrocompass (the paper's IMU, ARW 0.002 deg/sqrt(h), on the field-straight
+    drive's static lead-in, 5 seeds: rms heading error 0.040 deg with the defaults' 1e-4 against
+    coarse 0.030; 0.034 with its own noise, ``benchmarks/bench_alignment.py``).
 
     Without a calibration (None): the defaults, a navigation-grade IMU.  Not the noise from the
     navigation log's own data: on a real log vehicle sway and dither read as white noise (the
@@ -312,8 +312,8 @@ def navigation_align_noise(nav_log, kf_rate_hz=None, white_noise=None) -> Kalman
 
 def white_noise_human(noise: KalmanNoise) -> tuple[float, float]:
     """``(ARW deg/sqrt(h), VRW micro-g/sqrt(Hz))`` of a :class:`KalmanNoise` (the RMS over the axes
-    where it has one value per axis), as :attr:`kfjax.filter.navigation.BiasCompensation.white_noise`
-    holds it."""
+    where it has one value per axis), as
+    :attr:`kfjax.filter.navigation.BiasCompensation.white_noise` holds it."""
     def rms(v):
         return float(np.sqrt(np.mean(np.square(np.asarray(v, np.float64)))))
 
