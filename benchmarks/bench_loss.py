@@ -19,11 +19,13 @@ import argparse
 import json
 import os
 import platform
-import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _child import emit, run_child  # noqa: E402
 
 CONFIGS = {"kf200_nav200": (None, None), "kf10_nav10": (10.0, 10.0)}
 
@@ -71,7 +73,7 @@ def _child(cal_path, nav_path, name, repeat):
         if key == "jacfwd":
             out["jacfwd"] = np.asarray(val).tolist()
     out["peak_rss_mib"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    print(json.dumps(out))
+    emit(out)
 
 
 def main(argv=None):
@@ -100,14 +102,11 @@ def main(argv=None):
         save_log(cp, cal)
         save_log(np_, nav)
         for name in CONFIGS:
-            proc = subprocess.run(
-                [sys.executable, __file__, "--repeat", str(args.repeat), "--_child", cp, np_, name],
-                capture_output=True, text=True, check=False,
-            )
-            if proc.returncode != 0:
-                print(proc.stderr[-3000:], file=sys.stderr)
+            res = run_child(__file__, ["--repeat", args.repeat, "--_child", cp, np_, name])
+            if "error" in res:
+                print(res["error"], file=sys.stderr)
                 raise SystemExit(f"configuration {name} failed")
-            results.append(json.loads(proc.stdout.strip().splitlines()[-1]))
+            results.append(res)
     report = {
         "machine": {"platform": platform.platform(), "python": platform.python_version(),
                     "cpu_count": os.cpu_count(), "jax": jax.__version__,

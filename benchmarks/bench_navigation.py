@@ -23,13 +23,13 @@ import json
 import os
 import resource
 import statistics
-import subprocess
 import sys
 import time
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
+from _child import emit, run_child  # noqa: E402
 
 CONFIGS = {
     "forward": dict(mode="forward", checkpoint="auto", decimation=1),
@@ -121,7 +121,7 @@ def main(argv=None) -> int:
     if args.quick:
         CONFIGS["grad_checkpoint_1M"]["seconds"] = 2 * seconds
     if args.only:
-        print(json.dumps(run_one(args.only, seconds, 200.0, args.repeat)))
+        emit(run_one(args.only, seconds, 200.0, args.repeat))
         return 0
 
     from _machine import machine_info
@@ -132,14 +132,11 @@ def main(argv=None) -> int:
         env = dict(os.environ, PYTHONPATH=str(HERE.parent) + os.pathsep + os.environ.get("PYTHONPATH", ""))
         cmd = [sys.executable, __file__, "--only", name, "--seconds", str(seconds),
                "--repeat", str(args.repeat)] + (["--quick"] if args.quick else [])
-        out = subprocess.run(
-            cmd,
-            capture_output=True, text=True, env=env, check=False,
-        )
-        if out.returncode != 0:
-            print(out.stderr, file=sys.stderr)
+        res = run_child(cmd[1], cmd[2:], env=env)
+        if "error" in res:
+            print(res["error"], file=sys.stderr)
             raise SystemExit(f"configuration {name} failed")
-        rows.append(json.loads(out.stdout.strip().splitlines()[-1]))
+        rows.append(res)
     by = {r["name"]: r for r in rows}
     ratios = {
         "grad_over_forward_time": by["grad_checkpoint"]["time_s"] / by["forward"]["time_s"],

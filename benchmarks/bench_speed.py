@@ -25,7 +25,6 @@ import argparse
 import json
 import os
 import re
-import subprocess
 import sys
 import tempfile
 import time
@@ -33,6 +32,8 @@ from pathlib import Path
 
 # the yardstick (the landed scan bodies) lives with the tests, not in the package
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _child import emit, run_child  # noqa: E402
 
 IMPLS = ("landed", "new")
 
@@ -91,7 +92,7 @@ def _child_run(cal_path, nav_path, impl, what, repeat):
     else:
         out["F_m"] = float(val[0])
         out["grad"] = np.asarray(val[1]).tolist()
-    print(json.dumps(out))
+    emit(out)
 
 
 def _body_kernels(hlo_text: str) -> list[dict]:
@@ -158,16 +159,15 @@ def _child_passes(cal_path, nav_path, repeat):
         n = out["n_kf_steps"] if key == "kf" else out["n_nav_steps"]
         out[f"{impl}_{key}_pass_s"] = float(np.min(t))
         out[f"{impl}_{key}_us_per_step"] = float(np.min(t)) / n * 1e6
-    print(json.dumps(out))
+    emit(out)
 
 
 def _spawn(args):
-    proc = subprocess.run([sys.executable, __file__, *args], capture_output=True, text=True,
-                          check=False, env={**os.environ, "PYTHONWARNINGS": "ignore"})
-    if proc.returncode != 0:
-        print(proc.stderr[-3000:], file=sys.stderr)
+    res = run_child(__file__, args, env={**os.environ, "PYTHONWARNINGS": "ignore"})
+    if "error" in res:
+        print(res["error"], file=sys.stderr)
         raise SystemExit(f"bench_speed child {args} failed")
-    return json.loads(proc.stdout.strip().splitlines()[-1])
+    return res
 
 
 def main(argv=None):
