@@ -130,9 +130,8 @@ def main(argv=None) -> int:
     for name in CONFIGS:
         print(f"running {name} ...", file=sys.stderr, flush=True)
         env = dict(os.environ, PYTHONPATH=str(HERE.parent) + os.pathsep + os.environ.get("PYTHONPATH", ""))
-        cmd = [sys.executable, __file__, "--only", name, "--seconds", str(seconds),
-               "--repeat", str(args.repeat)] + (["--quick"] if args.quick else [])
-        res = run_child(cmd[1], cmd[2:], env=env)
+        child_args = ["--only", name, "--seconds", seconds, "--repeat", args.repeat]
+        res = run_child(__file__, child_args + (["--quick"] if args.quick else []), env=env)
         if "error" in res:
             print(res["error"], file=sys.stderr)
             raise SystemExit(f"configuration {name} failed")

@@ -293,5 +293,7 @@ def test_a_scheme_that_turns_most_of_its_time_loads(tmp_path):
     write_log(out, log)
     assert load_log(out).n_samples == log.n_samples
     bad = dataclasses.replace(log, gyro=log.gyro * 3600.0)
-    with pytest.raises(Exception, match="implausible"):
+    from kfjax.core.errors import DataError
+
+    with pytest.raises(DataError, match="implausible"):
         validate_log(bad)

@@ -338,8 +338,9 @@ def navigate_log(
     long window is not the attitude at the start (measured on the PSINS laser-gyro log: fine
     alignment over the first 300 s gives 2.4 km after 25 min, the whole-log window tens of km).
     The alignment is F's (:func:`kfjax.filter.align.window_attitude`: the window's samples
-    compensated by ``biases``, the fine KF at ``kf_rate_hz`` with the filter's default noise and the
-    biases held at their 1-sigma from the result file, ``biases.sigma``, else the default prior),
+    compensated by ``biases``, the fine KF at ``kf_rate_hz`` with the calibration result's white
+    noise, ``biases.white_noise``, else the filter's default noise, and the biases held at their
+    1-sigma from the result file, ``biases.sigma``, else the default prior),
     so `kfjax navigate` and F start from the same attitude for the same log, init and window.
 
     Returns the per-update history (times from the navigation start) and its error summary
@@ -351,14 +352,16 @@ def navigate_log(
     init = default_init(log) if init is None else init
     start_s = 0.0
     k = 0  # first sample navigated
+    compensated = (biases or BiasCompensation()).compensated_increments(log)
     if C_bn0 is not None:
         C0 = jnp.asarray(C_bn0, jnp.float64)
     elif init == "truth":
         C0 = initial_C_bn(log, init)
     else:
-        C0, k = _window_alignment(log, init, biases, align_window_s, kf_rate_hz)
+        C0, k = _window_alignment(log, init, biases, align_window_s, kf_rate_hz,
+                                  compensated=compensated)
         start_s = k * log.dt_s
-    dth, dv, bg, ba = (biases or BiasCompensation()).compensated_increments(log)
+    dth, dv, bg, ba = compensated
     prev = None if k == 0 else (jnp.asarray(dth[k - 1]), jnp.asarray(dv[k - 1]))
     dth, dv = dth[k:], dv[k:]
     if dth.shape[0] < max(2, config.decimation):
@@ -370,11 +373,13 @@ def navigate_log(
     return hist, summarise(hist, log.dt_s * config.decimation, start_s)
 
 
-def _window_alignment(log, init, biases, align_window_s, kf_rate_hz, measurements=None):
+def _window_alignment(log, init, biases, align_window_s, kf_rate_hz, measurements=None,
+                      compensated=None):
     """``(C_bn, k)``: the attitude at the end of the alignment window and the number of samples
     it holds (navigation starts at sample ``k``), exactly as F computes them; ``measurements``,
     the fine alignment's (None: :data:`kfjax.filter.align.FINE_MEASUREMENTS`, as F;
-    ``benchmarks/bench_alignment.py`` compares the velocity-only one)."""
+    ``benchmarks/bench_alignment.py`` compares the velocity-only one); ``compensated``, the log's
+    ``biases.compensated_increments(log)`` when the caller has them already."""
     from kfjax.core.errors import DataError
     from kfjax.filter.align import (
         FINE_MEASUREMENTS,
@@ -391,13 +396,16 @@ def _window_alignment(log, init, biases, align_window_s, kf_rate_hz, measurement
     if k < 10 * d_fine:
         raise DataError(f"{log.source}: too short to align: the {float(align_window_s):g} s "
                         f"alignment window holds {k} samples (need >= {10 * d_fine})")
-    dth, dv, bg, ba = (biases or BiasCompensation()).compensated_increments(log)
-    noise = navigation_align_noise(log, kf_rate_hz, (biases or BiasCompensation()).white_noise)
+    biases = biases or BiasCompensation()
+    if compensated is None:
+        compensated = biases.compensated_increments(log)
+    dth, dv, bg, ba = compensated
+    noise = navigation_align_noise(log, kf_rate_hz, biases.white_noise)
     sig = None
     if init == "fine":
         prior = np.concatenate([np.asarray(noise.gyro_bias0_sigma_rad_per_s),
                                 np.asarray(noise.accel_bias0_sigma_m_per_s2)])
-        sig = jnp.asarray((biases or BiasCompensation()).sigma_si(prior))
+        sig = jnp.asarray(biases.sigma_si(prior))
     from kfjax.filter.kalman import KalmanConfig
 
     measurements = FINE_MEASUREMENTS if measurements is None else measurements

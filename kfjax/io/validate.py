@@ -42,7 +42,8 @@ Checks, in order:
      (1.6) and the direction matches.  Refused, naming the likely unit ("in deg/s? ... import
      with --gyro-unit deg/s"), Earth-like ones first:
 
-     - the 0.2 quantile of sample |omega| > ``GYRO_MAX_MEDIAN_RAD_PER_S`` (0.1 rad/s): too large for a
+     - the ``GYRO_STATIC_QUANTILE`` quantile of sample |omega| > ``GYRO_MAX_MEDIAN_RAD_PER_S``
+       (0.1 rad/s): too large for a
        calibration log (deg/h labelled deg/s is x3600; deg/s labelled rad/s is x57.3);
      - M < ``GYRO_MIN_EARTH_RATE`` (0.05) x Earth rate: below any gyro at rest (deg/s labelled
        deg/h is /3600, rad/s labelled deg/s /57.3; a MEMS bias of 0.5 deg/s read as deg/h is
@@ -270,18 +271,20 @@ def _window_means(x: np.ndarray, w: int) -> np.ndarray:
 #: turntable scheme with short dwells turns most of the time; its median rate, 9 deg/s, read as
 #: a unit mistake).
 GYRO_STATIC_QUANTILE = 0.2
+#: How the messages name that quantile ("20th percentile").
+_AT_REST = f"{100 * GYRO_STATIC_QUANTILE:.0f}th percentile"
 
 
 def _check_units(log: ImuLog, omega: np.ndarray, f: np.ndarray) -> None:
     src = _src(log)
     dt = 1.0 / float(log.rate_hz)
     n = log.n_samples
-    # Medians of the per-sample norms: robust to rotations and pose changes (less than half of
-    # a calibration log), used for the accelerometer and the gross gyro check.
+    # The median of the per-sample norms: robust to rotations and pose changes (less than half
+    # of a calibration log), used for the accelerometer.
     f_med = float(np.median(_row_norms(f)))
     # the gyro's: a low quantile, not the median, so that a turntable scheme that turns most of
     # its time still reads its static part (a mislabelled unit scales every sample alike)
-    om_med = float(np.quantile(_row_norms(omega), GYRO_STATIC_QUANTILE))
+    om_rest = float(np.quantile(_row_norms(omega), GYRO_STATIC_QUANTILE))
     g = G0_M_PER_S2
     kind_fix = "re-import with the other --kind (rate/increment)"
 
@@ -312,24 +315,24 @@ def _check_units(log: ImuLog, omega: np.ndarray, f: np.ndarray) -> None:
     om_w = _window_means(omega, w)
     f_w = _window_means(f, w)
     om_norm = np.linalg.norm(om_w, axis=1)
-    om_win_med = float(np.quantile(om_norm, GYRO_STATIC_QUANTILE))
-    ratio = om_win_med / OMEGA_IE_RAD_PER_S
+    om_win_rest = float(np.quantile(om_norm, GYRO_STATIC_QUANTILE))
+    ratio = om_win_rest / OMEGA_IE_RAD_PER_S
     like_earth = _points_like_earth_rate(log, om_w, om_norm, f_w)
     label, table = _gyro_label(log)
     means = f"{w * dt:.3g} s means"
-    alternatives = _gyro_alternatives(om_win_med, label, table, like_earth)
-    if om_med > GYRO_MAX_MEDIAN_RAD_PER_S:
-        raise DataError(f"{src}: gyro: angular rate at rest (20th percentile) {om_med:.6g} rad/s "
-                        f"({om_med / DEG:.4g} deg/s) is implausible for a calibration log "
+    alternatives = _gyro_alternatives(om_win_rest, label, table, like_earth)
+    if om_rest > GYRO_MAX_MEDIAN_RAD_PER_S:
+        raise DataError(f"{src}: gyro: angular rate at rest ({_AT_REST}) {om_rest:.6g} rad/s "
+                        f"({om_rest / DEG:.4g} deg/s) is implausible for a calibration log "
                         f"(stated unit {label}): "
                         + _unit_hint(alternatives, label, "wrong unit or scale factor (raw "
                                      "counts?): check --gyro-unit"))
     if ratio < GYRO_LOW_EARTH_RATE:
-        what = (f"{src}: gyro: the angular rate at rest ({means}, 20th percentile) is "
-                f"{om_win_med:.3g} rad/s, "
+        what = (f"{src}: gyro: the angular rate at rest ({means}, {_AT_REST}) is "
+                f"{om_win_rest:.3g} rad/s, "
                 f"{ratio:.3g} x Earth rate (stated unit {label}), but a gyro at rest reads "
                 "Earth rate plus its bias")
-        if om_win_med == 0.0:
+        if om_win_rest == 0.0:
             raise DataError(f"{what}, and this one reads exactly 0: is the gyro channel empty or "
                             "the wrong columns?")
         if ratio < GYRO_MIN_EARTH_RATE:
@@ -345,8 +348,8 @@ def _check_units(log: ImuLog, omega: np.ndarray, f: np.ndarray) -> None:
     # gravity across poses, see _points_like_earth_rate)
     earth = [a for a in alternatives if a[2]]
     if earth and abs(math.log(ratio)) > math.log(EARTH_RATE_MATCH):
-        raise DataError(f"{src}: gyro: angular rate at rest {om_win_med:.4g} rad/s ({means}, 20th "
-                        "percentile) is "
+        raise DataError(f"{src}: gyro: angular rate at rest {om_win_rest:.4g} rad/s ({means}, "
+                        f"{_AT_REST}) is "
                         f"{ratio:.3g} x Earth rate (stated unit {label}) and points like Earth "
                         "rate: " + _unit_hint(earth, label, ""))
 
