@@ -87,3 +87,39 @@ def test_earth_rate_resolves_the_vertical_gyro_of_x_up_x_down():
     print("resolved components - truth (sigma): max", np.max(np.abs(z_truth)))
     assert np.all(np.abs(dev_analytic) <= 2.0)
     assert np.all(np.abs(z_truth) <= 3.0)
+
+
+@pytest.mark.parametrize("axis", ["y", "z"])
+def test_poses_the_metadata_do_not_link_still_count_as_positions(axis):
+    """Static segments with roll and pitch but no heading and no rotation segment between them
+    (imucal's poses placed by hand) cannot be linked from the metadata; the positions are then
+    counted from the gyro's turn between them, or, with the turn cut out of the log, from the
+    measured up direction.  Before, every such log was called "one static position"."""
+    import dataclasses
+
+    from kfjax.filter.two_position import distinct_positions
+    from kfjax.io.data import Segment
+    from kfjax.sim import simulate_two_position
+
+    log = simulate_two_position(errors=_err(1), seed=1, static1_s=20.0, rotation_s=10.0,
+                                static2_s=20.0, rotation_axis=axis, rate_hz=50.0)
+    statics = [dataclasses.replace(s, heading_deg=None) for s in log.segments
+               if s.kind == "static"]
+    assert len(statics) == 2
+    unlinked = dataclasses.replace(log, segments=tuple(statics))
+    assert distinct_positions(unlinked) == 2
+    # the turn cut out: the second pose follows the first at once (no rows for the gyro)
+    a, b = (log.slice_time(s.start_s, s.end_s) for s in statics)
+    shift = b.t_s[0] - a.t_s[-1] - log.dt_s
+    cut = dataclasses.replace(
+        log, t_s=np.concatenate([a.t_s, b.t_s - shift]),
+        gyro=np.concatenate([a.gyro, b.gyro]), accel=np.concatenate([a.accel, b.accel]),
+        segments=(dataclasses.replace(statics[0]),
+                  dataclasses.replace(statics[1], start_s=statics[1].start_s - shift,
+                                      end_s=statics[1].end_s - shift)))
+    # about z the up direction does not change: with no turn left in the log, one position
+    assert distinct_positions(cut) == (2 if axis == "y" else 1)
+    # one pose held twice, unlinked: one position
+    same = dataclasses.replace(log, segments=(statics[0], dataclasses.replace(
+        statics[0], name="again", start_s=statics[0].start_s + 10.0)))
+    assert distinct_positions(same) == 1

@@ -317,18 +317,50 @@ def calibrate_analytic(logs, rotations=None) -> BiasEstimate:
 DISTINCT_POSITION_DEG = 5.0
 
 
+def _angle_deg(R) -> float:
+    return float(np.degrees(np.arccos(np.clip((np.trace(R) - 1.0) / 2.0, -1.0, 1.0))))
+
+
+def _unlinked_positions(log: ImuLog) -> list:
+    """``(C_b1bk, up_k)`` of each static segment of one continuous log whose segments the metadata
+    do not link (no full attitude, no rotation between them, as with poses placed by hand): the
+    body rotation its gyro measured since the first segment, and the unit mean specific force
+    (the body's up) of the segment."""
+    from kfjax.noise.static_detect import integrated_rotation
+
+    statics = [s for s in log.segments if s.kind == "static"]
+    out, R = [], np.eye(3)
+    for k, s in enumerate(statics):
+        if k:
+            R = R @ integrated_rotation(log, statics[k - 1].end_s, s.start_s)
+        f = _position_means(log, s)[1]
+        out.append((R.copy(), f / max(np.linalg.norm(f), 1e-12)))
+    return out
+
+
 def distinct_positions(logs, rotations=None) -> int:
     """How many distinct static positions the calibration data hold (attitudes more than
-    :data:`DISTINCT_POSITION_DEG` apart), from :func:`static_positions`."""
+    :data:`DISTINCT_POSITION_DEG` apart), from :func:`static_positions`.  For one continuous log
+    whose segments it cannot link, two segments are distinct when the rotation its gyro measured
+    between them or the angle between their measured up directions exceeds that (a log cut to
+    its static rows holds no turn for the gyro, but gravity still shows each pose)."""
+    logs = _as_list(logs)
     try:
-        positions = static_positions(_as_list(logs), rotations)
+        positions = [(R, None) for _, _, R in static_positions(logs, rotations)]
     except (DataError, ConfigError):
-        return 1
+        if len(logs) != 1 or sum(s.kind == "static" for s in logs[0].segments) < 2:
+            return 1
+        try:
+            positions = _unlinked_positions(logs[0])
+        except DataError:  # a segment too short for its mean
+            return 1
     kept: list = []
-    for _, _, R in positions:
-        if all(np.degrees(np.arccos(np.clip((np.trace(K.T @ R) - 1.0) / 2.0, -1.0, 1.0)))
-               > DISTINCT_POSITION_DEG for K in kept):
-            kept.append(R)
+    for R, up in positions:
+        if all(_angle_deg(K.T @ R) > DISTINCT_POSITION_DEG
+               or (up is not None and np.degrees(np.arccos(np.clip(up @ u, -1.0, 1.0)))
+                   > DISTINCT_POSITION_DEG)
+               for K, u in kept):
+            kept.append((R, up))
     return len(kept)
 
 
