@@ -46,8 +46,9 @@ DEFAULT_VEL_NOISE_M_PER_S = 0.01
 #: of their sigma.  Not the default: with R that small the filter's own model errors show (open
 #: loop, whose transition matrix omits the gravity gradient: mean NIS 3.6, "inconsistent"), the
 #: rule ties R to the KF period the noise was chosen at (a noise chosen at 10 Hz and run at another
-#: rate gets another R), and the finite-difference gradient of F at the paper's reduced scale (KF
-#: at 2 Hz, noise-free data at the floor) came out non-finite.
+#: rate gets another R), and F far from the KF's prior turns non-finite (the paper's AdaGrad-FD
+#: probes x = 50 scaled units at its first step: eps_x 20-50 scaled units gives F 9e4-9e6 m with
+#: the default and NaN with this rule, on a paper-class log at 2 Hz), so AdaGrad-FD stops at once.
 ZUPT_NOISE_FRACTION = 0.1
 
 
