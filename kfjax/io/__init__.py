@@ -2,7 +2,8 @@
 (``data``), the one validated loading path (``load``), the checks every log passes (``validate``),
 kfjax's native MCAP format and its strict reader (``mcap``), ROS 2 ``sensor_msgs/msg/Imu`` MCAP
 (``ros2``), CSV / NumPy / PSINS importers (``importers``) and exporters (``exporters``), imucal's
-sessions (``imucal``) and atomic file writing (``files``).
+sessions (``imucal``), atomic file writing (``files``) and the size-bounded reading of a JSON
+object embedded in a file (``json_record``).
 
 May import: ``kfjax.core``; ``load`` also resolves the name of a shipped data set through
 ``kfjax.datasets`` (a known back-edge, inside the function that needs it).

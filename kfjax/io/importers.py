@@ -74,6 +74,7 @@ import numpy as np
 from kfjax.core.errors import ConfigError, DataError, FormatError
 from kfjax.core.units import ARCSEC, DEG, DEG_PER_H, DEG_PER_S, G0_M_PER_S2
 from kfjax.io.data import ImuLog, Segment
+from kfjax.io.json_record import json_object
 from kfjax.io.validate import RATE_TOLERANCE, validate_log
 
 #: Milliseconds, microseconds, nanoseconds to seconds.
@@ -478,18 +479,10 @@ def _csv_file_metadata(comments: list[str], src: str) -> dict:
     for line in comments:
         if line.startswith(CSV_METADATA_PREFIX):
             text = line[len(CSV_METADATA_PREFIX):].strip()
-            if len(text) > _MAX_CSV_METADATA_CHARS:
-                raise FormatError(f"{src}: the kfjax-metadata comment is {len(text)} characters "
-                                  f"(limit {_MAX_CSV_METADATA_CHARS}); delete that line")
-            try:
-                obj = json.loads(text)
-            except ValueError as exc:
-                raise FormatError(f"{src}: the kfjax-metadata comment is not valid JSON ({exc}); "
-                                  "delete that line or re-export the file") from None
-            if not isinstance(obj, dict):
-                raise FormatError(f"{src}: the kfjax-metadata comment is not a JSON object; "
-                                  "delete that line or re-export the file")
-            return obj
+            return json_object(text, f"{src}: the kfjax-metadata comment",
+                               limit=_MAX_CSV_METADATA_CHARS, unit="characters",
+                               fix="delete that line or re-export the file",
+                               too_large_fix="delete that line")
     return {}
 
 

@@ -63,6 +63,7 @@ from kfjax.core.errors import ConfigError, FormatError, KfjaxWarning
 from kfjax.core.units import DEG
 from kfjax.io.data import ImuLog, Segment, Truth
 from kfjax.io.files import atomic_output, jsonable
+from kfjax.io.json_record import json_object
 from kfjax.io.validate import MIN_STATIC_SEGMENT_S
 
 FORMAT_NAME = "kfjax-imu"
@@ -274,23 +275,15 @@ def _load_json(md: dict, name: str, src: str) -> dict:
     text = md.get("json")
     if text is None:
         raise FormatError(f"{src}: metadata record {name!r} has no 'json' entry; {_FIX_REWRITE}")
-    if len(text) > MAX_METADATA_BYTES:
-        raise FormatError(f"{src}: metadata record {name!r} is {len(text)} bytes (limit "
-                          f"{MAX_METADATA_BYTES}); the file is corrupted or hostile")
     stored = md.get(JSON_CRC_KEY)
-    if stored is not None:
+    if stored is not None and len(text) <= MAX_METADATA_BYTES:
         crc = f"{zlib.crc32(text.encode()):08x}"
         if stored != crc:
             raise FormatError(f"{src}: metadata record {name!r} is corrupted (its CRC "
                               f"{stored!r} does not match {crc!r}); re-export the file from the "
                               "original recording")
-    try:
-        obj = json.loads(text)
-    except ValueError as exc:
-        raise FormatError(f"{src}: metadata record {name!r} is not valid JSON ({exc}); "
-                          f"{_FIX_REWRITE}") from None
-    if not isinstance(obj, dict):
-        raise FormatError(f"{src}: metadata record {name!r} is not a JSON object; {_FIX_REWRITE}")
+    obj = json_object(text, f"{src}: metadata record {name!r}", limit=MAX_METADATA_BYTES,
+                      fix=_FIX_REWRITE)
     return obj
 
 

@@ -37,6 +37,13 @@ Conventions
   given, else from that record; a ROS Imu message has no site, so the latitude is required
   otherwise.
 
+* **Reading.** One CRC-validated pass in file order with ``mcap``'s ``StreamReader`` (chunks
+  broken up with CRC checks, declared sizes bounded by :data:`kfjax.io.mcap.MAX_CHUNK_BYTES`).
+  It is not kfjax's own scanner (:func:`kfjax.io.mcap.scan_mcap`), which decodes only the zstd
+  chunks kfjax writes: a ROS 2 bag may hold lz4 or uncompressed chunks.  The streaming reader
+  avoids the ``mcap`` behaviours :mod:`kfjax.io.mcap` lists (it never seeks, so it reads a
+  truncated file up to the damage, and it keeps file order).
+
 The ``kfjax.ros2_export`` metadata record holds ``{"json": ...}`` with ``format`` =
 "kfjax-ros2-export", ``topic``, ``body_frame``, ``frame_id``, ``latitude_deg``,
 ``longitude_deg``, ``height_m``, ``rate_hz``, ``source_sample_kind``, ``segments`` and
@@ -61,6 +68,8 @@ from kfjax.core.units import DEG
 from kfjax.io.data import ImuLog, Segment
 from kfjax.io.files import atomic_output, jsonable
 from kfjax.io.importers import BODY_FRAME_TO_RFU, from_rfu, rate_from_stamps, to_rfu
+from kfjax.io.json_record import json_object
+from kfjax.io.mcap import MAX_CHUNK_BYTES, MAX_METADATA_BYTES, NS_PER_S
 from kfjax.io.validate import validate_log
 
 IMU_TYPE = "sensor_msgs/msg/Imu"
@@ -71,11 +80,7 @@ EXPORT_FORMAT = "kfjax-ros2-export"
 #: REP-103 body axes (x forward, y left, z up): what ROS consumers expect.
 ROS_BODY_FRAME = "FLU"
 TIME_SOURCES = ("header", "log_time")
-NS_PER_S = 1_000_000_000
 _INT32_MAX = 2**31 - 1
-#: Largest decompressed chunk the reader accepts (bytes); hostile sizes are bounded.
-MAX_CHUNK_BYTES = 1 << 30
-_MAX_METADATA_BYTES = 16 << 20
 _SEP = "=" * 80
 
 #: The full ``sensor_msgs/msg/Imu`` definition (ROS 2 Humble/Jazzy ``.msg`` files, comments
@@ -214,16 +219,9 @@ def _export_record(metadata: dict, src: str) -> dict:
     md = metadata.get(EXPORT_METADATA)
     if md is None:
         return {}
-    text = md.metadata.get("json", "")
-    if len(text) > _MAX_METADATA_BYTES:
-        raise FormatError(f"{src}: metadata record {EXPORT_METADATA!r} is too large "
-                          f"({len(text)} bytes); the file is corrupted or hostile")
-    try:
-        obj = json.loads(text)
-    except ValueError as exc:
-        raise FormatError(f"{src}: metadata record {EXPORT_METADATA!r} is not valid JSON "
-                          f"({exc}); export the file again") from None
-    if not isinstance(obj, dict) or obj.get("format") != EXPORT_FORMAT:
+    obj = json_object(md.metadata.get("json", ""), f"{src}: metadata record {EXPORT_METADATA!r}",
+                      limit=MAX_METADATA_BYTES, fix="export the file again")
+    if obj.get("format") != EXPORT_FORMAT:
         raise FormatError(f"{src}: metadata record {EXPORT_METADATA!r} is not a kfjax ROS 2 "
                           "export record; export the file again")
     return obj
