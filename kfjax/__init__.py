@@ -48,7 +48,7 @@ from kfjax.core.errors import DataError as DataError
 from kfjax.core.errors import FormatError as FormatError
 from kfjax.core.errors import KfjaxError as KfjaxError
 
-# robust reading, inspection, static segments and white noise from the data (issue 8, items 5-6)
+# robust reading, inspection, static segments and white noise from the data
 from kfjax.core.errors import KfjaxWarning as KfjaxWarning
 from kfjax.core.errors import NumericalError as NumericalError
 from kfjax.core.errors import PrecisionError as PrecisionError
@@ -62,7 +62,7 @@ from kfjax.filter.kalman import KalmanConfig as KalmanConfig
 from kfjax.filter.kalman import KalmanNoise as KalmanNoise
 from kfjax.filter.kalman import kalman_filter as kalman_filter
 
-# benchmarks (issue 9): the plain linear KF core (given Phi_k, Q_k, z_k, R_k; H selects velocity),
+# benchmarks: the plain linear KF core (given Phi_k, Q_k, z_k, R_k; H selects velocity),
 # what benchmarks/run.py times against filterpy and dynamax on the calibration pass's model
 from kfjax.filter.kalman import linear_filter as linear_filter
 from kfjax.filter.kf_noise import choose_kalman_noise as choose_kalman_noise
@@ -141,12 +141,12 @@ from kfjax.sim import simulate_static as simulate_static
 from kfjax.sim import simulate_two_position as simulate_two_position
 from kfjax.sim import trajectory_from_profile as trajectory_from_profile
 
-# Moving-vehicle validation (issue 10): trajectories, the paper's field drives (Table 4), navigation
+# Moving-vehicle validation: trajectories, the paper's field drives (Table 4), navigation
 # against a reference, the field study (Tables 5-9)
 from kfjax.studies.field_study import PAPER_TABLES as PAPER_FIELD_TABLES
 from kfjax.studies.field_study import field_study as field_study
 
-# Sweeps of F (vmap in chunks, sharded over a 1-D device mesh) and the KF Monte-Carlo (issue 9.4)
+# Sweeps of F (vmap in chunks, sharded over a 1-D device mesh) and the KF Monte-Carlo
 from kfjax.studies.montecarlo import MonteCarloResult as MonteCarloResult
 from kfjax.studies.montecarlo import montecarlo_kf as montecarlo_kf
 from kfjax.studies.study import FULL_SCALE as FULL_SCALE

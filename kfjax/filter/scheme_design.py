@@ -1,4 +1,4 @@
-"""Rotation schemes designed by gradient (issue 18 item 5): the systematic-calibration KF's
+"""Rotation schemes designed by gradient: the systematic-calibration KF's
 posterior covariance as a differentiable JAX function of a scheme's continuous parameters, and
 a scheme that minimises a cost of it.
 

@@ -1,5 +1,5 @@
 """Systematic calibration: a Kalman filter over rotation sequences that estimates the gyro and
-accelerometer scale factors and misalignments besides the six biases (issue 18 item 3).
+accelerometer scale factors and misalignments besides the six biases.
 
 **Models** (``kfjax calibrate LOG --method kf --model biases|accel|full``)::
 
@@ -486,7 +486,7 @@ def lower_triangular_frame(K_g, K_a, iterations: int = 3):
 # calibration from logs
 
 
-#: The human names and units of the new result keys (issue 18 item 7).
+#: The human names and units of the result keys beyond the six biases.
 RESULT_KEYS = ("gyro_scale_ppm", "accel_scale_ppm", "gyro_misalignment_arcsec",
                "accel_misalignment_arcsec")
 #: What each model's accelerometer misalignment form is, for the result file.

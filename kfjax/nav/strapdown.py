@@ -194,8 +194,9 @@ def strapdown_update(state: NavState, phi, dv_sf, interval_s, config: StrapdownC
     equations.  ``body_rotation`` (3, 3), when given, is the body rotation over the interval as a
     DCM (a preintegrated step, :mod:`kfjax.nav.preintegrate`) and ``phi`` may be None.
 
-    Written for few operations per scan step (issue 9): the site terms from one sine/cosine, the
-    3x3 products as fused elementwise sums, Rodrigues without a matrix product.  Equal to the landed
+    Written for few operations per scan step (a step costs about its kernel count): the site
+    terms from one sine/cosine, the 3x3 products as fused elementwise sums, Rodrigues without a
+    matrix product.  Equal to the landed
     version (``strapdown_update_ref`` of the tests' yardstick, ``tests/_landed.py``) up to
     rounding (reassociated sums)."""
     T = interval_s
