@@ -11,16 +11,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+# rosbags (a dev dependency, the independent ROS 2 reader and writer) is required, not skipped
+from rosbags.highlevel import AnyReader
+from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.typesys import Stores, get_typestore
+
 from kfjax import cli
 from kfjax.core.errors import ConfigError, DataError, FormatError, KfjaxWarning
 from kfjax.io.data import ImuLog, Segment
 from kfjax.io.mcap import read_log, write_log
 from kfjax.io.ros2 import IMU_MSGDEF, IMU_TYPE, export_ros2, import_ros2, stamp_ns
-
-rosbags = pytest.importorskip("rosbags")
-from rosbags.highlevel import AnyReader  # noqa: E402
-from rosbags.rosbag2 import StoragePlugin, Writer  # noqa: E402
-from rosbags.typesys import Stores, get_typestore  # noqa: E402
 
 W_IE = 7.2921151467e-5  # rad/s
 TS = get_typestore(Stores.ROS2_HUMBLE)
