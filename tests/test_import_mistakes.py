@@ -15,11 +15,11 @@ import warnings
 
 import numpy as np
 import pytest
+from helpers import noisy_static_rates
 
 from kfjax import cli
 from kfjax.core.units import DEG, G0_M_PER_S2
 
-W_IE = 7.2921151467e-5  # Earth rate, rad/s
 LAT_DEG = 34.0
 G_LOCAL = 9.7966
 RATE = 64.0
@@ -32,16 +32,11 @@ HEADER = ["t", "gx", "gy", "gz", "ax", "ay", "az"]
 
 def _static(n=2000, rate_hz=RATE, grade="nav", seed=0):
     """``(t, gyro rad/s, accel m/s^2)`` of a level static IMU (RFU), stamps in s."""
-    rng = np.random.default_rng(seed)
-    lat = math.radians(LAT_DEG)
-    h = math.radians(40.0)
-    c = np.array([[math.cos(h), math.sin(h), 0.0], [-math.sin(h), math.cos(h), 0.0], [0, 0, 1]])
-    w = c.T @ [0.0, W_IE * math.cos(lat), W_IE * math.sin(lat)]
-    f = c.T @ [0.0, 0.0, G_LOCAL]
-    g_noise = 1e-6 if grade == "nav" else 0.05 * DEG
-    gyro = w + g_noise * rng.standard_normal((n, 3)) + (MEMS_BIAS if grade == "mems" else 0.0)
-    accel = f + (1e-3 if grade == "nav" else 0.02) * rng.standard_normal((n, 3))
-    return np.arange(1, n + 1) / rate_hz, gyro, accel
+    nav = grade == "nav"
+    t, gyro, accel = noisy_static_rates(n, rate_hz, lat_deg=LAT_DEG, g=G_LOCAL, seed=seed,
+                                        gyro_noise=1e-6 if nav else 0.05 * DEG,
+                                        accel_noise=1e-3 if nav else 0.02)
+    return t, gyro + (MEMS_BIAS if grade == "mems" else 0.0), accel
 
 
 def _write_csv(path, t, gyro, accel, header=HEADER, edit=None, prefix=""):

@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+from helpers import noisy_static_rates
 
 from kfjax import cli
 from kfjax.core.errors import ConfigError, DataError, FormatError
@@ -13,7 +14,6 @@ from kfjax.io.importers import import_csv, import_psins, to_rfu
 from kfjax.io.load import load_log
 from kfjax.io.mcap import read_log
 
-W_IE = 7.2921151467e-5  # rad/s
 G_PSINS0 = 9.7803267715  # PSINS glv.g0, m/s^2
 
 # --------------------------------------------------------------------------------- PSINS
@@ -115,16 +115,7 @@ def test_csv_imucal_example_units_by_hand(imucal_example_csv):
 
 
 def _static_rfu(n=3000, rate_hz=100.0, seed=0):
-    rng = np.random.default_rng(seed)
-    lat = math.radians(34.0)
-    h = math.radians(40.0)  # level, heading 40 deg: C_bn = Rz(-h)
-    c = np.array([[math.cos(h), math.sin(h), 0.0], [-math.sin(h), math.cos(h), 0.0], [0, 0, 1]])
-    w = c.T @ [0.0, W_IE * math.cos(lat), W_IE * math.sin(lat)]
-    f = c.T @ [0.0, 0.0, 9.7966]
-    gyro = w + 1e-6 * rng.standard_normal((n, 3))
-    accel = f + 1e-3 * rng.standard_normal((n, 3))
-    t = np.arange(1, n + 1) / rate_hz
-    return t, gyro, accel
+    return noisy_static_rates(n, rate_hz, seed=seed)  # level, heading 40 deg, latitude 34 deg
 
 
 def _write_csv(path, header, cols):

@@ -11,33 +11,20 @@ import zlib
 
 import numpy as np
 import pytest
+from helpers import noisy_static_log
 from mcap.reader import make_reader
 from mcap.writer import Writer
 
 from kfjax.core.errors import ConfigError, DataError, FormatError
 from kfjax.core.units import DEG
-from kfjax.io.data import ImuLog, Segment, Truth
+from kfjax.io.data import Segment, Truth
 from kfjax.io.load import load_log, save_log
 from kfjax.io.mcap import RecoveryWarning, read_log, scan_mcap, write_log
 
-W_IE = 7.2921151467e-5  # rad/s
-
 
 def _static(n=5000, rate_hz=200.0, kind="increment", seed=1):
-    rng = np.random.default_rng(seed)
-    lat = 34.0 * DEG
-    w_n = np.array([0.0, W_IE * math.cos(lat), W_IE * math.sin(lat)])
-    f_n = np.array([0.0, 0.0, 9.7966])
-    h = 0.3  # heading rad; level: C_bn = Rz(-h)
-    c = np.array([[math.cos(h), math.sin(h), 0.0], [-math.sin(h), math.cos(h), 0.0], [0, 0, 1]])
-    dt = 1.0 / rate_hz
-    gyro = c.T @ w_n + 1e-6 * rng.standard_normal((n, 3))
-    accel = c.T @ f_n + 1e-3 * rng.standard_normal((n, 3))
-    if kind == "increment":
-        gyro, accel = gyro * dt, accel * dt
-    return ImuLog(t_s=100.0 + np.arange(1, n + 1) * dt, gyro=gyro, accel=accel, kind=kind,
-                  rate_hz=rate_hz, latitude_rad=lat, longitude_rad=116.0 * DEG, height_m=480.0,
-                  source="mem")
+    return noisy_static_log(n, rate_hz, kind=kind, seed=seed, att_deg=(0.0, 0.0, math.degrees(0.3)),
+                            t0_s=100.0, lon_deg=116.0, height_m=480.0, source="mem")
 
 
 def _full_log():

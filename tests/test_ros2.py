@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import noisy_static_log
 
 # rosbags (a dev dependency, the independent ROS 2 reader and writer) is required, not skipped
 from rosbags.highlevel import AnyReader
@@ -22,28 +23,14 @@ from kfjax.io.data import ImuLog, Segment
 from kfjax.io.mcap import read_log, write_log
 from kfjax.io.ros2 import IMU_MSGDEF, IMU_TYPE, export_ros2, import_ros2, stamp_ns
 
-W_IE = 7.2921151467e-5  # rad/s
 TS = get_typestore(Stores.ROS2_HUMBLE)
 
 
 def _rfu_log(n=2000, rate_hz=100.0, seed=0, kind="rate") -> ImuLog:
     """A level static RFU log at latitude 34 deg, heading 40 deg, with white noise."""
-    rng = np.random.default_rng(seed)
-    lat = math.radians(34.0)
-    h = math.radians(40.0)
-    c = np.array([[math.cos(h), math.sin(h), 0.0], [-math.sin(h), math.cos(h), 0.0], [0, 0, 1]])
-    w = c.T @ [0.0, W_IE * math.cos(lat), W_IE * math.sin(lat)]
-    f = c.T @ [0.0, 0.0, 9.7966]
-    gyro = w + 1e-6 * rng.standard_normal((n, 3))
-    accel = f + 1e-3 * rng.standard_normal((n, 3))
-    t = np.arange(1, n + 1) / rate_hz
-    if kind == "increment":
-        gyro, accel = gyro / rate_hz, accel / rate_hz
-    seg = Segment(name="level", kind="static", start_s=0.0, end_s=float(t[-1]), roll_deg=0.0,
+    seg = Segment(name="level", kind="static", start_s=0.0, end_s=n / rate_hz, roll_deg=0.0,
                   pitch_deg=0.0, heading_deg=40.0)
-    return ImuLog(t_s=t, gyro=gyro, accel=accel, kind=kind, rate_hz=rate_hz, latitude_rad=lat,
-                  longitude_rad=math.radians(108.9), height_m=380.0, segments=(seg,),
-                  source="<test>")
+    return noisy_static_log(n, rate_hz, kind=kind, seed=seed, segments=(seg,))
 
 
 def _flu(v):  # RFU (right, forward, up) -> FLU (forward, left, up), written out by hand

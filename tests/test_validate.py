@@ -7,10 +7,11 @@ import math
 
 import numpy as np
 import pytest
+from helpers import noisy_static_log
 
 from kfjax.core.errors import DataError, FormatError
 from kfjax.core.units import DEG, DEG_PER_S, G0_M_PER_S2
-from kfjax.io.data import ImuLog, Segment
+from kfjax.io.data import Segment
 from kfjax.io.validate import validate_log
 
 W_IE = 7.2921151467e-5  # WGS-84 Earth rate, rad/s
@@ -18,31 +19,12 @@ LAT_DEG = 34.0
 G_LOCAL = 9.7966  # about normal gravity at 34 N (only the order of magnitude matters here)
 
 
-def _c_bn(roll_deg, pitch_deg, heading_deg):
-    """C_bn = Rz(-heading) Rx(pitch) Ry(roll) (ENU/RFU), plain NumPy."""
-    r, p, h = np.radians([roll_deg, pitch_deg, heading_deg])
-    rz = np.array([[np.cos(-h), -np.sin(-h), 0], [np.sin(-h), np.cos(-h), 0], [0, 0, 1]])
-    rx = np.array([[1, 0, 0], [0, np.cos(p), -np.sin(p)], [0, np.sin(p), np.cos(p)]])
-    ry = np.array([[np.cos(r), 0, np.sin(r)], [0, 1, 0], [-np.sin(r), 0, np.cos(r)]])
-    return rz @ rx @ ry
-
-
 def static_log(n=30_000, rate_hz=100.0, kind="rate", att=(1.0, -2.0, 30.0), gyro_noise=1e-6,
                accel_noise=1e-3, seed=0, source="static.mcap"):
     """A static IMU: C_bn^T [0, W cos L, W sin L] and C_bn^T [0, 0, g] plus white noise."""
-    rng = np.random.default_rng(seed)
-    lat = LAT_DEG * DEG
-    c = _c_bn(*att)
-    w_b = c.T @ np.array([0.0, W_IE * math.cos(lat), W_IE * math.sin(lat)])
-    f_b = c.T @ np.array([0.0, 0.0, G_LOCAL])
-    gyro = w_b + gyro_noise * rng.standard_normal((n, 3))
-    accel = f_b + accel_noise * rng.standard_normal((n, 3))
-    dt = 1.0 / rate_hz
-    if kind == "increment":
-        gyro, accel = gyro * dt, accel * dt
-    t = np.arange(1, n + 1) * dt
-    return ImuLog(t_s=t, gyro=gyro, accel=accel, kind=kind, rate_hz=rate_hz, latitude_rad=lat,
-                  longitude_rad=108.9 * DEG, height_m=380.0, source=source)
+    return noisy_static_log(n, rate_hz, kind=kind, att_deg=att, gyro_noise=gyro_noise,
+                            accel_noise=accel_noise, seed=seed, source=source, lat_deg=LAT_DEG,
+                            g=G_LOCAL)
 
 
 def _raises(exc, log, *needles):
