@@ -92,6 +92,21 @@ def add_align_option(p) -> None:
                         f"{DEFAULT_ALIGN_WINDOW_S:g}, at most the first static segment)")
 
 
+def add_init_option(p, help: str) -> None:
+    """``--init``: the initial attitude, one of :data:`kfjax.filter.navigation.INIT_CHOICES`
+    (default None: the command chooses from the data; ``help`` says how)."""
+    from kfjax.filter.navigation import INIT_CHOICES
+
+    p.add_argument("--init", choices=INIT_CHOICES, default=None, help=help)
+
+
+def add_F_options(p) -> None:
+    """``--direct`` and ``--nav-rate-hz``: how F is evaluated (``loss`` and ``sweep``)."""
+    p.add_argument("--direct", action="store_true", help="skip the calibration pass (ablation)")
+    p.add_argument("--nav-rate-hz", type=float, default=10.0,
+                   help="navigation rate (Hz; increments summed; default 10)")
+
+
 def add_noise_options(p) -> None:
     add_measurements_option(p)
     p.add_argument("--kf-rate-hz", type=float, default=10.0,

@@ -32,6 +32,7 @@ ablation). The JSON (gyro_bias_deg_per_h, accel_bias_ug) is what 'kfjax navigate
 def register(sub) -> None:
     from kfjax._commands._calib_common import (
         add_align_option,
+        add_init_option,
         add_model_option,
         add_noise_options,
     )
@@ -42,10 +43,9 @@ def register(sub) -> None:
                        description=HELP)
     p.add_argument("cal", nargs="+", metavar="CAL.mcap", help="calibration log(s)")
     p.add_argument("--nav", metavar="NAV.mcap", help="static navigation log: report loss_m")
-    p.add_argument("--init", choices=("truth", "coarse", "fine"), default=None,
-                   help="initial attitude of the calibration and navigation passes (default truth "
-                        "when every log is simulated, else fine: the one default of navigate, "
-                        "calibrate and loss)")
+    add_init_option(p, "initial attitude of the calibration and navigation passes (default truth "
+                       "when every log is simulated, else fine: the one default of navigate, "
+                       "calibrate and loss)")
     p.add_argument("--method", required=True, metavar="METHOD",
                    help="kf | two-position-analytic | multi-position | " + " | ".join(METHODS))
     p.add_argument("--max-steps", type=int, default=None, metavar="N",

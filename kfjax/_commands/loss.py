@@ -12,19 +12,21 @@ gradient (jax.grad, per scaled unit)."""
 
 
 def register(sub) -> None:
-    from kfjax._commands._calib_common import add_align_option, add_noise_options
+    from kfjax._commands._calib_common import (
+        add_align_option,
+        add_F_options,
+        add_init_option,
+        add_noise_options,
+    )
 
     p = sub.add_parser("loss", help="the KF-based loss F(x) and its gradient", description=HELP)
     p.add_argument("cal", metavar="CAL.mcap")
     p.add_argument("nav", metavar="NAV.mcap")
     p.add_argument("--x", required=True, metavar="g1,g2,g3,a1,a2,a3",
                    help="bias vector: gyro deg/h, accelerometer micro-g (body axes)")
-    p.add_argument("--init", choices=("truth", "coarse", "fine"), default=None,
-                   help="initial attitude (default truth for simulated data, else fine, as in "
-                        "navigate and calibrate)")
-    p.add_argument("--direct", action="store_true", help="skip the calibration pass (ablation)")
-    p.add_argument("--nav-rate-hz", type=float, default=10.0,
-                   help="navigation rate (Hz; increments summed; default 10)")
+    add_init_option(p, "initial attitude (default truth for simulated data, else fine, as in "
+                       "navigate and calibrate)")
+    add_F_options(p)
     add_align_option(p)
     add_noise_options(p)
     p.add_argument("--json", metavar="OUT.json")

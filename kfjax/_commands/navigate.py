@@ -6,10 +6,9 @@ import argparse
 
 import numpy as np
 
-from kfjax._commands._calib_common import add_align_option
+from kfjax._commands._calib_common import add_align_option, add_init_option
 from kfjax._commands._common import save_figure, write_json
 from kfjax.filter.navigation import (
-    INIT_CHOICES,
     BiasCompensation,
     navigate_log,
     plot_navigation,
@@ -45,12 +44,11 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="with --biases, also apply the components the result marks as not "
                         "separable, unresolved, diverged or (an optimiser's) uninformed; by "
                         "default they are applied as 0)")
-    p.add_argument("--init", choices=INIT_CHOICES, default=None,
-                   help="initial attitude: truth (simulated logs; the default when present), "
-                        "coarse (analytic alignment) or fine (the KF with the biases held; the "
-                        "default otherwise: on the vibrating PSINS laser-gyro log coarse gives "
-                        "43 km, fine 2.6 km); coarse and fine align over --align-s at the start "
-                        "and navigate from the end of that window")
+    add_init_option(p, "initial attitude: truth (simulated logs; the default when present), "
+                       "coarse (analytic alignment) or fine (the KF with the biases held; the "
+                       "default otherwise: on the vibrating PSINS laser-gyro log coarse gives "
+                       "43 km, fine 2.6 km); coarse and fine align over --align-s at the start "
+                       "and navigate from the end of that window")
     add_align_option(p)
     p.add_argument("--decimation", type=int, default=1,
                    help="IMU samples summed per navigation update (default 1: full rate)")

@@ -24,7 +24,12 @@ UNITS = ("deg/h",) * 3 + ("micro-g",) * 3
 
 
 def register(sub) -> None:
-    from kfjax._commands._calib_common import add_align_option, add_noise_options
+    from kfjax._commands._calib_common import (
+        add_align_option,
+        add_F_options,
+        add_init_option,
+        add_noise_options,
+    )
     from kfjax.studies.execution import EXECUTIONS
 
     p = sub.add_parser("sweep", help="a 1-D or 2-D slice of the loss F around x0", description=HELP)
@@ -41,11 +46,8 @@ def register(sub) -> None:
     p.add_argument("--n2", type=int, default=None, metavar="N2", help="points (default N)")
     p.add_argument("--x0", default="0,0,0,0,0,0", metavar="g1,g2,g3,a1,a2,a3",
                    help="centre of the slice: gyro deg/h, accelerometer micro-g (default 0)")
-    p.add_argument("--init", choices=("truth", "coarse", "fine"), default=None,
-                   help="initial attitude (default truth for simulated data, else fine)")
-    p.add_argument("--direct", action="store_true", help="skip the calibration pass (ablation)")
-    p.add_argument("--nav-rate-hz", type=float, default=10.0,
-                   help="navigation rate (Hz; increments summed; default 10)")
+    add_init_option(p, "initial attitude (default truth for simulated data, else fine)")
+    add_F_options(p)
     add_align_option(p)
     p.add_argument("--chunk", type=int, default=32,
                    help="points per compiled batch (bounds memory; default 32)")
