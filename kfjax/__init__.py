@@ -87,9 +87,9 @@ from kfjax.io.importers import import_psins as import_psins
 from kfjax.io.imucal import import_imucal as import_imucal
 from kfjax.io.load import load_log as load_log
 from kfjax.io.load import save_log as save_log
-from kfjax.io.mcap import McapScan as McapScan
 from kfjax.io.mcap import RecoveryWarning as RecoveryWarning
-from kfjax.io.mcap import scan_mcap as scan_mcap
+from kfjax.io.mcap_scan import McapScan as McapScan
+from kfjax.io.mcap_scan import scan_mcap as scan_mcap
 from kfjax.io.ros2 import export_ros2 as export_ros2
 from kfjax.io.ros2 import import_ros2 as import_ros2
 from kfjax.io.validate import validate_log as validate_log
@@ -103,11 +103,11 @@ from kfjax.nav.strapdown import horizontal_rmse_m as horizontal_rmse_m
 from kfjax.nav.strapdown import navigate as navigate
 from kfjax.nav.strapdown import static_state as static_state
 from kfjax.noise.allan import allan_deviation as allan_deviation
-from kfjax.noise.allan import analyse_log as analyse_log
 from kfjax.noise.allan import fit_noise_terms as fit_noise_terms
-from kfjax.noise.allan import format_fit_table as format_fit_table
-from kfjax.noise.allan import noise_for_kf as noise_for_kf
-from kfjax.noise.allan import plot_allan as plot_allan
+from kfjax.noise.imu_noise import analyse_log as analyse_log
+from kfjax.noise.imu_noise import format_fit_table as format_fit_table
+from kfjax.noise.imu_noise import noise_for_kf as noise_for_kf
+from kfjax.noise.imu_noise import plot_allan as plot_allan
 from kfjax.noise.inspect import format_report as format_report
 from kfjax.noise.inspect import inspect_log as inspect_log
 from kfjax.noise.static_detect import StaticSegment as StaticSegment

@@ -1,4 +1,5 @@
-"""Allan variance family and the IMU noise fit (kfjax.noise.allan, ``kfjax allan``).
+"""Allan variance family and the IMU noise fit (``kfjax.noise.allan``, ``kfjax.noise.imu_noise``,
+``kfjax allan``).
 
 External facts checked: the NBS14 10-point deviations (Stable32 / NIST SP1065, as in allantools'
 own tests), agreement with allantools on a random series, the textbook Allan variance of white
@@ -19,6 +20,7 @@ from kfjax import DataError
 from kfjax.core.units import DEG_PER_H, UG
 from kfjax.io.data import ImuLog
 from kfjax.noise import allan as A
+from kfjax.noise import imu_noise as N
 
 PSINS_IMU = "psins-lasergyro"  # the shipped data set, by name (kfjax.datasets)
 
@@ -104,7 +106,7 @@ def test_round_trip_simulator(seed):
 
     model = ImuErrorModel(**ROUND_TRIP)
     log = simulate_static(duration_s=6.0e4, rate_hz=10.0, errors=model, seed=seed)
-    rep = A.analyse_log(log)
+    rep = N.analyse_log(log)
     errs = {}
     for key, tol in (("arw_deg_per_sqrt_h", 0.10), ("vrw_ug_per_sqrt_hz", 0.10),
                      ("gyro_rrw_deg_per_h_per_sqrt_h", 0.10), ("accel_rrw_ug_per_sqrt_s", 0.10),
@@ -117,9 +119,9 @@ def test_round_trip_simulator(seed):
     # the digital twin: the simulator's model built from the fit
     twin = ImuErrorModel.from_allan_fit(rep.fit)
     assert twin.arw_deg_per_sqrt_h == pytest.approx(tuple(rep.fit["arw_deg_per_sqrt_h"]))
-    kf = A.noise_for_kf(rep.fit)
+    kf = N.noise_for_kf(rep.fit)
     assert kf["arw_deg_per_sqrt_h"] == pytest.approx(ROUND_TRIP["arw_deg_per_sqrt_h"], rel=0.1)
-    assert len(A.noise_for_kf({"fit": rep.fit}, per_axis=True)["vrw_ug_per_sqrt_hz"]) == 3
+    assert len(N.noise_for_kf({"fit": rep.fit}, per_axis=True)["vrw_ug_per_sqrt_hz"]) == 3
 
 
 def test_one_million_samples():
@@ -150,21 +152,21 @@ def _static_log(n=2000, rate=100.0, **kw):
 def test_bad_input():
     log = _static_log()
     with pytest.raises(DataError, match="too short for tau = 100 s"):
-        A.imu_allan(log, max_tau_s=100.0)
+        N.imu_allan(log, max_tau_s=100.0)
     with pytest.raises(DataError, match="too short"):
         A.allan_deviation(np.arange(5.0), 1.0, taus=[3.0])
     t = log.t_s.copy()
     t[1000:] += 0.5
     with pytest.raises(DataError, match="gap of 0.51 s at sample 1000"):
-        A.imu_allan(_static_log(t_s=t))
+        N.imu_allan(_static_log(t_s=t))
     g = log.gyro.copy()
     g[:, 1] = 7.0e-5
     with pytest.raises(DataError, match="gyro y is constant"):
-        A.imu_allan(_static_log(gyro=g))
+        N.imu_allan(_static_log(gyro=g))
     a = log.accel.copy()
     a[123, 2] = np.nan
     with pytest.raises(DataError, match="accel z: non-finite value nan at sample 123"):
-        A.imu_allan(_static_log(accel=a))
+        N.imu_allan(_static_log(accel=a))
     with pytest.raises(DataError, match="too short"):
         A.allan_deviation([1.0, 2.0], 1.0)
 

@@ -10,7 +10,8 @@ from helpers import noisy_static_rates
 
 from kfjax import cli
 from kfjax.core.errors import ConfigError, DataError, FormatError
-from kfjax.io.importers import import_csv, import_psins, to_rfu
+from kfjax.io.frames import to_rfu
+from kfjax.io.importers import import_csv, import_psins
 from kfjax.io.load import load_log
 from kfjax.io.mcap import read_log
 

@@ -59,7 +59,7 @@ def _v(values, nd) -> str:
 def _static_demo(args, log, out: Path, save_figure) -> dict:
     from kfjax.filter.align import coarse_align_log, fine_align_log
     from kfjax.filter.navigation import navigate_log, plot_navigation
-    from kfjax.noise.allan import analyse_log, format_fit_table, plot_allan
+    from kfjax.noise.imu_noise import analyse_log, format_fit_table, plot_allan
 
     res: dict = {}
     t_first = float(log.t_s[0]) - log.dt_s

@@ -43,7 +43,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args) -> int:
     from kfjax._commands._common import load_input
-    from kfjax.noise.allan import analyse_log, format_fit_table, plot_allan
+    from kfjax.noise.imu_noise import analyse_log, format_fit_table, plot_allan
 
     log = load_input(args.data, args)
     report = analyse_log(log, kind=args.kind, max_tau_s=args.max_tau_s, per_decade=args.per_decade)

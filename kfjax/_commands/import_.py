@@ -25,7 +25,8 @@ import argparse
 from pathlib import Path
 
 from kfjax.core.units import G0_M_PER_S2
-from kfjax.io.importers import ACCEL_UNITS, BODY_FRAME_TO_RFU, GYRO_UNITS, TIME_UNITS
+from kfjax.io.frames import BODY_FRAME_TO_RFU
+from kfjax.io.importers import ACCEL_UNITS, GYRO_UNITS, TIME_UNITS
 
 _EPILOG = "Bad input exits with status 2 and a one-line 'kfjax: ...' message naming the fix."
 #: What the CSV/npz import help says it catches.

@@ -61,7 +61,7 @@ def kalman_noise_for(log=None, *, fit_path=None, arw=None, vrw=None, vel_noise_m
 
     kw = {}
     if fit_path:
-        from kfjax.noise.allan import noise_for_kf
+        from kfjax.noise.imu_noise import noise_for_kf
 
         nk = noise_for_kf(_read_fit(fit_path))
         kw["arw_deg_per_sqrt_h"] = nk["arw_deg_per_sqrt_h"]
@@ -180,7 +180,7 @@ def _read_fit(fit_path) -> dict:
 def fit_noise_at_rate(fit: dict, kf_period_s: float) -> dict:
     """ARW/VRW (RMS over axes) the KF needs at its period from an Allan fit: white noise plus the
     quantisation of the same per-step variance, ``N_kf^2 = N^2 + q^2 / (6 T)``."""
-    from kfjax.noise.allan import noise_for_kf
+    from kfjax.noise.imu_noise import noise_for_kf
 
     nk = noise_for_kf(fit)
     f = fit["fit"] if isinstance(fit.get("fit"), dict) else fit

@@ -74,6 +74,7 @@ import numpy as np
 from kfjax.core.errors import ConfigError, DataError, FormatError
 from kfjax.core.units import ARCSEC, DEG, DEG_PER_H, DEG_PER_S, G0_M_PER_S2
 from kfjax.io.data import ImuLog, Segment
+from kfjax.io.frames import body_frame_key, to_rfu
 from kfjax.io.json_record import json_object
 from kfjax.io.validate import RATE_TOLERANCE, validate_log
 
@@ -102,14 +103,6 @@ ACCEL_UNITS: dict[str, tuple[float, str]] = {
 }
 TIME_UNITS: dict[str, float] = {"s": 1.0, "ms": MS_S, "us": US_S, "ns": NS_S}
 
-#: Rotations from other body frames to RFU: ``v_rfu = M @ v_frame``.
-BODY_FRAME_TO_RFU: dict[str, np.ndarray] = {
-    "RFU": np.eye(3),
-    # FRD: x Forward, y Right, z Down  ->  RFU = (y, x, -z)
-    "FRD": np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]]),
-    # FLU: x Forward, y Left, z Up     ->  RFU = (-y, x, z)
-    "FLU": np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]),
-}
 
 _AUTO_GYRO = (("gyr_x", "gyr_y", "gyr_z"), ("gyro_x", "gyro_y", "gyro_z"), ("gx", "gy", "gz"),
               ("wx", "wy", "wz"))
@@ -239,40 +232,6 @@ def _check_not_swapped(src: str, gyro_raw, accel_raw, g_fac: float, a_fac: float
                         f"like a gyro) and the gyro channel's numbers, read in the "
                         f"accelerometer's unit, {f_gyro:.4g} m/s^2 (like gravity): the gyro and "
                         f"accelerometer columns are swapped? {fix}")
-
-
-def to_rfu(vectors: np.ndarray, body_frame: str) -> np.ndarray:
-    """Rotate (N, 3) body-axis vectors from ``body_frame`` ("RFU", "FRD", "FLU") to RFU."""
-    key = str(body_frame).upper()
-    if key not in BODY_FRAME_TO_RFU:
-        raise ConfigError(f"unknown body frame {body_frame!r}: use one of "
-                          f"{', '.join(BODY_FRAME_TO_RFU)}")
-    return _signed_permutation(vectors, BODY_FRAME_TO_RFU[key])
-
-
-def _signed_permutation(vectors: np.ndarray, m: np.ndarray) -> np.ndarray:
-    """``vectors @ m.T`` for a signed permutation matrix ``m``, by indexing: exact, and an Inf
-    in one axis stays in that axis (a matrix product would spread NaN from ``Inf * 0``)."""
-    v = np.asarray(vectors, dtype=np.float64)
-    idx = np.argmax(np.abs(m), axis=1)
-    sign = m[np.arange(3), idx]
-    out = v[..., idx]
-    for axis in range(3):
-        if sign[axis] < 0:
-            out[..., axis] = -out[..., axis]
-    return out
-
-
-def from_rfu(vectors: np.ndarray, body_frame: str) -> np.ndarray:
-    """Rotate (N, 3) RFU body-axis vectors into ``body_frame`` (the inverse of :func:`to_rfu`).
-
-    The rotations are axis permutations with signs, so both directions are exact in float64.
-    """
-    key = str(body_frame).upper()
-    if key not in BODY_FRAME_TO_RFU:
-        raise ConfigError(f"unknown body frame {body_frame!r}: use one of "
-                          f"{', '.join(BODY_FRAME_TO_RFU)}")
-    return _signed_permutation(vectors, BODY_FRAME_TO_RFU[key].T)
 
 
 # ---------------------------------------------------------------------------------- PSINS
@@ -594,10 +553,7 @@ def import_csv(
         raise ConfigError(f"--kind {sample_kind} but the units {gyro_unit!r}/{accel_unit!r} are "
                           f"{g_kind} units: for rates use rad/s|deg/s|deg/h and m/s^2|g, for "
                           "increments rad|deg and m/s")
-    frame = str(body_frame).upper()
-    if frame not in BODY_FRAME_TO_RFU:
-        raise ConfigError(f"unknown body frame {body_frame!r}: use one of "
-                          f"{', '.join(BODY_FRAME_TO_RFU)}")
+    frame = body_frame_key(body_frame)
     if time_column is not None and time_unit not in TIME_UNITS:
         raise ConfigError(f"unknown time unit {time_unit!r}: use one of {', '.join(TIME_UNITS)}")
 
@@ -849,10 +805,7 @@ def import_npz(
                           "the site; give --latitude-deg (or a latitude_deg entry)")
     if time_unit not in TIME_UNITS:
         raise ConfigError(f"unknown time unit {time_unit!r}: use one of {', '.join(TIME_UNITS)}")
-    frame = str(body_frame).upper()
-    if frame not in BODY_FRAME_TO_RFU:
-        raise ConfigError(f"unknown body frame {body_frame!r}: use one of "
-                          f"{', '.join(BODY_FRAME_TO_RFU)}")
+    frame = body_frame_key(body_frame)
 
     for k, a in arrays.items():
         if a.dtype.kind not in "iuf":

@@ -17,9 +17,8 @@ from kfjax.core.errors import FormatError
 from kfjax.io.data import ImuLog
 from kfjax.io.importers import import_csv, import_psins
 from kfjax.io.mcap import read_log, write_log
+from kfjax.io.mcap_scan import MCAP_MAGIC
 from kfjax.io.validate import validate_log
-
-_MCAP_MAGIC = b"\x89MCAP0\r\n"
 
 
 def load_log(path: str | os.PathLike, *, recover: bool = False, **csv_options) -> ImuLog:
@@ -65,8 +64,8 @@ def load_log(path: str | os.PathLike, *, recover: bool = False, **csv_options) -
     if path.name.lower().endswith(".imu.gz"):
         return validate_log(_import_psins_gz(path))
     with open(path, "rb") as f:
-        head = f.read(len(_MCAP_MAGIC))
-    if head == _MCAP_MAGIC:
+        head = f.read(len(MCAP_MAGIC))
+    if head == MCAP_MAGIC:
         return validate_log(read_log(path, recover=recover))
     raise FormatError(f"{src}: unknown file type {suffix or '(no suffix)'!r}: kfjax reads native "
                       ".mcap and PSINS .imu; convert CSV with `kfjax import csv ... --out X.mcap`")

@@ -30,18 +30,11 @@ Layout of a native file (format ``kfjax-imu``, ``FORMAT_VERSION`` 1)
 JSON floats are written with Python's shortest round-trip ``repr``, so metadata numbers come back
 bit-exactly too.
 
-Reading (:func:`scan_mcap`, then :func:`read_log`) is one strict pass of kfjax's own over the
-MCAP records in *file order* (never sorted by log time, so out-of-order blocks show up as time
-going backwards in :func:`kfjax.io.validate.validate_log`).  It does not use ``mcap``'s readers
-because of their ``mcap`` 1.6 behaviours (``SeekingReader`` drops ``validate_crcs`` when it falls
-back to the non-seeking path, reads nothing of a truncated file, ``iter_messages`` sorts by log
-time).  Every CRC is checked: each chunk's, the data section's (bytes before ``DataEnd``), the
-summary's (from the footer) and the metadata JSON's.  Each declared length is checked against the
-bytes that remain before anything is read or allocated; a chunk's declared uncompressed size must
-be at most ``MAX_CHUNK_BYTES`` and is decompressed in steps, so memory follows the real data.  A
-chunk's records are kept only when the whole chunk is intact.  Empty, truncated, corrupted and
-foreign files raise :class:`FormatError` naming the byte offset and chunk of the damage and how
-many samples lie before it; ``read_log(..., recover=True)`` keeps those samples and issues a
+Reading is :func:`read_log` over :func:`kfjax.io.mcap_scan.scan_mcap`, kfjax's own strict pass
+over the MCAP records in file order with every CRC of the file checked; :func:`read_log` checks
+each metadata record's ``json_crc32`` as well.  Empty, truncated, corrupted and foreign files
+raise :class:`FormatError` naming the byte offset and chunk of the damage and how many samples
+lie before it; ``read_log(..., recover=True)`` keeps those samples and issues a
 :class:`RecoveryWarning` instead.  No pickle or eval.
 """
 
@@ -64,6 +57,7 @@ from kfjax.core.units import DEG
 from kfjax.io.data import ImuLog, Segment, Truth
 from kfjax.io.files import atomic_output, jsonable
 from kfjax.io.json_record import json_object
+from kfjax.io.mcap_scan import REWRITE_ADVICE, McapScan, scan_mcap
 from kfjax.io.validate import MIN_STATIC_SEGMENT_S
 
 FORMAT_NAME = "kfjax-imu"
@@ -83,8 +77,6 @@ _BLOCK_HEADER = struct.Struct("<4sHHII")
 _BLOCK_VERSION = 1
 #: Largest block a reader accepts (samples per message).
 MAX_SAMPLES_PER_MESSAGE = 10_000_000
-#: Largest decompressed chunk a reader accepts (bytes).
-MAX_CHUNK_BYTES = 1 << 30
 #: Largest JSON metadata text a reader accepts (bytes).
 MAX_METADATA_BYTES = 16 << 20
 #: Seconds to nanoseconds (MCAP log_time unit).
@@ -94,7 +86,6 @@ _U64_MAX = 2**64 - 1
 #: outside the chunks, so without it only the data-section CRC would cover them.
 JSON_CRC_KEY = "json_crc32"
 
-_FIX_REWRITE = "re-create it with `kfjax import ...` or kfjax.save_log"
 
 
 def _layout_text(topic: str, columns: list[str]) -> bytes:
@@ -255,13 +246,13 @@ def write_log(path: str | os.PathLike, log: ImuLog, *, samples_per_message: int 
 def _decode_block(data: bytes, n_cols: int, where: str) -> np.ndarray:
     if len(data) < _BLOCK_HEADER.size:
         raise FormatError(f"{where}: block of {len(data)} bytes is shorter than its "
-                          f"{_BLOCK_HEADER.size}-byte header; {_FIX_REWRITE}")
+                          f"{_BLOCK_HEADER.size}-byte header; {REWRITE_ADVICE}")
     magic, version, cols, rows, _ = _BLOCK_HEADER.unpack_from(data)
     if magic != _BLOCK_MAGIC or version != _BLOCK_VERSION:
         raise FormatError(f"{where}: block header {magic!r} v{version} is not a kfjax block "
-                          f"(expected {_BLOCK_MAGIC!r} v{_BLOCK_VERSION}); {_FIX_REWRITE}")
+                          f"(expected {_BLOCK_MAGIC!r} v{_BLOCK_VERSION}); {REWRITE_ADVICE}")
     if cols != n_cols:
-        raise FormatError(f"{where}: block has {cols} columns, expected {n_cols}; {_FIX_REWRITE}")
+        raise FormatError(f"{where}: block has {cols} columns, expected {n_cols}; {REWRITE_ADVICE}")
     if rows > MAX_SAMPLES_PER_MESSAGE:
         raise FormatError(f"{where}: block claims {rows} samples (limit "
                           f"{MAX_SAMPLES_PER_MESSAGE}); the file is corrupted or hostile")
@@ -274,7 +265,7 @@ def _decode_block(data: bytes, n_cols: int, where: str) -> np.ndarray:
 def _load_json(md: dict, name: str, src: str) -> dict:
     text = md.get("json")
     if text is None:
-        raise FormatError(f"{src}: metadata record {name!r} has no 'json' entry; {_FIX_REWRITE}")
+        raise FormatError(f"{src}: metadata record {name!r} has no 'json' entry; {REWRITE_ADVICE}")
     stored = md.get(JSON_CRC_KEY)
     if stored is not None and len(text) <= MAX_METADATA_BYTES:
         crc = f"{zlib.crc32(text.encode()):08x}"
@@ -283,300 +274,8 @@ def _load_json(md: dict, name: str, src: str) -> dict:
                               f"{stored!r} does not match {crc!r}); re-export the file from the "
                               "original recording")
     obj = json_object(text, f"{src}: metadata record {name!r}", limit=MAX_METADATA_BYTES,
-                      fix=_FIX_REWRITE)
+                      fix=REWRITE_ADVICE)
     return obj
-
-
-_MAGIC = b"\x89MCAP0\r\n"
-_REC_HEAD = struct.Struct("<BQ")
-_MSG_HEAD = struct.Struct("<HIQQ")
-_CHUNK_HEAD = struct.Struct("<QQQII")
-_OPCODES = {1: "Header", 2: "Footer", 3: "Schema", 4: "Channel", 5: "Message", 6: "Chunk",
-            7: "MessageIndex", 8: "ChunkIndex", 9: "Attachment", 10: "AttachmentIndex",
-            11: "Statistics", 12: "Metadata", 13: "MetadataIndex", 14: "SummaryOffset",
-            15: "DataEnd"}
-_OP_HEADER, _OP_FOOTER, _OP_SCHEMA, _OP_CHANNEL, _OP_MESSAGE, _OP_CHUNK = 1, 2, 3, 4, 5, 6
-_OP_METADATA, _OP_DATA_END = 12, 15
-#: Bytes decompressed per step (a chunk's output grows only as its real data expand).
-_DECOMPRESS_STEP = 16 << 20
-#: Chunks up to this size whose zstd frame declares the same size are decompressed in one go.
-_DIRECT_DECOMPRESS_BYTES = 64 << 20
-
-
-class _Damage(Exception):
-    """Internal: the scan stopped at damage (``kind`` "truncated" or "corrupted")."""
-
-    def __init__(self, kind: str, offset: int, what: str):
-        super().__init__(what)
-        self.kind, self.offset, self.what = kind, offset, what
-
-
-@dataclasses.dataclass
-class McapScan:
-    """What one strict pass over an MCAP file found (:func:`scan_mcap`).
-
-    ``metadata``: name -> key/value map (first record of each name); ``schemas`` / ``channels``:
-    by id (data section only); ``messages``: ``(channel_id, sequence, log_time_ns, data)`` in
-    *file order*,
-    only from whole, CRC-checked chunks (or records outside chunks) before any damage;
-    ``n_chunks``: chunks kept.  ``damage``: ``None`` for an intact file, else a phrase saying
-    what is wrong and where (byte offset, chunk); ``damage_kind`` "truncated" / "corrupted";
-    ``damage_offset`` the byte offset; ``data_intact``: the data section ended with a matching
-    CRC (the damage lies in the summary/index after it, so no sample is lost).
-    """
-
-    size: int
-    metadata: dict[str, dict[str, str]]
-    schemas: dict[int, Any]
-    channels: dict[int, Any]
-    messages: list[tuple[int, int, int, Any]]
-    n_chunks: int = 0
-    damage: str | None = None
-    damage_kind: str | None = None
-    damage_offset: int | None = None
-    data_intact: bool = False
-
-    def channel_table(self) -> list[dict]:
-        """One dict a channel: topic, schema name and encoding, message encoding, messages."""
-        counts: dict[int, int] = {}
-        for cid, _seq, _lt, _d in self.messages:
-            counts[cid] = counts.get(cid, 0) + 1
-        rows = []
-        for cid, ch in sorted(self.channels.items()):
-            sc = self.schemas.get(ch.schema_id)
-            rows.append({"topic": ch.topic, "schema": None if sc is None else sc.name,
-                         "schema_encoding": None if sc is None else sc.encoding,
-                         "message_encoding": ch.message_encoding,
-                         "messages": counts.get(cid, 0)})
-        return rows
-
-
-def _parse(cls, body, what: str, offset: int):
-    """An mcap record class read from a bounded in-memory body (hostile lengths read short)."""
-    from io import BytesIO
-
-    from mcap.data_stream import ReadDataStream
-
-    try:
-        return cls.read(ReadDataStream(BytesIO(body)))
-    except Exception as exc:  # noqa: BLE001  (any parse failure of damaged bytes is damage)
-        raise _Damage("corrupted", offset, f"a malformed {what} record at byte {offset} "
-                      f"({type(exc).__name__})") from None
-
-
-def _decompress(compression: str, data: bytes, size: int, where: str, offset: int) -> bytes:
-    if compression == "":
-        return data
-    if compression != "zstd":
-        raise _Damage("corrupted", offset, f"{where} uses compression {compression!r} (kfjax "
-                      "files use zstd)")
-    import io
-
-    import zstandard
-
-    try:
-        if size <= _DIRECT_DECOMPRESS_BYTES and zstandard.frame_content_size(data) == size:
-            # the frame declares the size the chunk declares: one allocation of a bounded size
-            out = zstandard.ZstdDecompressor().decompress(data, max_output_size=size)
-        else:
-            buf = bytearray()
-            with zstandard.ZstdDecompressor().stream_reader(io.BytesIO(data)) as r:
-                while len(buf) <= size:
-                    piece = r.read(min(_DECOMPRESS_STEP, size + 1 - len(buf)))
-                    if not piece:
-                        break
-                    buf += piece
-            out = bytes(buf)
-    except zstandard.ZstdError as exc:
-        raise _Damage("corrupted", offset, f"{where} does not decompress "
-                      f"({' '.join(str(exc).split())})") from None
-    if len(out) != size:
-        raise _Damage("corrupted", offset, f"{where} declares {size} bytes uncompressed but "
-                      f"holds {'more' if len(out) > size else len(out)}")
-    return out
-
-
-def _chunk_records(body: bytes, k: int, offset: int):
-    """Records of chunk ``k`` (the record starting at byte ``offset``), CRC-checked."""
-    from mcap.records import Channel, Schema
-
-    where = f"chunk {k} (at byte {offset})"
-    if len(body) < _CHUNK_HEAD.size:
-        raise _Damage("corrupted", offset, f"{where} is too short")
-    _t0, _t1, usize, ucrc, clen = _CHUNK_HEAD.unpack_from(body)
-    p = _CHUNK_HEAD.size
-    if clen > 64 or p + clen + 8 > len(body):
-        raise _Damage("corrupted", offset, f"{where} has a malformed header")
-    compression = bytes(body[p:p + clen]).decode("ascii", "replace")
-    p += clen
-    (dlen,) = struct.unpack_from("<Q", body, p)
-    p += 8
-    if p + dlen != len(body):
-        raise _Damage("corrupted", offset, f"{where} declares {dlen} data bytes, its record "
-                      f"holds {len(body) - p}")
-    if usize > MAX_CHUNK_BYTES:
-        raise _Damage("corrupted", offset, f"{where} claims {usize} bytes uncompressed (limit "
-                      f"{MAX_CHUNK_BYTES}; corrupted or hostile)")
-    data = _decompress(compression, body[p:], usize, where, offset)
-    if ucrc != 0:
-        crc = zlib.crc32(data)
-        if crc != ucrc:
-            raise _Damage("corrupted", offset, f"{where} fails its CRC check (stored "
-                          f"{ucrc:08x}, computed {crc:08x})")
-    out = []
-    data = memoryview(data)
-    q, n = 0, len(data)
-    while q < n:
-        if q + 9 > n:
-            raise _Damage("corrupted", offset, f"{where} ends inside a record header")
-        op, length = _REC_HEAD.unpack_from(data, q)
-        q += 9
-        if length > n - q:
-            raise _Damage("corrupted", offset, f"{where} holds a record longer than the chunk")
-        rec = data[q:q + length]
-        q += length
-        if op == _OP_MESSAGE:
-            if length < _MSG_HEAD.size:
-                raise _Damage("corrupted", offset, f"{where} holds a message shorter than its "
-                              "header")
-            cid, seq, log_time, _pub = _MSG_HEAD.unpack_from(rec)
-            out.append(("m", (cid, seq, log_time, rec[_MSG_HEAD.size:])))
-        elif op == _OP_SCHEMA:
-            out.append(("s", _parse(Schema, rec, "schema", offset)))
-        elif op == _OP_CHANNEL:
-            out.append(("c", _parse(Channel, rec, "channel", offset)))
-    return out
-
-
-def scan_mcap(path: str | os.PathLike) -> McapScan:
-    """One strict pass over an MCAP file, checking every CRC (chunks, data section, summary).
-
-    Never raises for damage: it stops at the first damaged record and says what and where in
-    :attr:`McapScan.damage` (only whole chunks before it are kept).  Raises :class:`FormatError`
-    for a missing, empty or non-MCAP file.  Memory is bounded by the file size and
-    ``MAX_CHUNK_BYTES`` (declared lengths are checked against the bytes that remain before
-    anything is allocated); every step advances through the file, so it always ends.
-    """
-    from mcap.records import Channel, Metadata, Schema
-
-    path = Path(path)
-    src = str(path)
-    if not path.is_file():
-        raise FormatError(f"{src}: no such file")
-    size = path.stat().st_size
-    if size == 0:
-        raise FormatError(f"{src}: file is empty (0 bytes): nothing was recorded or the copy "
-                          f"failed; {_FIX_REWRITE}")
-    scan = McapScan(size=size, metadata={}, schemas={}, channels={}, messages=[])
-    with open(path, "rb") as f:
-        head = f.read(len(_MAGIC))
-        if head != _MAGIC:
-            raise FormatError(f"{src}: not an MCAP file (starts with {head[:8]!r}); give a "
-                              "native kfjax .mcap, or import the data with `kfjax import "
-                              "psins|csv|ros2 ...`")
-        pos = len(_MAGIC)
-        crc = zlib.crc32(_MAGIC)
-        in_data = True
-        summary_crc = 0
-        first = True
-        try:
-            while True:
-                if pos == size:
-                    what = (f"after {scan.n_chunks} whole chunk(s), before the end of its data"
-                            if in_data else "before its footer (the index after the data is "
-                            "cut)")
-                    raise _Damage("truncated", pos, f"truncated: the file ends at byte {pos} "
-                                  f"{what}")
-                if size - pos < 9:
-                    raise _Damage("truncated", pos, f"truncated at byte {size} inside a record "
-                                  f"header starting at byte {pos}")
-                head = f.read(9)
-                op, length = _REC_HEAD.unpack(head)
-                name = (f"chunk {scan.n_chunks}" if op == _OP_CHUNK and in_data else
-                        f"a {_OPCODES.get(op, f'unknown (opcode {op})')} record")
-                if length > size - pos - 9:
-                    raise _Damage("truncated", pos, f"truncated at byte {size}: {name} (at byte "
-                                  f"{pos}) declares {length} bytes but only {size - pos - 9} "
-                                  "remain (or its length field is corrupted)")
-                body = f.read(length)
-                if first and op != _OP_HEADER:
-                    raise _Damage("corrupted", pos, f"corrupted at byte {pos}: the first record "
-                                  f"is {name}, not a Header")
-                first = False
-                if in_data:
-                    if op == _OP_DATA_END:
-                        if length < 4:
-                            raise _Damage("corrupted", pos, f"corrupted: malformed DataEnd "
-                                          f"record at byte {pos}")
-                        (stored,) = struct.unpack_from("<I", body)
-                        if stored != 0 and stored != crc:
-                            raise _Damage("corrupted", pos, "corrupted: the data-section CRC "
-                                          f"(bytes 0..{pos}) does not match (stored "
-                                          f"{stored:08x}, computed {crc:08x})")
-                        in_data = False
-                        scan.data_intact = True
-                        summary_crc = 0  # the summary section starts after DataEnd
-                    else:
-                        crc = zlib.crc32(head, crc)
-                        crc = zlib.crc32(body, crc)
-                        if op == _OP_CHUNK:
-                            recs = _chunk_records(body, scan.n_chunks, pos)
-                            for kind, r in recs:
-                                if kind == "m":
-                                    scan.messages.append(r)
-                                elif kind == "s":
-                                    scan.schemas.setdefault(r.id, r)
-                                else:
-                                    scan.channels.setdefault(r.id, r)
-                            scan.n_chunks += 1
-                        elif op == _OP_METADATA:
-                            md = _parse(Metadata, body, "metadata", pos)
-                            scan.metadata.setdefault(md.name, dict(md.metadata))
-                        elif op == _OP_SCHEMA:
-                            r = _parse(Schema, body, "schema", pos)
-                            scan.schemas.setdefault(r.id, r)
-                        elif op == _OP_CHANNEL:
-                            r = _parse(Channel, body, "channel", pos)
-                            scan.channels.setdefault(r.id, r)
-                        elif op == _OP_MESSAGE:
-                            if length < _MSG_HEAD.size:
-                                raise _Damage("corrupted", pos, f"corrupted: malformed message "
-                                              f"at byte {pos}")
-                            cid, seq, log_time, _pub = _MSG_HEAD.unpack_from(body)
-                            scan.messages.append((cid, seq, log_time, body[_MSG_HEAD.size:]))
-                        elif op == _OP_FOOTER:
-                            raise _Damage("corrupted", pos, f"corrupted: a Footer at byte {pos} "
-                                          "before the end of the data section")
-                    pos += 9 + length
-                    continue
-                # summary section: its records repeat what the data section said; only its CRC
-                # (stored in the footer) is checked
-                if op == _OP_FOOTER:
-                    if length != 20:
-                        raise _Damage("corrupted", pos, f"corrupted: malformed footer at byte "
-                                      f"{pos}")
-                    _ss, _sos, stored = struct.unpack("<QQI", body)
-                    summary_crc = zlib.crc32(head, summary_crc)
-                    summary_crc = zlib.crc32(body[:16], summary_crc)
-                    if stored != 0 and stored != summary_crc:
-                        raise _Damage("corrupted", pos, "corrupted: the summary CRC (the index "
-                                      f"after the data, up to byte {pos}) does not match")
-                    pos += 9 + length
-                    tail = f.read(len(_MAGIC) + 1)
-                    if len(tail) < len(_MAGIC):
-                        raise _Damage("truncated", pos, f"truncated: the file ends at byte "
-                                      f"{size}, inside its closing magic")
-                    if tail != _MAGIC:
-                        raise _Damage("corrupted", pos, f"corrupted: the closing magic at byte "
-                                      f"{pos} is wrong or followed by extra bytes")
-                    break
-                summary_crc = zlib.crc32(head, summary_crc)
-                summary_crc = zlib.crc32(body, summary_crc)
-                pos += 9 + length
-        except _Damage as d:
-            what = d.what if d.what.startswith(d.kind) else f"{d.kind}: {d.what}"
-            scan.damage, scan.damage_kind, scan.damage_offset = what, d.kind, d.offset
-    return scan
 
 
 def _channel_blocks(topic, columns, channels, messages, src) -> list[np.ndarray] | None:
@@ -589,10 +288,10 @@ def _channel_blocks(topic, columns, channels, messages, src) -> list[np.ndarray]
         if ch.message_encoding != MESSAGE_ENCODING:
             raise FormatError(f"{src}: channel {topic} has message encoding "
                               f"{ch.message_encoding!r}, expected {MESSAGE_ENCODING!r}; "
-                              f"{_FIX_REWRITE}")
+                              f"{REWRITE_ADVICE}")
         if ch.metadata.get("columns") is not None and ch.metadata["columns"] != ",".join(columns):
             raise FormatError(f"{src}: channel {topic} has columns {ch.metadata['columns']!r}, "
-                              f"expected {','.join(columns)!r}; {_FIX_REWRITE}")
+                              f"expected {','.join(columns)!r}; {REWRITE_ADVICE}")
     return [
         _decode_block(data, len(columns), f"{src}: channel {topic} block {i}")
         for i, data in enumerate(d for cid, _seq, _lt, d in messages if cid in ids)
@@ -669,13 +368,13 @@ def _num(d: dict, key: str, src: str, *, required: bool = True, default=None) ->
     if key not in d or d[key] is None:
         if required:
             fix = {"latitude_deg": "give --latitude-deg when importing",
-                   "rate_hz": "give --rate-hz when importing"}.get(key, _FIX_REWRITE)
+                   "rate_hz": "give --rate-hz when importing"}.get(key, REWRITE_ADVICE)
             raise FormatError(f"{src}: dataset metadata lacks {key!r}; {fix}")
         return default
     v = d[key]
     if isinstance(v, bool) or not isinstance(v, (int, float)):
         raise FormatError(f"{src}: dataset metadata {key!r} = {v!r} is not a number; "
-                          f"{_FIX_REWRITE}")
+                          f"{REWRITE_ADVICE}")
     return float(v)
 
 
@@ -767,7 +466,7 @@ def read_log(path: str | os.PathLike, *, recover: bool = False) -> ImuLog:
         messages, seq_notes = _consecutive_blocks(messages, channels)
     imu = _read_imu(channels, messages, src)
     if imu is None and not damaged and ds.get("n_samples") != 0:
-        raise FormatError(f"{src}: no {IMU_TOPIC} channel; {_FIX_REWRITE}")
+        raise FormatError(f"{src}: no {IMU_TOPIC} channel; {REWRITE_ADVICE}")
     if imu is None:
         imu = (np.empty(0), np.empty((0, 3)), np.empty((0, 3)))
     t_s, gyro, accel = imu
@@ -779,21 +478,21 @@ def read_log(path: str | os.PathLike, *, recover: bool = False) -> ImuLog:
     if isinstance(n_declared, int) and (n_declared != n_kept if not damaged
                                         else n_kept > n_declared):
         raise FormatError(f"{src}: metadata declares {n_declared} samples but the file holds "
-                          f"{n_kept}; the file is truncated or corrupted: {_FIX_REWRITE}")
+                          f"{n_kept}; the file is truncated or corrupted: {REWRITE_ADVICE}")
 
     kind = ds.get("sample_kind")
     if kind not in ("rate", "increment"):
         raise FormatError(f"{src}: dataset metadata sample_kind={kind!r}, expected 'rate' or "
-                          f"'increment'; {_FIX_REWRITE}")
+                          f"'increment'; {REWRITE_ADVICE}")
     segs_raw = ds.get("segments", [])
     try:
         segments = tuple(Segment.from_dict(s) for s in segs_raw)
     except (TypeError, AttributeError) as exc:
         raise FormatError(f"{src}: dataset metadata segments are malformed ({exc}); "
-                          f"{_FIX_REWRITE}") from None
+                          f"{REWRITE_ADVICE}") from None
     extra = ds.get("extra", {})
     if not isinstance(extra, dict):
-        raise FormatError(f"{src}: dataset metadata 'extra' is not an object; {_FIX_REWRITE}")
+        raise FormatError(f"{src}: dataset metadata 'extra' is not an object; {REWRITE_ADVICE}")
 
     truth = None
     if TRUTH_METADATA in scan.metadata:
@@ -840,10 +539,10 @@ def _read_truth(md, channels, messages, src, damaged: bool = False) -> Truth:
         cols = list(d.get("series_columns", []))
     except (KeyError, TypeError, ValueError) as exc:
         raise FormatError(f"{src}: truth metadata is malformed ({type(exc).__name__}: {exc}); "
-                          f"{_FIX_REWRITE}") from None
+                          f"{REWRITE_ADVICE}") from None
     if gb.shape != (3,) or ab.shape != (3,) or len(att) != 3 or not isinstance(noise, dict):
         raise FormatError(f"{src}: truth metadata has wrong shapes (biases need 3 values, "
-                          f"attitude 3); {_FIX_REWRITE}")
+                          f"attitude 3); {REWRITE_ADVICE}")
     series: dict[str, np.ndarray | None] = {}
     if cols:
         table = _read_channel(TRUTH_TOPIC, cols, channels, messages, src)
@@ -851,7 +550,7 @@ def _read_truth(md, channels, messages, src, damaged: bool = False) -> Truth:
             table = np.empty((0, len(cols)))
         if table is None:
             raise FormatError(f"{src}: truth metadata lists series {cols} but there is no "
-                              f"{TRUTH_TOPIC} channel; {_FIX_REWRITE}")
+                              f"{TRUTH_TOPIC} channel; {REWRITE_ADVICE}")
         n_declared = d.get("series_n_samples")
         if isinstance(n_declared, int) and (table.shape[0] > n_declared if damaged
                                             else n_declared != table.shape[0]):

@@ -14,7 +14,7 @@ Conventions
 * **Body frame.** ROS REP-103 body axes are FLU (x forward, y left, z up); many drivers publish
   FRD or their own chip axes.  Nothing is assumed: :func:`import_ros2` needs the file's frame
   (``body_frame="FLU"|"FRD"|"RFU"``) and converts to kfjax's RFU by
-  :func:`kfjax.io.importers.to_rfu`; :func:`export_ros2` writes FLU by default (REP-103), or
+  :func:`kfjax.io.frames.to_rfu`; :func:`export_ros2` writes FLU by default (REP-103), or
   ``body_frame="RFU"`` (kfjax's axes as stored) or ``"FRD"``.  The frame written is stated in the
   file's ``kfjax.ros2_export`` metadata record.
 * **Time.** ``t_s`` = ``header.stamp`` (``sec + nanosec / 1e9``, converted exactly from the
@@ -38,11 +38,12 @@ Conventions
   otherwise.
 
 * **Reading.** One CRC-validated pass in file order with ``mcap``'s ``StreamReader`` (chunks
-  broken up with CRC checks, declared sizes bounded by :data:`kfjax.io.mcap.MAX_CHUNK_BYTES`).
-  It is not kfjax's own scanner (:func:`kfjax.io.mcap.scan_mcap`), which decodes only the zstd
-  chunks kfjax writes: a ROS 2 bag may hold lz4 or uncompressed chunks.  The streaming reader
-  avoids the ``mcap`` behaviours :mod:`kfjax.io.mcap` lists (it never seeks, so it reads a
-  truncated file up to the damage, and it keeps file order).
+  broken up with CRC checks, declared sizes bounded by
+  :data:`kfjax.io.mcap_scan.MAX_CHUNK_BYTES`).  It is not kfjax's own scanner
+  (:func:`kfjax.io.mcap_scan.scan_mcap`), which decodes zstd (what kfjax writes) and uncompressed
+  chunks: a ROS 2 bag may hold lz4 chunks.  The streaming reader avoids the ``mcap`` behaviours
+  :mod:`kfjax.io.mcap_scan` lists (it never seeks, so it reads a truncated file up to the
+  damage, and it keeps file order).
 
 The ``kfjax.ros2_export`` metadata record holds ``{"json": ...}`` with ``format`` =
 "kfjax-ros2-export", ``topic``, ``body_frame``, ``frame_id``, ``latitude_deg``,
@@ -67,9 +68,11 @@ from kfjax.core.errors import ConfigError, DataError, FormatError, KfjaxWarning
 from kfjax.core.units import DEG
 from kfjax.io.data import ImuLog, Segment
 from kfjax.io.files import atomic_output, jsonable
-from kfjax.io.importers import BODY_FRAME_TO_RFU, from_rfu, rate_from_stamps, to_rfu
+from kfjax.io.frames import body_frame_key, from_rfu, to_rfu
+from kfjax.io.importers import rate_from_stamps
 from kfjax.io.json_record import json_object
-from kfjax.io.mcap import MAX_CHUNK_BYTES, MAX_METADATA_BYTES, NS_PER_S
+from kfjax.io.mcap import MAX_METADATA_BYTES, NS_PER_S
+from kfjax.io.mcap_scan import MAX_CHUNK_BYTES
 from kfjax.io.validate import validate_log
 
 IMU_TYPE = "sensor_msgs/msg/Imu"
@@ -127,11 +130,7 @@ def _frame(body_frame: str | None, what: str) -> str:
         raise ConfigError(f"{what}: state the file's body frame (--body-frame FLU|FRD|RFU): ROS "
                           "REP-103 is FLU (x forward, y left, z up), many drivers publish FRD; "
                           "kfjax converts it to RFU")
-    key = str(body_frame).upper()
-    if key not in BODY_FRAME_TO_RFU:
-        raise ConfigError(f"unknown body frame {body_frame!r}: use one of "
-                          f"{', '.join(BODY_FRAME_TO_RFU)}")
-    return key
+    return body_frame_key(body_frame)
 
 
 # ------------------------------------------------------------------------------------ reading

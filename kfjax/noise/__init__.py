@@ -1,5 +1,6 @@
-"""What the data say about themselves: Allan deviation and noise-term fits (``allan``), static
-stretches found in a log (``static_detect``) and the inspection report (``inspect``).
+"""What the data say about themselves: the Allan deviation family and the noise-term fit on plain
+arrays (``allan``), an IMU log's noise terms in human units, its report and plot (``imu_noise``),
+static stretches found in a log (``static_detect``) and the inspection report (``inspect``).
 
 May import: ``kfjax.core``, ``kfjax.io``.
 """

@@ -56,7 +56,7 @@ def _channels(path: Path | None) -> list[dict]:
     with open(path, "rb") as f:
         if f.read(8) != b"\x89MCAP0\r\n":
             return []
-    from kfjax.io.mcap import scan_mcap
+    from kfjax.io.mcap_scan import scan_mcap
 
     return scan_mcap(path).channel_table()
 
