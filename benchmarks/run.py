@@ -21,6 +21,9 @@ code, caches and peak RSS do not mix:
   the time; ``ru_maxrss`` at the end is the peak RSS (data + JAX + that one function); each runs
   twice, compiling into an empty persistent compilation cache, then loading from it
   (``*_cached``: the first-call overhead of a rerun, and the peak RSS without the compiler's);
+- ``compile_F_W1`` / ``compile_grad_W1`` (with ``F`` / ``grad``): where the compile time goes,
+  tracing, lowering and XLA's compile timed alone through jax's ahead-of-time stages (``.trace``,
+  ``.lower``, ``.compile``), cold and from a warm cache of their own (``*_cached``);
 - ``batch`` (per workload): the 7 evaluations of one AdaGrad-FD step (x and x + h e_i) batched with
   ``jax.vmap`` (W1), 128 bias vectors batched (W2);
 - ``passes`` (W1): ``kfjax.kalman_filter`` (the calibration pass) and ``kfjax.navigate`` (the
@@ -42,8 +45,10 @@ and then in ``--peer-site`` (default ``.bench-deps`` at the repository root, whe
 decorator`` puts it without touching the project's jax).
 
 The JSON (default ``benchmarks/results/run.json``; ``run_quick.json`` with ``--quick``) holds the
-machine, the workloads, every part's raw numbers, the headline figures under the issue's names
-and a ``targets`` table (name, value, target, met).
+machine, the workloads, every part's raw numbers, the headline figures under the issue's names,
+a ``targets`` table (name, value, target, met) and ``limits``: for each target not met, what
+limits it, in words built from the run's own measurements (the passes timed alone, the compile
+stages, the solvers' iterations).
 """
 
 from __future__ import annotations
@@ -233,6 +238,33 @@ def part_distributed(spec):
     return local_check(2, timeout_s=spec.get("timeout_s", 300))
 
 
+def part_compile(spec):
+    """Where the compile time of F or its gradient (W1) goes, in a fresh process: tracing to a
+    jaxpr, lowering to StableHLO and XLA's compilation (or, from a warm persistent cache, its
+    load), each timed alone through jax's ahead-of-time stages."""
+    data, cfg, _, _ = _load(spec)
+    jax = _setup()
+    import jax.numpy as jnp
+
+    import kfjax
+
+    fn = jax.grad(kfjax.loss) if spec["program"] == "grad" else kfjax.loss
+    f = jax.jit(fn, static_argnums=2)
+    x = jnp.zeros(6)
+    t0 = time.perf_counter()
+    traced = f.trace(x, data, cfg)
+    t1 = time.perf_counter()
+    lowered = traced.lower()
+    t2 = time.perf_counter()
+    compiled = lowered.compile()
+    t3 = time.perf_counter()
+    jax.block_until_ready(compiled(x, data, cfg))
+    return {"workload": spec["workload"], "program": spec["program"],
+            "compile_cache": "warm" if spec.get("cached") else "cold",
+            "trace_s": t1 - t0, "lower_s": t2 - t1, "xla_compile_s": t3 - t2,
+            "total_s": t3 - t0, "stablehlo_chars": len(lowered.as_text())}
+
+
 def part_passes(spec):
     """The calibration KF pass and the navigation pass of F alone (W1), jitted."""
     data, cfg, _, nav = _load(spec)
@@ -354,7 +386,8 @@ def part_script(spec):
     return out
 
 
-PARTS = {"F": part_F, "grad": part_grad, "batch": part_batch, "passes": part_passes,
+PARTS = {"F": part_F, "grad": part_grad, "compile": part_compile, "batch": part_batch,
+         "passes": part_passes,
          "numpy": part_numpy, "kf_peers": part_kf_peers, "pyins": part_pyins,
          "montecarlo": part_montecarlo, "script": part_script, "sweep": part_sweep,
          "distributed": part_distributed}
@@ -370,6 +403,9 @@ def _run_child(part, spec, timeout_s):
     if spec.get("whole_loop") is False:  # the same part without whole-loop compilation
         env[whole_loop.ENV] = "0"
         env["XLA_FLAGS"] = whole_loop.without_option(env.get("XLA_FLAGS", ""))
+    if spec.get("xla_optimization_level") is not None:  # benchmarks/bench_opt_level.py
+        env["XLA_FLAGS"] = (env.get("XLA_FLAGS", "") + " --xla_backend_optimization_level="
+                            f"{int(spec['xla_optimization_level'])}").strip()
     if spec.get("host_devices"):
         env["XLA_FLAGS"] = (env.get("XLA_FLAGS", "") + " --xla_force_host_platform_device_count="
                             f"{int(spec['host_devices'])}").strip()
@@ -485,6 +521,68 @@ def headline(parts) -> tuple[dict, dict]:
     return h, notes
 
 
+def limits(h, parts, targets) -> dict:
+    """For each target not met, what limits it, in words built from this run's own measurements
+    (the passes timed alone, the compile stages, the solvers' iterations)."""
+    unmet = {r["name"] for r in targets if r["met"] is False}
+    out = {}
+    pw = parts.get("passes_W1") or {}
+    if "F_W1_s" in unmet and "kalman_filter_s" in pw:
+        need_us = 1e6 * (0.5 - pw["navigate_s"]) / pw["kf_steps"]
+        out["F_W1_s"] = (
+            f"F at W1 runs the calibration KF at 200 Hz ({pw['kf_steps']} steps x "
+            f"{pw['kalman_us_per_step']:.2f} us = {pw['kalman_filter_s']:.3f} s) and the "
+            f"navigation ({pw['nav_steps']} steps x {pw['navigate_us_per_step']:.2f} us = "
+            f"{pw['navigate_s']:.3f} s), each pass timed alone; 0.5 s needs the KF step at "
+            f"{need_us:.2f} us. Each pass is one hoisted loop, so its step costs its arithmetic "
+            "(the 12-state covariance predict and update), not kernel launches")
+    if "grad_over_F_W1" in unmet and h.get("grad_over_F_W1") is not None:
+        out["grad_over_F_W1"] = (
+            f"reverse mode: the gradient ({h['grad_W1_s']:.3f} s) runs the forward pass, "
+            "recomputes each checkpointed stretch's forward, then the adjoint of every step: "
+            f"{h['grad_over_F_W1']:.2f} F; benchmarks/bench_checkpoint.py measures the "
+            "checkpoint levels (none it measured was faster than the default on this CPU)")
+    for name, prog in (("compile_F_s", "F"), ("compile_grad_s", "grad"),
+                       ("compile_grad_cached_s", "grad")):
+        if name not in unmet:
+            continue
+        key = f"compile_{prog}_W1" + ("_cached" if name.endswith("cached_s") else "")
+        c = parts.get(key) or {}
+        if "trace_s" in c:
+            out[name] = (
+                f"{prog} at W1 ({c['compile_cache']} cache), timed by stage: tracing "
+                f"{c['trace_s']:.2f} s, lowering to StableHLO {c['lower_s']:.2f} s, XLA "
+                + ("compile" if c["compile_cache"] == "cold" else "load from the cache")
+                + f" {c['xla_compile_s']:.2f} s (total {c['total_s']:.2f} s); the target "
+                "figure is the first call less a later one, so it also holds the first run's "
+                "dispatch")
+    if "vmap128_per_eval_over_F" in unmet and h.get("vmap128_per_eval_over_F") is not None:
+        out["vmap128_per_eval_over_F"] = (
+            f"a vmapped batch of 128 costs {h['vmap128_per_eval_over_F']:.2f} F an evaluation "
+            "(the step's arithmetic grows with the batch; only launch overhead is shared); "
+            f"sweep_loss chooses its execution by a measured rule ({h.get('sweep_execution')}: "
+            f"{_fmt(h.get('sweep128_per_eval_over_F'))} F an evaluation)")
+    opt = parts.get("optimisers") or {}
+    if "speedup_best_vs_adagrad_fd_seq" in unmet and opt.get("best"):
+        b = opt["solvers"][opt["best"]]
+        fd = opt["adagrad_fd"]["sequential"]
+        out["speedup_best_vs_adagrad_fd_seq"] = (
+            f"the best solver ({opt['best']}) reaches AdaGrad-FD's final loss in "
+            f"{b['iterations']} iteration(s), {b['wall_time_s']:.3f} s (one Jacobian of the "
+            "residuals and its solve); the paper's sequential AdaGrad-FD is itself fast under "
+            f"whole-loop compilation: {fd['per_iteration_ms']:.1f} ms an iteration of 7 F, "
+            f"{fd['wall_time_s']:.1f} s for {fd['iterations']}")
+    if "montecarlo_nees_verdict" in unmet and h.get("montecarlo_nees_mean") is not None:
+        lo, hi = h["montecarlo_nees_bounds_95"]
+        out["montecarlo_nees_verdict"] = (
+            f"mean NEES {h['montecarlo_nees_mean']:.2f} below its 95 % bounds {lo:.2f}-{hi:.2f}: "
+            "the filter's sigma are upper bounds, from PSINS' fixed zero-velocity tolerance "
+            "(0.01 m/s at 100 Hz) on a simulated base that is exactly still; "
+            "vel_noise_m_per_s='auto' brings the NEES near the bounds "
+            "(benchmarks/bench_montecarlo.py), not the default (docs: calibration guide)")
+    return out
+
+
 def targets_table(h) -> list[dict]:
     ops = {">=": lambda a, b: a >= b, "<=": lambda a, b: a <= b, "==": lambda a, b: a == b}
     rows = []
@@ -522,6 +620,8 @@ def _print_report(report):
             print(f"  {k:<44}{_fmt(v):>12}")
     for k, v in report["notes"].items():
         print(f"  note {k}: {v}")
+    for k, v in report.get("limits", {}).items():
+        print(f"  limit {k}: {v}")
     for k, v in report["parts"].items():
         if isinstance(v, dict) and v.get("error"):
             print(f"  part {k} FAILED: {v['error'][:300]}")
@@ -613,6 +713,14 @@ def main(argv=None) -> int:
                 spec = {**base, **cache, "workload": w, "repeat": rep_grad}
                 plan.append((f"grad_{w}", "grad", spec))
                 plan.append((f"grad_{w}_cached", "grad", {**spec, "cached": True}))
+            # where the compile time goes (W1 only): a cache of its own, cold then warm
+            for prog in ("F", "grad"):
+                if w == "W1" and prog in parts_wanted:
+                    spec = {**base, "workload": w, "program": prog,
+                            "cache_dir": os.path.join(tmp, f"jax-cache-compile-{prog}")}
+                    plan.append((f"compile_{prog}_{w}", "compile", spec))
+                    plan.append((f"compile_{prog}_{w}_cached", "compile",
+                                 {**spec, "cached": True}))
             # the same without whole-loop compilation (kfjax.core.whole_loop), no cache
             if "F" in parts_wanted:
                 plan.append((f"F_{w}_plain", "F", {**base, "workload": w, "repeat": rep_F,
@@ -688,6 +796,12 @@ def main(argv=None) -> int:
                         "cache (data + JAX + the compiled program + its run); *_with_compile: "
                         "the same of the processes that compiled them (the compiler's peak "
                         "included); grad_xla_temp_over_forward: XLA's temporary buffers",
+            "compile_stages": "compile_F_W1 / compile_grad_W1 (parts): tracing, lowering and "
+                              "XLA's compile (or, *_cached, its load from the persistent "
+                              "cache) timed alone through jax's ahead-of-time stages, in a "
+                              "fresh process with a cache of its own",
+            "limits": "limits: for each target not met, what limits it, built from this run's "
+                      "own measurements",
             "compile_cached": "compile_*_cached_s: first call minus a later call in a process "
                               "that loads the program from the persistent compilation cache "
                               "(kfjax.enable_compile_cache; what remains is tracing and lowering)",
@@ -721,6 +835,7 @@ def main(argv=None) -> int:
         "targets": targets_table(figures),
         "parts": parts,
     }
+    report["limits"] = limits(figures, parts, report["targets"])
     _write_json(out_path, report)
     _print_report(report)
     print(f"wrote {out_path}")
