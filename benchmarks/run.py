@@ -403,9 +403,6 @@ def _run_child(part, spec, timeout_s):
     if spec.get("whole_loop") is False:  # the same part without whole-loop compilation
         env[whole_loop.ENV] = "0"
         env["XLA_FLAGS"] = whole_loop.without_option(env.get("XLA_FLAGS", ""))
-    if spec.get("xla_optimization_level") is not None:  # benchmarks/bench_opt_level.py
-        env["XLA_FLAGS"] = (env.get("XLA_FLAGS", "") + " --xla_backend_optimization_level="
-                            f"{int(spec['xla_optimization_level'])}").strip()
     if spec.get("host_devices"):
         env["XLA_FLAGS"] = (env.get("XLA_FLAGS", "") + " --xla_force_host_platform_device_count="
                             f"{int(spec['host_devices'])}").strip()
