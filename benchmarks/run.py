@@ -258,7 +258,7 @@ def part_compile(spec):
     t2 = time.perf_counter()
     compiled = lowered.compile()
     t3 = time.perf_counter()
-    jax.block_until_ready(compiled(x, data, cfg))
+    jax.block_until_ready(compiled(x, data))  # (cfg is static: compiled in)
     return {"workload": spec["workload"], "program": spec["program"],
             "compile_cache": "warm" if spec.get("cached") else "cold",
             "trace_s": t1 - t0, "lower_s": t2 - t1, "xla_compile_s": t3 - t2,
