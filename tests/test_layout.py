@@ -67,6 +67,49 @@ def test_imports_run_one_way():
     assert not bad, "\n".join(sorted(bad))
 
 
+def _module_graph() -> dict[str, set[str]]:
+    """Module -> the package modules it imports (every import statement; ``from kfjax.x import
+    y`` counts as importing ``kfjax.x.y`` where that is a module)."""
+    mods = {_module(p): p for p in PKG.rglob("*.py")}
+    graph = {m: set() for m in mods}
+    for m, path in mods.items():
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom) and node.module:
+                subs = [f"{node.module}.{a.name}" for a in node.names
+                        if f"{node.module}.{a.name}" in mods]
+                targets = subs or [node.module]
+            elif isinstance(node, ast.Import):
+                targets = [a.name for a in node.names]
+            else:
+                continue
+            graph[m] |= {t for t in targets if t in mods and t != m}
+    return graph
+
+
+def test_no_import_cycles_between_modules():
+    """No module reaches itself through imports, inside a subpackage too (a cycle hidden in a
+    function body counts), but for the known back-edges of :data:`ALLOWED`."""
+    graph = _module_graph()
+    for a, b in ALLOWED:
+        graph[a].discard(b)
+    assert sum(len(v) for v in graph.values()) > 200  # the scan saw the package's imports
+    cycles, state = [], {}
+
+    def visit(m, path):
+        state[m] = "open"
+        for t in sorted(graph[m]):
+            if state.get(t) == "open":
+                cycles.append(" -> ".join(path[path.index(t):] + [t]))
+            elif t not in state:
+                visit(t, path + [t])
+        state[m] = "done"
+
+    for m in sorted(graph):
+        if m not in state:
+            visit(m, [m])
+    assert not cycles, "\n".join(cycles)
+
+
 def test_no_library_module_imports_the_cli():
     for path in PKG.rglob("*.py"):
         src = _module(path)

@@ -97,8 +97,7 @@ def test_poses_the_metadata_do_not_link_still_count_as_positions(axis):
     measured up direction.  Before, every such log was called "one static position"."""
     import dataclasses
 
-    from kfjax.filter.two_position import distinct_positions
-    from kfjax.io.data import Segment
+    from kfjax.filter.positions import distinct_positions
     from kfjax.sim import simulate_two_position
 
     log = simulate_two_position(errors=_err(1), seed=1, static1_s=20.0, rotation_s=10.0,

@@ -102,13 +102,13 @@ def _check_against_the_analysis(res: dict, paths: list[str], opts: list[str]) ->
     them)."""
     import kfjax
     from kfjax.filter.observability import analyse_logs
-    from kfjax.filter.two_position import _positions_from_data
+    from kfjax.filter.positions import positions_from_data
 
     logs = [kfjax.load_log(p) for p in paths]
     rot = [(opts[1].split(",")[0], float(opts[1].split(",")[1]))] if opts else None
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", kfjax.KfjaxWarning)
-        found = _positions_from_data(logs)
+        found = positions_from_data(logs)
     unobservable = set(analyse_logs(found, rot).unobservable)
     resolved = {n for n in NAMES if res["resolution"][n] == "resolved"}
     assert not resolved & unobservable, (resolved, unobservable)

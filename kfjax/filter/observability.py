@@ -312,9 +312,9 @@ def log_positions(logs, rotations=None) -> list[np.ndarray]:
     gives one position."""
     from kfjax.core.errors import DataError
     from kfjax.filter.cal_data import _segment_dcm
-    from kfjax.filter.two_position import _as_list, _positions_from_data, static_positions
+    from kfjax.filter.positions import as_log_list, positions_from_data, static_positions
 
-    logs = _positions_from_data(_as_list(logs))
+    logs = positions_from_data(as_log_list(logs))
     try:
         positions = static_positions(logs, rotations)
     except DataError:
@@ -336,16 +336,16 @@ def analyse_logs(logs, rotations=None, measurements: str = "velocity",
     (``accel``, ``full``, ``full30``: :mod:`kfjax.filter.systematic`) :func:`analyse_sequence` of
     the positions and the turns between them (a continuous log's turns; separate logs are joined
     by jumps the gyros do not see)."""
-    from kfjax.filter.two_position import _as_list
+    from kfjax.filter.positions import as_log_list
 
-    first = _as_list(logs)[0]
+    first = as_log_list(logs)[0]
     Cs = log_positions(logs, rotations)
     if model == "biases":
         return analyse_positions(Cs, first.latitude_rad, first.height_m, measurements,
                                  state_sigma)
     return analyse_sequence(Cs, first.latitude_rad, first.height_m, model,
                             measurements=measurements, state_sigma=state_sigma,
-                            continuous=len(_as_list(logs)) == 1)
+                            continuous=len(as_log_list(logs)) == 1)
 
 
 # --------------------------------------------------------------------------------------------
@@ -362,7 +362,7 @@ def systematic_model(model: str, C_bn, lat_rad: float, height_m: float = 0.0, w_
     (:mod:`kfjax.filter.systematic`): body rate ``w_b`` (rad/s, (3,), default the Earth rate
     alone, a static position), specific force ``-g^n``; ``F`` (n, n) per second, ``H`` the
     zero velocity (3, n) (the Earth-rate measurement is not modelled here)."""
-    from kfjax.filter.systematic import error_rows, n_states
+    from kfjax.filter.systematic_model import error_rows, n_states
 
     check_measurements(measurements)
     if measurements != "velocity":
@@ -396,7 +396,7 @@ def turn_jump(model: str, C_start, rotvec) -> np.ndarray:
     terms over the turn vanish with its duration; they only add to what the static positions
     show.  It keeps the symmetry of ``full30`` exact: ``phi = C delta``, ``M_g = M_a = [delta x]``
     is unobservable (``exp(theta [a x]) = I + Gamma(theta) [a x]``)."""
-    from kfjax.filter.systematic import model_terms, n_states, term_jacobian
+    from kfjax.filter.systematic_model import model_terms, n_states, term_jacobian
 
     n = n_states(model)
     gt, _ = model_terms(model)
@@ -468,7 +468,7 @@ def _krylov_rows(triples, n: int, tol: float = RANK_TOL) -> np.ndarray:
 def sequence_state_sigma(model: str, prior=None) -> np.ndarray:
     """The state scale of a systematic model's SVD degree: :data:`DEFAULT_STATE_SIGMA` and the
     new states' prior 1-sigma (:class:`~kfjax.filter.systematic.SystematicPrior`)."""
-    from kfjax.filter.systematic import SystematicPrior
+    from kfjax.filter.systematic_model import SystematicPrior
 
     prior = SystematicPrior() if prior is None else prior
     return np.concatenate([DEFAULT_STATE_SIGMA, prior.state_sigma(model)])
@@ -489,7 +489,7 @@ def analyse_sequence(attitudes, lat_rad: float, height_m: float = 0.0, model: st
     :func:`degree_of_observability` on the same rows, the states in prior 1-sigma units
     (``state_sigma``, default :func:`sequence_state_sigma`), each block normalised.  The
     ``rank_per_position`` lists the static positions' own ranks."""
-    from kfjax.filter.systematic import state_names
+    from kfjax.filter.systematic_model import state_names
 
     check_measurements(measurements)
     Cs = [np.asarray(C, np.float64) for C in attitudes]

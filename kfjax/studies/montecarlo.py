@@ -49,7 +49,7 @@ def simulate_scenario(scenario: str, seed: int, **kw):
     ``"paper"`` (the calibration log of :func:`kfjax.simulate_paper`), ``"two-position"``
     (:func:`kfjax.simulate_two_position` with :func:`kfjax.sim.paper_error_model` of the
     seed unless ``errors`` is given)."""
-    from kfjax import sim as sim
+    import kfjax.sim as sim
 
     if scenario == "psins":
         return sim.simulate_psins_two_position(seed, **kw)
