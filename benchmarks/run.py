@@ -33,7 +33,7 @@ code, caches and peak RSS do not mix:
 - ``kf_peers`` (W1's model): ``kfjax.linear_filter``, filterpy's loop, dynamax's ``lgssm_filter``;
 - ``pyins`` (W1's navigation log): python-ins end to end and its numba kernel alone;
 - ``montecarlo``: :func:`kfjax.montecarlo_kf` (the two-position KF over simulated seeds);
-- ``distributed``: :func:`kfjax.studies.distributed.local_check`, 2 local ``jax.distributed``
+- ``distributed``: :func:`kfjax.studies.distributed_check.local_check`, 2 local ``jax.distributed``
   processes sweeping a tiny problem together against one process's loop (``distributed_equal``);
 - ``optimisers`` (W3), ``io``: ``bench_optimisers.main``, ``bench_io.main``; with ``--all`` also
   ``loss``, ``navigation``, ``table3`` (``bench_loss``, ``bench_navigation``, ``bench_table3``:
@@ -231,9 +231,10 @@ def part_sweep(spec):
 
 def part_distributed(spec):
     """2 local ``jax.distributed`` processes (gloo) sweep a tiny problem together; their F
-    against this process's plain loop of the jitted F (kfjax.studies.distributed.local_check)."""
+    against this process's plain loop of the jitted F
+    (kfjax.studies.distributed_check.local_check)."""
     _setup()
-    from kfjax.studies.distributed import local_check
+    from kfjax.studies.distributed_check import local_check
 
     return local_check(2, timeout_s=spec.get("timeout_s", 300))
 
@@ -815,7 +816,7 @@ def main(argv=None) -> int:
                                                 "core) with the execution auto picks "
                                                 "(sweep_execution), time per vector over one F "
                                                 "of W2; sweep128_per_eval_over_F the same",
-            "distributed_equal": "kfjax.studies.distributed.local_check: 2 local "
+            "distributed_equal": "kfjax.studies.distributed_check.local_check: 2 local "
                                  "jax.distributed processes (gloo) sweep 5 points of a tiny "
                                  "problem together; true when every process returns all 5 F "
                                  "within 1e-12 relative of one process's loop of the jitted F",
