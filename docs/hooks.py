@@ -128,6 +128,18 @@ def _run_figures() -> str:
     return source("run.json", d) + "\n\n" + table(["figure", "value", "note"], rows)
 
 
+@gen("run-limits")
+def _run_limits() -> str:
+    d = load("run.json")
+    if d is None:
+        return missing("run.json")
+    lim = d.get("limits") or {}
+    if not lim:
+        return source("run.json", d) + " Every target with a value is met."
+    rows = [[f"`{k}`", fmt(v)] for k, v in lim.items()]
+    return source("run.json", d) + "\n\n" + table(["target not met", "what limits it"], rows)
+
+
 @gen("run-method")
 def _run_method() -> str:
     d = load("run.json")
