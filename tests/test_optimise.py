@@ -136,6 +136,22 @@ def test_levenberg_marquardt_reaches_adagrad_fd_within_10_iterations(table3):
     assert reach["reached"] and reach["iterations"] <= 10
 
 
+def test_table3_resumes_from_the_methods_it_finished(table3, noisy):
+    """A study given the runs of the methods an earlier call finished runs only the rest (here
+    Levenberg-Marquardt) and reports the same table and the same iterations to the target."""
+    data, cfg, _ = noisy
+    ran = []
+    done = {m: r for m, r in table3["runs"].items() if m != "levenberg-marquardt"}
+    again = table3_study(data, cfg, max_steps=20, ls_max_steps=10,
+                         reach_methods=("levenberg-marquardt",), done=done,
+                         on_run=lambda m, r: ran.append(m))
+    assert ran == ["levenberg-marquardt"]
+    assert again["table"] == table3["table"]
+    assert again["target_m"] == table3["target_m"]
+    assert ({m: v["iterations"] for m, v in again["reach"].items()}
+            == {m: v["iterations"] for m, v in table3["reach"].items()})
+
+
 @pytest.fixture(scope="module")
 def noise_free_direct():
     err = ImuErrorModel(gyro_bias_deg_per_h=tuple(TRUE_X[:3]), accel_bias_ug=tuple(TRUE_X[3:]))

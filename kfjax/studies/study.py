@@ -117,44 +117,57 @@ def simulate_study_data(seed: int, imu: str = "paper", scale: dict | None = None
 
 def table3_study(data, config, *, methods=TABLE3_METHODS, reach_methods=None,
                  max_steps: int = 5000, checkpoints=None, fd: str = "vmap",
-                 progress=None, ls_max_steps: int = 50) -> dict:
+                 progress=None, ls_max_steps: int = 50, done=None, on_run=None) -> dict:
     """Table 3 on ``(data, config)`` (see the module docstring).
+
+    Resumable by method: ``done`` maps a method to its run dict from an earlier call (``runs``
+    of its result, or what ``on_run`` was given), which is used as it is instead of running the
+    method again; ``on_run(method, run)`` is called after each method that ran, so a long study
+    can save its progress (``benchmarks/bench_table3.py`` does).
 
     **Returns:** ``{"table": {method: [F after each checkpoint]}, "checkpoints", "paper",
     "target_m" (AdaGrad-FD's final loss), "reach": {method: {"iterations", "wall_time_s",
-    "reached"}}, "runs": {method: result dict}}``; ``reach`` wall times are the run's wall time
-    (compilation included) pro rata to the iterations needed.
+    "reached"}}, "runs": {method: run dict}}``; a run dict is the result's ``to_dict()`` with
+    ``wall_time_s`` (the run's, compilation included) and ``calibrated_x``; ``reach`` wall times
+    are the run's wall time pro rata to the iterations needed.
     """
     checkpoints = list(PAPER_TABLE3["iterations"] if checkpoints is None else checkpoints)
     checkpoints = [k for k in checkpoints if k <= max_steps]
     if reach_methods is None:
         reach_methods = ("bfgs", "gauss-newton", "levenberg-marquardt")
-    results = {}
+    done = dict(done or {})
+    runs = {}
     for m in dict.fromkeys([*methods, *reach_methods]):
+        if m in done:
+            runs[m] = done[m]
+            continue
         steps = max_steps if m in TABLE3_METHODS else ls_max_steps
-        results[m] = minimise_loss(data, config, m, max_steps=steps, fd=fd, progress=progress,
-                                   diagnose=False)
-    target = results["adagrad-fd"].loss_m if "adagrad-fd" in results else None
+        r = minimise_loss(data, config, m, max_steps=steps, fd=fd, progress=progress,
+                          diagnose=False)
+        runs[m] = {**r.to_dict(), "wall_time_s": r.wall_time_s,
+                   "calibrated_x": r.extra["calibrated_x"]}
+        if on_run is not None:
+            on_run(m, runs[m])
+    target = runs["adagrad-fd"]["loss_m"] if "adagrad-fd" in runs else None
     reach = {}
     if target is not None:
-        for m, r in results.items():
-            h = np.asarray(r.loss_history_m)
+        for m, r in runs.items():
+            h = np.asarray(r["loss_history_m"])
             hit = np.nonzero(h <= target * (1 + 1e-9))[0]
             k = int(hit[0]) if hit.size else None
             reach[m] = {
                 "iterations": k,
                 "reached": k is not None,
-                "wall_time_s": None if k is None else r.wall_time_s * (k + 1) / len(h),
+                "wall_time_s": None if k is None else r["wall_time_s"] * (k + 1) / len(h),
             }
     return {
         "checkpoints": checkpoints,
-        "table": {m: [_loss_at(results[m].loss_history_m, k) for k in checkpoints]
+        "table": {m: [_loss_at(runs[m]["loss_history_m"], k) for k in checkpoints]
                   for m in methods},
         "paper": PAPER_TABLE3,
         "target_m": target,
         "reach": reach,
-        "runs": {m: {**r.to_dict(), "wall_time_s": r.wall_time_s,
-                     "calibrated_x": r.extra["calibrated_x"]} for m, r in results.items()},
+        "runs": runs,
     }
 
 
