@@ -284,10 +284,7 @@ def run_imucal(args) -> int:
 
 
 def _register_imucal(import_subparsers) -> None:
-    """Add ``imucal`` to the format sub-parsers of ``kfjax import`` (once: a second call, e.g.
-    from two merged call sites, adds nothing)."""
-    if "imucal" in getattr(import_subparsers, "choices", {}):
-        return
+    """Add ``imucal`` to the format sub-parsers of ``kfjax import``."""
     p = import_subparsers.add_parser(
         "imucal", help="imucal Ferraris session CSV (6 static poses + 3 turns, MEMS)",
         description="Import an imucal Ferraris calibration session: the session CSV with its "
@@ -297,10 +294,7 @@ def _register_imucal(import_subparsers) -> None:
         "Columns are deg/s and m/s^2 unless nominal scales of raw counts are given.",
         epilog=_EPILOG)
     p.add_argument("input", metavar="IN.csv", help="imucal session CSV (.csv or .csv.gz)")
-    p.add_argument("--out", required=True, metavar="OUT.mcap",
-                   help="native kfjax MCAP file to write (atomically)")
-    p.add_argument("--samples-per-message", type=int, default=1000, metavar="N",
-                   help="samples per MCAP message block (default 1000)")
+    _common(p)
     p.add_argument("--session-list", metavar="LIST.json",
                    help="imucal section list {name: {start, end}} (sample numbers, end "
                         "exclusive); not for an annotated CSV")
