@@ -523,15 +523,17 @@ def limits(h, parts, targets) -> dict:
     """For each target not met, what limits it, in words built from this run's own measurements
     (the passes timed alone, the compile stages, the solvers' iterations)."""
     unmet = {r["name"] for r in targets if r["met"] is False}
+    threshold = {name: thr for name, _, thr in TARGETS}
     out = {}
     pw = parts.get("passes_W1") or {}
     if "F_W1_s" in unmet and "kalman_filter_s" in pw:
-        need_us = 1e6 * (0.5 - pw["navigate_s"]) / pw["kf_steps"]
+        need_us = 1e6 * (threshold["F_W1_s"] - pw["navigate_s"]) / pw["kf_steps"]
         out["F_W1_s"] = (
             f"F at W1 runs the calibration KF at 200 Hz ({pw['kf_steps']} steps x "
             f"{pw['kalman_us_per_step']:.2f} us = {pw['kalman_filter_s']:.3f} s) and the "
             f"navigation ({pw['nav_steps']} steps x {pw['navigate_us_per_step']:.2f} us = "
-            f"{pw['navigate_s']:.3f} s), each pass timed alone; 0.5 s needs the KF step at "
+            f"{pw['navigate_s']:.3f} s), each pass timed alone; {threshold['F_W1_s']:g} s "
+            "needs the KF step at "
             f"{need_us:.2f} us. Each pass is one hoisted loop, so its step costs its arithmetic "
             "(the 12-state covariance predict and update), not kernel launches")
     if "grad_over_F_W1" in unmet and h.get("grad_over_F_W1") is not None:
@@ -572,10 +574,11 @@ def limits(h, parts, targets) -> dict:
             f"{fd['wall_time_s']:.1f} s for {fd['iterations']}")
     if "montecarlo_nees_verdict" in unmet and h.get("montecarlo_nees_mean") is not None:
         lo, hi = h["montecarlo_nees_bounds_95"]
+        vel = _get(parts, "montecarlo", "summary", "noise", "vel_noise_m_per_s")
         out["montecarlo_nees_verdict"] = (
             f"mean NEES {h['montecarlo_nees_mean']:.2f} below its 95 % bounds {lo:.2f}-{hi:.2f}: "
             "the filter's sigma are upper bounds, from PSINS' fixed zero-velocity tolerance "
-            "(0.01 m/s at 100 Hz) on a simulated base that is exactly still; "
+            f"({_fmt(vel)} m/s at 100 Hz) on a simulated base that is exactly still; "
             "vel_noise_m_per_s='auto' brings the NEES near the bounds "
             "(benchmarks/bench_montecarlo.py), not the default (docs: calibration guide)")
     return out
