@@ -47,7 +47,9 @@ def model_terms(model: str) -> tuple[tuple, tuple]:
             "full30": (full, full)}[model]
 
 
-def _term_name(triad: str, ij) -> str:
+def term_name(triad: str, ij) -> str:
+    """The state name of entry ``ij`` of ``triad``'s error matrix (``gyro_scale_x``,
+    ``accel_mis_yx``, ...)."""
     i, j = ij
     if i == j:
         return f"{triad}_scale_{_AXES[i]}"
@@ -59,8 +61,8 @@ def state_names(model: str) -> tuple[str, ...]:
     ``gyro_scale_x`` ..., ``gyro_mis_xy`` ..., ``accel_scale_x`` ..., ``accel_mis_yx`` ...
     (each triad's scale factors, then its misalignments in the convention's order)."""
     g, a = model_terms(model)
-    return BIAS_STATES + tuple(_term_name("gyro", p) for p in g) + tuple(
-        _term_name("accel", p) for p in a)
+    return BIAS_STATES + tuple(term_name("gyro", p) for p in g) + tuple(
+        term_name("accel", p) for p in a)
 
 
 def n_states(model: str) -> int:

@@ -30,26 +30,27 @@ import jax.numpy as jnp
 import numpy as np
 
 from kfjax.core.errors import ConfigError
-from kfjax.core.sensor_errors import MISALIGNMENT_NAMES, MISALIGNMENT_ORDER, PPM
+from kfjax.core.sensor_errors import PPM
 from kfjax.core.units import ARCSEC, DEG_PER_H, UG
+from kfjax.filter.systematic_model import (
+    DEFAULT_MISALIGNMENT_PRIOR_ARCSEC,
+    DEFAULT_SCALE_PRIOR_PPM,
+    MODELS,
+    model_terms,
+    term_name,
+)
 
-#: The models (as :data:`kfjax.filter.systematic.MODELS`).
-MODELS = ("biases", "accel", "full")
 #: The six bias names (:data:`kfjax.optimise.uncertainty.BIAS_NAMES`).
 BIAS_NAMES = ("eps_x", "eps_y", "eps_z", "nab_x", "nab_y", "nab_z")
-_SCALE = ((0, 0), (1, 1), (2, 2))
-_FULL6 = _SCALE + MISALIGNMENT_ORDER
-_LOWER = _SCALE + ((1, 0), (2, 0), (2, 1))
-#: The ``(row, column)`` entries of ``K`` each model estimates: ``(gyro, accel)`` (as
-#: :func:`kfjax.filter.systematic.model_terms`).
-MODEL_TERMS = {"biases": ((), ()), "accel": ((), _FULL6), "full": (_FULL6, _LOWER)}
+#: The ``(row, column)`` entries of ``K`` each model estimates: ``(gyro, accel)``
+#: (:func:`kfjax.filter.systematic_model.model_terms`).
+MODEL_TERMS = {m: model_terms(m) for m in MODELS}
 #: Length of theta per model.
 THETA_MODELS = {m: 6 + len(g) + len(a) for m, (g, a) in MODEL_TERMS.items()}
-#: The prior 1-sigma of the new components (the systematic KF's defaults,
-#: ``kfjax.filter.systematic.DEFAULT_SCALE_PRIOR_PPM`` / ``DEFAULT_MISALIGNMENT_PRIOR_ARCSEC``):
-#: the yardstick of the uncertainty module's "uninformed" rule for them.
-SCALE_PRIOR_PPM = 1000.0
-MISALIGNMENT_PRIOR_ARCSEC = 300.0
+#: The prior 1-sigma of the new components (the systematic KF's defaults): the yardstick of the
+#: uncertainty module's "uninformed" rule for them.
+SCALE_PRIOR_PPM = DEFAULT_SCALE_PRIOR_PPM
+MISALIGNMENT_PRIOR_ARCSEC = DEFAULT_MISALIGNMENT_PRIOR_ARCSEC
 
 
 def _check(model: str) -> None:
@@ -57,20 +58,13 @@ def _check(model: str) -> None:
         raise ConfigError(f"model must be one of {', '.join(MODELS)}, got {model!r}")
 
 
-def _term_name(triad: str, ij) -> str:
-    i, j = ij
-    if i == j:
-        return f"{triad}_scale_{'xyz'[i]}"
-    return f"{triad}_mis_{MISALIGNMENT_NAMES[MISALIGNMENT_ORDER.index(ij)]}"
-
-
 def theta_names(model: str) -> tuple[str, ...]:
     """The component names of theta for ``model`` (``eps_x`` ... ``nab_z``, then ``gyro_scale_x``
     ... as the systematic KF's states)."""
     _check(model)
     g, a = MODEL_TERMS[model]
-    return BIAS_NAMES + tuple(_term_name("gyro", p) for p in g) + tuple(
-        _term_name("accel", p) for p in a)
+    return BIAS_NAMES + tuple(term_name("gyro", p) for p in g) + tuple(
+        term_name("accel", p) for p in a)
 
 
 def theta_units(model: str) -> tuple[str, ...]:
