@@ -91,6 +91,53 @@ def test_east_gyro_bias_short_term_growth():
     np.testing.assert_allclose(north[sel], closed[sel], rtol=2e-3)
 
 
+def test_long_term_error_propagation_table1():
+    """The paper's Table 1 (long-term static error propagation, Schuler, Foucault and Earth periods)
+    against 8 h of navigation at 34 N, each bias alone, the bias-free run subtracted.
+
+    The table as printed holds with its abbreviations read as e_L = sec L and t_L = tan L (c_ and
+    s_ are cos and sin of w_s t, w_f t = W sin(L) t and W t).  The gyro entries hold to 1% of their
+    peak (measured 0.2-0.7%).  The accelerometer entries drop the terms of order
+    R nab / g * W / w_s (the Foucault and Earth-rate couplings of the tilt that cancels the bias:
+    37.5 m here against peaks of 575 and 1266 m); they hold to 1.5 times that (measured 5.7, 20.9,
+    20.8 and 45.5 m).  A wrong sign or a swapped entry is off by its whole peak."""
+    lat_deg, dt, n = 34.0, 1.0, 8 * 3600
+    lat = np.deg2rad(lat_deg)
+    C, dth, dv = static_increments(0, 0, 0, lat_deg, 0.0, dt, n)
+    s0 = static_state(C, lat, 0.0, 0.0)
+    _, ref = navigate_jit(dth, dv, dt, s0)
+    t = np.asarray(ref.t_s)
+    r_m, r_n = (float(r) for r in earth.radii(lat)[:2])
+    g = float(earth.normal_gravity(lat))
+    w_ie = float(np.linalg.norm(earth.earth_rate_n(lat)))
+    w_s, w_f = np.sqrt(g / r_m), w_ie * np.sin(lat)
+    cs, ss, cf, sf = np.cos(w_s * t), np.sin(w_s * t), np.cos(w_f * t), np.sin(w_f * t)
+    ce, se = np.cos(w_ie * t), np.sin(w_ie * t)
+    cL, sL, eL, tL = np.cos(lat), np.sin(lat), 1 / np.cos(lat), np.tan(lat)
+    nab, eps = 100 * UG, 0.01 * DEG_PER_H
+    # bias (gyro, accel) in the level, north-facing body (x east, y north, z up); Table 1's
+    # (dL, dlambda) in radians
+    table1 = {
+        "nab_E": ((0, 0, 0), (nab, 0, 0), nab / g * cs * sf, nab / g * eL * (1 - cs * cf)),
+        "nab_N": ((0, 0, 0), (0, nab, 0), nab / g * (1 - cs * cf), -nab / g * eL * cs * sf),
+        "eps_E": ((eps, 0, 0), (0, 0, 0), -eps * (se / w_ie - ss * cf / w_s),
+                  -eps * eL * (sL / w_ie * (1 - ce) - ss * sf / w_s)),
+        "eps_N": ((0, eps, 0), (0, 0, 0), -eps * (sL / w_ie * (1 - ce) - ss * sf / w_s),
+                  eps * (cL * t + sL * tL / w_ie * se - eL / w_s * ss * cf)),
+        "eps_U": ((0, 0, eps), (0, 0, 0), eps / w_ie * cL * (1 - ce), eps * sL * (t - se / w_ie)),
+    }
+    omitted_m = r_m * nab / g * w_ie / w_s
+    for name, (gb, ab, d_lat, d_lon) in table1.items():
+        _, hist = navigate_jit(dth + jnp.asarray(gb) * dt, dv + jnp.asarray(ab) * dt, dt, s0)
+        err = np.asarray(hist.pos_en_m) - np.asarray(ref.pos_en_m)
+        for axis, sim, formula in (("north", err[:, 1], d_lat * r_m),
+                                   ("east", err[:, 0], d_lon * r_n * cL)):
+            peak = np.max(np.abs(formula))
+            tol = 1.5 * omitted_m if name.startswith("nab") else 0.01 * peak
+            assert np.max(np.abs(sim - formula)) <= tol, (name, axis, peak)
+            assert np.max(np.abs(sim)) > 500.0  # every entry moves the position by hundreds of m
+
+
 SWAP = np.array([[0, 1, 0], [1, 0, 0], [0, 0, -1.0]])  # NED<->ENU and FRD<->RFU
 
 
