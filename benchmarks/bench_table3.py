@@ -24,8 +24,8 @@ KF's white noise is taken from the data (``--noise data``, :func:`kfjax.choose_k
 the IMU's spec bias priors), not from the simulated truth (``--noise truth``, the default of the
 other scales).  The JSON states the scale, the IMU and the noise.
 
-Resumable: each finished part (``--parts``: ``table3``, ``holdout``, ``noise``, ``nav8h``) is written to the
-JSON at once and skipped when the script is run again with the same options, and inside Table 3
+Resumable: each finished part (``--parts``: ``table3``, ``holdout``, ``noise``, ``nav8h``) is
+written to the JSON at once and skipped when the script is run again with the same options, and inside Table 3
 each finished method is saved as well (``table3_partial``, dropped when the table is complete),
 so a run of hours stopped at any point continues from the last method it finished (``--fresh``
 starts over).  At the paper scale Table 3 alone takes hours on 2 cores.
