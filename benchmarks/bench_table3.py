@@ -27,8 +27,8 @@ other scales).  The JSON states the scale, the IMU and the noise.
 Resumable: each finished part (``--parts``: ``table3``, ``holdout``, ``noise``, ``nav8h``) is
 written to the JSON at once and skipped when the script is run again with the same options, and
 inside Table 3 each finished method is saved as well (``table3_partial``, dropped when the table
-is complete), so a run of hours stopped at any point continues from the last method it finished (``--fresh``
-starts over).  At the paper scale Table 3 alone takes hours on 2 cores.
+is complete), so a run of hours stopped at any point continues from the last method it finished
+(``--fresh`` starts over).  At the paper scale Table 3 alone takes hours on 2 cores.
 
     python benchmarks/bench_table3.py [--scale full|quick|paper] [--iterations 5000] [--seeds 10]
         [--imu paper|irregular] [--noise truth|data]
