@@ -309,6 +309,27 @@ def _alignment() -> str:
                      "fine + Earth rate rms (deg)", "fine no worse (paired)"], rows))
 
 
+@gen("turn-matrix")
+def _turn_matrix() -> str:
+    d = load("bench_turn_matrix.json")
+    if d is None:
+        return missing("bench_turn_matrix.json")
+    a = [[r.get("axis"), r.get("kf_rate_hz"), r.get("max_gyro_error_deg_per_h"),
+          r.get("max_accel_error_ug"), r.get("all_separated_resolved"), r.get("within_bar")]
+         for r in d.get("noise_free", {}).values()]
+    b = [[r.get("axis"), r.get("kf_rate_hz"), r.get("resolved_components"),
+          r.get("within_3sigma_fraction"), r.get("max_abs_z"), r.get("rms_z")]
+         for r in d.get("noisy", {}).values()]
+    return (source("bench_turn_matrix.json", d) + " Noise-free, the largest error of the "
+            "components the turn separates:\n\n"
+            + table(["axis", "KF rate (Hz)", "gyro (deg/h)", "accel (micro-g)",
+                     "all resolved", "within 1e-4 deg/h, 0.1 micro-g"], a)
+            + f"\n\nNoisy (PSINS IMU, {d.get('config', {}).get('seeds', '?')} seeds), the "
+            "components resolved (sigma <= 0.5 prior):\n\n"
+            + table(["axis", "KF rate (Hz)", "resolved", "within 3 sigma", "max |z|", "rms z"],
+                    b))
+
+
 @gen("map-holdout")
 def _map_holdout() -> str:
     d = load("map_holdout.json")
