@@ -183,11 +183,12 @@ def run(args) -> int:
 def _plot(path, est, truth) -> None:
     from kfjax._commands._common import pyplot, save_figure
     from kfjax.core.units import DEG_PER_H, UG
+    from kfjax.filter.kalman import BIAS_NAMES
 
     plt = pyplot()
     fig, axes = plt.subplots(2, 3, figsize=(12, 6), sharex=True)
     h = est.extra.get("history")
-    names = ["eps_x", "eps_y", "eps_z", "nab_x", "nab_y", "nab_z"]
+    names = BIAS_NAMES
     for i, ax in enumerate(axes.ravel()):
         scale = DEG_PER_H if i < 3 else UG
         unit = "deg/h" if i < 3 else "micro-g"

@@ -19,7 +19,6 @@ list for 2-D: loss_m[i][j] at axes[0].values[i], axes[1].values[j]), x0, min_los
 (the grid point of least F), init, direct, noise, n_devices, chunk, execution, n_processes,
 wall_time_s."""
 
-NAMES = ("eps_x", "eps_y", "eps_z", "nab_x", "nab_y", "nab_z")
 UNITS = ("deg/h",) * 3 + ("micro-g",) * 3
 
 
@@ -103,6 +102,7 @@ def run(args) -> int:
     from kfjax._commands._calib_common import noise_from_args
     from kfjax._commands._common import load_input, parse_floats, save_figure, write_json
     from kfjax.filter.align import default_init
+    from kfjax.filter.kalman import BIAS_NAMES as NAMES
     from kfjax.objective.loss import build_loss_data
     from kfjax.studies.sweep import bias_grid, sweep_loss
 
@@ -157,6 +157,8 @@ def run(args) -> int:
 
 def _figure(out, grid, axes, idx):
     import matplotlib
+
+    from kfjax.filter.kalman import BIAS_NAMES as NAMES
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt

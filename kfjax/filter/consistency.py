@@ -44,6 +44,8 @@ import math
 
 import numpy as np
 
+from kfjax.filter.kalman import BIAS_NAMES
+
 #: Degrees of freedom of one zero-velocity update.
 NIS_DOF = 3
 #: Two-sided confidence of the NIS bounds.
@@ -129,7 +131,7 @@ def assess(nis_sum, n_updates, estimate, prior_mean, prior_sigma, *, noise_note:
     lo, hi = nis_bounds(n)
     est = np.asarray(estimate, np.float64)
     z = (est - np.asarray(prior_mean, np.float64)) / np.asarray(prior_sigma, np.float64)
-    names = ["eps_x", "eps_y", "eps_z", "nab_x", "nab_y", "nab_z"]
+    names = BIAS_NAMES
     assumed = f" with {noise_note}" if noise_note else ""
     widen = "widen the prior with --bias-prior DEG_PER_H,UG"
     if beyond_prior:

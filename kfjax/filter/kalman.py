@@ -113,6 +113,12 @@ N_STATES = 12
 MEASUREMENTS = ("velocity", "velocity+earth-rate")
 #: Slices of the state vector.
 PHI, DV, EPS, NAB = slice(0, 3), slice(3, 6), slice(6, 9), slice(9, 12)
+#: The filter's state names, in order (the slices above).
+STATE_NAMES = ("phi_E", "phi_N", "phi_U", "dv_E", "dv_N", "dv_U",
+               "eps_x", "eps_y", "eps_z", "nab_x", "nab_y", "nab_z")
+#: The six biases as every result, JSON key and optimiser component names them: gyro x y z
+#: (``eps``), accelerometer x y z (``nab``), body axes.
+BIAS_NAMES = STATE_NAMES[EPS.start:]
 
 
 # --------------------------------------------------------------------------------------------

@@ -19,6 +19,7 @@ import numpy as np
 from kfjax.core.errors import ConfigError, FormatError
 from kfjax.core.sensor_errors import MISALIGNMENT_NAMES, compensate, error_matrix
 from kfjax.core.units import DEG_PER_H, UG
+from kfjax.filter.kalman import BIAS_NAMES
 from kfjax.io.data import ImuLog
 from kfjax.nav.strapdown import NavHistory, StrapdownConfig, navigate_jit, static_state
 
@@ -183,7 +184,7 @@ class BiasCompensation:
             data = {k: v for k, v in data.items()
                     if k not in ("separable_gyro", "separable_accel", "observable_gyro",
                                  "observable_accel", "consistency", "uninformed")}
-        names = ("eps_x", "eps_y", "eps_z", "nab_x", "nab_y", "nab_z")
+        names = BIAS_NAMES
         keep = np.ones(6, bool)
         why = [""] * 6
         for mask_key, reason, sl in (("separable_gyro", "not separable", slice(0, 3)),

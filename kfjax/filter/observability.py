@@ -53,12 +53,8 @@ import numpy as np
 from kfjax.core import earth as earth
 from kfjax.core.errors import ConfigError
 from kfjax.core.rotation import skew_batch
+from kfjax.filter.kalman import MEASUREMENTS, STATE_NAMES
 
-#: The filter's state names, in order.
-STATE_NAMES = ("phi_E", "phi_N", "phi_U", "dv_E", "dv_N", "dv_U",
-               "eps_x", "eps_y", "eps_z", "nab_x", "nab_y", "nab_z")
-#: The measurement sets of the calibration filter.
-MEASUREMENTS = ("velocity", "velocity+earth-rate")
 #: ... and of the analysis, which also has the classic static-alignment model of the horizontal
 #: velocity only (its one-position rank 7 is the paper's figure).
 ANALYSIS_MEASUREMENTS = MEASUREMENTS + ("horizontal-velocity",)

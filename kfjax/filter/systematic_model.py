@@ -22,6 +22,7 @@ from kfjax.core.sensor_errors import (
     PPM,
 )
 from kfjax.core.units import ARCSEC
+from kfjax.filter.kalman import STATE_NAMES
 from kfjax.nav.strapdown import _mm
 
 #: The calibration models of ``kfjax calibrate --method kf --model``.
@@ -29,8 +30,8 @@ MODELS = ("biases", "accel", "full")
 #: ... and those the observability analysis also knows (``full30``: both triads with all six
 #: misalignments, to show the three directions that are not separable).
 ANALYSIS_MODELS = MODELS + ("full30",)
-BIAS_STATES = ("phi_E", "phi_N", "phi_U", "dv_E", "dv_N", "dv_U",
-               "eps_x", "eps_y", "eps_z", "nab_x", "nab_y", "nab_z")
+#: The states of the bias-only filter, which every model extends.
+BIAS_STATES = STATE_NAMES
 _SCALE = ((0, 0), (1, 1), (2, 2))
 _AXES = "xyz"
 

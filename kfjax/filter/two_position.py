@@ -38,6 +38,7 @@ from kfjax.filter.cal_data import (
 )
 from kfjax.filter.consistency import Consistency, assess
 from kfjax.filter.kalman import (
+    BIAS_NAMES,
     KalmanConfig,
     KalmanNoise,
     check_finite,
@@ -64,7 +65,7 @@ WEAK_SIGMA_RATIO = 0.9
 #: What ``observable_*`` means: resolved.
 OBSERVABLE_SIGMA_RATIO = RESOLVED_SIGMA_RATIO
 #: The six bias components, in the order of x.
-COMPONENTS = ("eps_x", "eps_y", "eps_z", "nab_x", "nab_y", "nab_z")
+COMPONENTS = BIAS_NAMES  # (kept: an older name of the same tuple)
 
 
 def resolution(sigma_over_prior, unobservable=()) -> list[str]:

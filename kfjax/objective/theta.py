@@ -32,6 +32,7 @@ import numpy as np
 from kfjax.core.errors import ConfigError
 from kfjax.core.sensor_errors import PPM
 from kfjax.core.units import ARCSEC, DEG_PER_H, UG
+from kfjax.filter.kalman import BIAS_NAMES as BIAS_NAMES
 from kfjax.filter.systematic_model import (
     DEFAULT_MISALIGNMENT_PRIOR_ARCSEC,
     DEFAULT_SCALE_PRIOR_PPM,
@@ -40,8 +41,6 @@ from kfjax.filter.systematic_model import (
     term_name,
 )
 
-#: The six bias names (:data:`kfjax.optimise.uncertainty.BIAS_NAMES`).
-BIAS_NAMES = ("eps_x", "eps_y", "eps_z", "nab_x", "nab_y", "nab_z")
 #: The ``(row, column)`` entries of ``K`` each model estimates: ``(gyro, accel)``
 #: (:func:`kfjax.filter.systematic_model.model_terms`).
 MODEL_TERMS = {m: model_terms(m) for m in MODELS}

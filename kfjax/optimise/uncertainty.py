@@ -52,9 +52,8 @@ from __future__ import annotations
 import numpy as np
 
 from kfjax.core.units import DEG_PER_H, UG
+from kfjax.filter.kalman import BIAS_NAMES as BIAS_NAMES
 
-#: The six bias components (the KF's state names; :data:`kfjax.filter.observability.STATE_NAMES`).
-BIAS_NAMES = ("eps_x", "eps_y", "eps_z", "nab_x", "nab_y", "nab_z")
 #: A direction is uninformed when its posterior sigma exceeds this fraction of the calibration
 #: KF's bias prior sigma (whitened, prior-scaled singular value below 1 / 0.5 = 2).
 UNINFORMED_SIGMA_RATIO = 0.5

@@ -36,10 +36,11 @@ import numpy as np
 
 from kfjax.core.errors import ConfigError
 from kfjax.core.units import DEG_PER_H, UG
+from kfjax.filter.kalman import BIAS_NAMES
 
 #: Scenarios: name -> a function ``(seed, **kw) -> calibration ImuLog``.
 SCENARIOS = ("psins", "paper", "two-position")
-COMPONENTS = ("eps_x", "eps_y", "eps_z", "nab_x", "nab_y", "nab_z")
+COMPONENTS = BIAS_NAMES  # (kept: an older name of the same tuple)
 #: Relative eigenvalue threshold of the non-PSD count.
 PSD_TOL = 1e-12
 
