@@ -425,6 +425,59 @@ def _table3() -> str:
             + table(["method", "reached", "iterations", "wall s"], reach))
 
 
+@gen("table3-paper")
+def _table3_paper() -> str:
+    d = load("table3_paper.json")
+    if d is None:
+        return missing("table3_paper.json")
+    t = d.get("table3")
+    runs = t["runs"] if t else d.get("table3_partial", {})
+    o, sc = d.get("options", {}), d.get("options", {}).get("scale", {})
+    from kfjax.studies.study import PAPER_TABLE3 as paper
+
+    cps = paper["iterations"]
+    rows = []
+    for m, r in runs.items():
+        h = r.get("loss_history_m", [])
+        it = (list(range(len(h))) if t is None else
+              list(range(min(len(h), 1000))) + [1000 + 10 * i for i in range(len(h) - 1000)])
+        vals = []
+        for k in cps:
+            j = next((i for i, v in enumerate(it) if v >= k), None)
+            vals.append(h[j] if j is not None and it[j] == k else None)
+        rows.append([f"{_NAMES.get(m, m)} (kfjax)"] + vals
+                    + [r.get("iterations"), r.get("wall_time_s")])
+        if m in paper:
+            rows.append([f"{_NAMES.get(m, m)} (paper)"] + paper[m] + [None, None])
+    state = ("complete" if t else f"**incomplete**: {len(runs)} method(s) finished "
+             "(the same command resumes)")
+    n = d.get("table3_noise", {})
+    noise = (f" KF white noise from the data: ARW {fmt(n.get('arw_deg_per_sqrt_h'))} deg/sqrt(h), "
+             f"VRW {fmt(n.get('vrw_ug_per_sqrt_hz'))} micro-g/sqrt(Hz)." if n else "")
+    head = (source("table3_paper.json", d) + f" {state}. F (m) after each number of iterations; "
+            f"data {fmt(sc.get('static1_s'))} + {fmt(sc.get('rotation_s'))} + "
+            f"{fmt(sc.get('static2_s'))} s calibration, "
+            f"{fmt(sc.get('navigation_duration_s'))} s navigation at {fmt(sc.get('rate_hz'))} Hz, "
+            f"KF and navigation at {fmt(sc.get('kf_rate_hz'))} Hz; the {o.get('imu', 'paper')} "
+            f"IMU.{noise}")
+    out = head + "\n\n" + table(["method"] + [str(c) for c in cps] + ["iterations", "wall s"],
+                                  rows)
+    n8 = d.get("nav8h")
+    if n8:
+        rows8 = []
+        for m, r in n8.get("estimates", {}).items():
+            pk = r.get("peak", {})
+            rows8.append([_NAMES.get(m, m), r.get("horizontal_rmse_m"), pk.get("horizontal_m"),
+                          pk.get("pos_east_m"), pk.get("pos_north_m"), pk.get("vel_east_m_per_s"),
+                          pk.get("vel_north_m_per_s")])
+        out += (f"\n\nThe {fmt(n8.get('duration_h'))} h static navigation (the paper's Figures "
+                f"11-14; {n8.get('log')}; from the {n8.get('init')} attitude at "
+                f"{fmt(n8.get('nav_rate_hz'))} Hz):\n\n"
+                + table(["estimate", "RMSE (m)", "max horizontal (m)", "max east (m)",
+                         "max north (m)", "max v east (m/s)", "max v north (m/s)"], rows8))
+    return out
+
+
 def _holdout(key: str) -> str:
     d = load("table3_study.json")
     if d is None:
