@@ -138,6 +138,22 @@ def test_long_term_error_propagation_table1():
             assert np.max(np.abs(sim)) > 500.0  # every entry moves the position by hundreds of m
 
 
+@pytest.mark.parametrize("heading_deg", [0.0, 35.0])
+def test_decimated_static_navigation_is_exact(heading_deg):
+    """Error-free static navigation, 300 s at 100 Hz, in steps of 1, 10 and 100 samples: the
+    velocity stays at zero to 1e-10 m/s and the position to 1e-8 m whatever the step (measured:
+    1.5e-12 m/s at most, rounding).  Without the second-order term of the navigation frame's
+    rotation over a step ([zeta x]^2 / 12) the 0.1 s and 1 s steps leave 5.9e-9 and 5.9e-7 m/s
+    (growing as the step squared)."""
+    dt, n = 0.01, 30_000
+    C, dth, dv = static_increments(0, 0, heading_deg, 34.0, 0.0, dt, n)
+    s0 = static_state(C, np.deg2rad(34.0), 0.0, 0.0)
+    for d in (1, 10, 100):
+        _, hist = navigate(dth, dv, dt, s0, config=StrapdownConfig(decimation=d))
+        assert float(jnp.max(jnp.abs(hist.vel_enu_m_per_s))) < 1e-10, d
+        assert float(jnp.max(jnp.abs(hist.pos_en_m))) < 1e-8, d
+
+
 SWAP = np.array([[0, 1, 0], [1, 0, 0], [0, 0, -1.0]])  # NED<->ENU and FRD<->RFU
 
 

@@ -13,9 +13,14 @@ The mechanisation (Savage, *Strapdown Analytics*, ch. 7):
   transport rate over the interval), Rodrigues' exponential with a grad-safe small-angle branch,
   one orthonormalisation step per update.  ``attitude_update="first-order"`` is the paper's
   ``C_bn <- C_bn (I + [(phi - C_bn^T zeta) x])`` (Algorithm 2, line 2), not orthonormalised.
-* **Velocity**: ``v <- v + (I - [zeta x] / 2) C_bn dv_sf + (g^n - (2 w_ie^n + w_en^n) x v_half) T``,
-  with WGS-84 normal gravity at the current latitude and height; the transport rate ``w_en`` (in
-  ``zeta`` too) and the Coriolis term at the mid-step velocity ``v_half``, predicted from the start.
+* **Velocity**: ``v <- v + (I - [zeta x] / 2 + [zeta x]^2 / 12) C_bn dv_sf + (g^n - (2 w_ie^n +
+  w_en^n) x v_half) T``, with WGS-84 normal gravity at the current latitude and height; the
+  transport rate ``w_en`` (in ``zeta`` too) and the Coriolis term at the mid-step velocity
+  ``v_half``, predicted from the start.  The ``[zeta x]^2 / 12`` term makes the rotation of the
+  navigation frame over the step exact for a constant specific force in that frame (static, or
+  turning in place): without it a step of ``T`` leaves ``[zeta x]^2 f^n T / 12`` per step, which a
+  decimated static navigation shows (100 Hz data in 1 s steps: 5.9e-7 m/s after 300 s, against
+  1e-14 with it; at the sample rate it is below rounding).
 * **Position**: trapezoidal ``lat += T v_N / (R_M + h)``, ``lon += T v_E / ((R_N + h) cos lat)``.
 * **Vertical channel**: pure-inertial height diverges (the 1 / (2 g / R) instability), so by default
   it is *held*: ``v_U`` is set to 0 and ``h`` kept at its initial value after every update
@@ -215,7 +220,11 @@ def strapdown_update(state: NavState, phi, dv_sf, interval_s, config: StrapdownC
     w_en0 = transport(v)
     dv_n = _mm3(C, dv_sf)
     if config.coning_sculling:
-        dv_n = dv_n - 0.5 * cross((w_ie + w_en0) * T, dv_n)
+        # the navigation frame's rotation over the step, to second order (exact for a constant
+        # f^n: (I - Z/2 + Z^2/12) inverts (exp(Z) - I) / Z, Z = [zeta x])
+        z0 = (w_ie + w_en0) * T
+        z_dv = cross(z0, dv_n)
+        dv_n = dv_n - 0.5 * z_dv + cross(z0, z_dv) / 12.0
     g_n = jnp.stack([zero, zero, -gamma])
     v_pred = v + dv_n + (g_n - cross(2.0 * w_ie + w_en0, v)) * T
     if config.vertical_channel == "hold":
