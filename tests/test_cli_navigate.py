@@ -52,7 +52,7 @@ def test_navigate_json_series_and_plot(bias_only_log, tmp_path, capsys):
     assert "horizontal RMSE" in capsys.readouterr().out
 
 
-def test_navigate_with_biases_file(bias_only_log, tmp_path):
+def test_navigate_with_biases_file(bias_only_log, tmp_path, capsys):
     cal = tmp_path / "cal.json"
     cal.write_text(json.dumps({"method": "manual", "gyro_bias_deg_per_h": [0, 0, 0],
                                "accel_bias_ug": [0, 100, 0]}))
@@ -66,6 +66,17 @@ def test_navigate_with_biases_file(bias_only_log, tmp_path):
                  "--json", str(out)]) == 0
     res = json.loads(out.read_text())
     assert res["nav_start_s"] == pytest.approx(300.0) and res["horizontal_max_m"] < 0.1
+    # the file gives no 1-sigma: the fine alignment holds the biases at the wide default prior,
+    # and says so (once, naming the components); with the sigma given it is silent
+    err = capsys.readouterr().err
+    assert err.count("gives no 1-sigma for eps_x, eps_y, eps_z, nab_x, nab_y, nab_z") == 1
+    cal.write_text(json.dumps({"method": "manual", "gyro_bias_deg_per_h": [0, 0, 0],
+                               "accel_bias_ug": [0, 100, 0],
+                               "gyro_bias_sigma_deg_per_h": [0.001] * 3,
+                               "accel_bias_sigma_ug": [1.0] * 3}))
+    assert main(["navigate", str(bias_only_log), "--biases", str(cal), "--init", "fine",
+                 "--json", str(out)]) == 0
+    assert "1-sigma" not in capsys.readouterr().err
 
 
 def test_navigate_bad_biases_file(bias_only_log, tmp_path, capsys):

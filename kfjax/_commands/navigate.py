@@ -67,6 +67,32 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
+def _warn_unheld_biases(path, biases: BiasCompensation) -> None:
+    """A fine alignment of compensated data holds each applied bias at its 1-sigma from the file;
+    where the file gives none it falls back on the filter's wide default prior, and the alignment
+    then re-estimates a bias the compensation already removed (on a simulated paper log with the
+    true biases: heading error of tenths of a degree, RMSE several times that of coarse)."""
+    import inspect
+    import warnings
+
+    from kfjax.core.errors import KfjaxWarning
+    from kfjax.filter.kalman import BIAS_NAMES, KalmanNoise
+
+    prior = inspect.signature(KalmanNoise.from_human).parameters
+    g0 = prior["gyro_bias0_sigma_deg_per_h"].default[0]
+    a0 = prior["accel_bias0_sigma_ug"].default[0]
+    withheld = {w.split(":")[0] for w in biases.withheld}
+    sigma = biases.sigma or (None,) * 6
+    bare = [n for n, sg in zip(BIAS_NAMES, sigma, strict=True) if sg is None and n not in withheld]
+    if bare:
+        warnings.warn(
+            f"navigate --init fine: {path} gives no 1-sigma for {', '.join(bare)}; the fine "
+            f"alignment holds those compensated biases at the filter's default prior ({g0:g} "
+            f"deg/h, {a0:g} micro-g) and re-estimates them, which can cost tenths of a degree of "
+            "heading; add gyro_bias_sigma_deg_per_h / accel_bias_sigma_ug to the file (kfjax "
+            "calibrate --json writes them) or use --init coarse", KfjaxWarning, stacklevel=2)
+
+
 def run(args) -> int:
     from kfjax._commands._common import load_input
     from kfjax.filter.align import default_init
@@ -78,6 +104,8 @@ def run(args) -> int:
     if biases.withheld:
         print(f"navigate: {args.biases}: not applied (set to 0): {'; '.join(biases.withheld)} "
               "(--apply-all applies them)")
+    if init == "fine" and args.biases:
+        _warn_unheld_biases(args.biases, biases)
     config = StrapdownConfig(decimation=args.decimation, attitude_update=args.attitude_update)
     hist, summary = navigate_log(log, init=init, biases=biases, config=config,
                                  align_window_s=args.align_s)
