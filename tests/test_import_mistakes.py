@@ -183,6 +183,15 @@ def test_time_column_in_s_stated_ms(tmp_path, capsys):
     p = _write_csv(tmp_path / "t.csv", t, g, a)
     _refused(capsys, _import_csv_argv(p, tmp_path / "o.mcap", "rad/s", "m/s^2", "--time-unit",
                                       "us"), "not an IMU rate", "--time-unit s")
+    # 50 Hz increments with stamps in s stated as ms: 50 kHz is an IMU rate, so the increments
+    # read 1000 x gravity; the time unit is named, not only the accelerometer's
+    t, g, a = _static(rate_hz=50.0)
+    p = _write_csv(tmp_path / "i.csv", t, g / 50.0, a / 50.0)
+    _refused(capsys, _import_csv_argv(p, tmp_path / "o.mcap", "rad", "m/s", "--kind",
+                                      "increment", "--time-unit", "ms"),
+             "1000 x gravity", "time stamps in s labelled ms", "--time-unit s")
+    _accepted(capsys, _import_csv_argv(p, tmp_path / "o.mcap", "rad", "m/s", "--kind",
+                                       "increment"))
 
 
 def test_rate_hz_against_stamps_is_one_line_naming_both(tmp_path, capsys):

@@ -303,6 +303,13 @@ def _check_units(log: ImuLog, omega: np.ndarray, f: np.ndarray) -> None:
         if log.kind == "increment" and 0.5 * g / dt <= f_med <= 2.0 * g / dt:
             hints.append("the data look like specific force (m/s^2) labelled as increments: "
                          f"{kind_fix}")
+        for k, unit in ((1e3, "ms"), (1e6, "us"), (1e9, "ns")):
+            # increments over an interval k times too short read k times gravity
+            if log.kind == "increment" and 0.5 * g * k <= f_med <= 2.0 * g * k:
+                hints.append(f"the increments give {k:g} x gravity over the {dt:.3g} s sample "
+                             f"interval ({1.0 / dt:.6g} Hz), which looks {k:g} times too short: "
+                             f"time stamps in s labelled {unit}? (then --time-unit s) or a "
+                             f"--rate-hz {k:g} times too high")
         if not hints:
             hints.append("wrong unit or scale factor (raw counts? mg?); check --accel-unit")
         raw = f" (median sample {f_med * dt:.6g} m/s)" if log.kind == "increment" else ""
