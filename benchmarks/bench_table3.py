@@ -10,9 +10,10 @@
 4. ``nav8h`` (the paper's Figures 11-14): an independent ``--nav8h-hours`` (8) static navigation
    log of the same IMU (same biases, new noise and Gauss-Markov drift), navigated from the true
    attitude at the Table 3 navigation rate with each estimate compensated: the two-position KF's
-   own (x = 0), line search, AdaGrad-FD and AdaGrad from Table 3, and the true biases.  East and
-   north velocity and position error against time (every ``--nav8h-spacing-s``, 60 s) and their
-   peaks.  Needs Table 3 (run in the same call or finished before).
+   own (x = 0), line search, AdaGrad-FD, AdaGrad and Levenberg-Marquardt from Table 3, and the
+   true biases.  East and north velocity and position error against time (every
+   ``--nav8h-spacing-s``, 60 s) and their peaks.  Needs Table 3 (run in the same call or
+   finished before).
 
 Scale: ``--scale full`` is the paper's durations (20 min calibration with an 18 s turn, 1 h
 navigation) at 10 Hz with the KF and navigation at ``--kf-rate-hz`` (default 2 Hz: 5000 AdaGrad-FD
@@ -209,11 +210,11 @@ def main(argv=None) -> int:
         n8 = report["nav8h"]
         print(f"\n{n8['duration_h']:g} h static navigation, independent log, from the true "
               f"attitude at {n8['nav_rate_hz']:g} Hz: peak |error| east / north")
-        print(f"  {'estimate':<14}{'vel E m/s':>11}{'vel N m/s':>11}{'pos E m':>11}"
+        print(f"  {'estimate':<20}{'vel E m/s':>11}{'vel N m/s':>11}{'pos E m':>11}"
               f"{'pos N m':>11}{'horiz m':>11}{'RMSE m':>10}")
         for m, r in n8["estimates"].items():
             pk = r["peak"]
-            print(f"  {m:<14}{pk['vel_east_m_per_s']:>11.4f}{pk['vel_north_m_per_s']:>11.4f}"
+            print(f"  {m:<20}{pk['vel_east_m_per_s']:>11.4f}{pk['vel_north_m_per_s']:>11.4f}"
                   f"{pk['pos_east_m']:>11.1f}{pk['pos_north_m']:>11.1f}"
                   f"{pk['horizontal_m']:>11.1f}{r['horizontal_rmse_m']:>10.1f}")
     print(f"wrote {path}")
@@ -223,7 +224,8 @@ def main(argv=None) -> int:
 #: The estimates the nav8h part navigates with: the name in its JSON, the Table 3 run it comes
 #: from (None: the two-position KF alone, x = 0; "truth": the simulated biases).
 NAV8H_ESTIMATES = (("kf", None), ("line-search", "line-search"), ("adagrad-fd", "adagrad-fd"),
-                   ("adagrad", "adagrad"), ("truth", "truth"))
+                   ("adagrad", "adagrad"), ("levenberg-marquardt", "levenberg-marquardt"),
+                   ("truth", "truth"))
 
 
 def nav8h_part(kfjax, t3, table3_data, imu, scale, nav_rate_hz, hours, spacing_s) -> dict:
