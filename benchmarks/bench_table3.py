@@ -10,10 +10,11 @@
 4. ``nav8h`` (the paper's Figures 11-14): an independent ``--nav8h-hours`` (8) static navigation
    log of the same IMU (same biases, new noise and Gauss-Markov drift), navigated from the true
    attitude at the Table 3 navigation rate with each estimate compensated: the two-position KF's
-   own (x = 0), line search, AdaGrad-FD, AdaGrad and Levenberg-Marquardt from Table 3, and the
-   true biases.  East and north velocity and position error against time (every
-   ``--nav8h-spacing-s``, 60 s) and their peaks.  Needs Table 3 (run in the same call or
-   finished before).
+   own (x = 0), line search, AdaGrad-FD, AdaGrad and Levenberg-Marquardt from Table 3 (each
+   also "as applied": the components its own Laplace report calls uninformed withheld, as
+   ``kfjax navigate --biases`` withholds them), and the true biases.  East and north velocity
+   and position error against time (every ``--nav8h-spacing-s``, 60 s) and their peaks.  Needs
+   Table 3 (run in the same call or finished before).
 
 Scale: ``--scale full`` is the paper's durations (20 min calibration with an 18 s turn, 1 h
 navigation) at 10 Hz with the KF and navigation at ``--kf-rate-hz`` (default 2 Hz: 5000 AdaGrad-FD
@@ -210,11 +211,11 @@ def main(argv=None) -> int:
         n8 = report["nav8h"]
         print(f"\n{n8['duration_h']:g} h static navigation, independent log, from the true "
               f"attitude at {n8['nav_rate_hz']:g} Hz: peak |error| east / north")
-        print(f"  {'estimate':<20}{'vel E m/s':>11}{'vel N m/s':>11}{'pos E m':>11}"
+        print(f"  {'estimate':<32}{'vel E m/s':>11}{'vel N m/s':>11}{'pos E m':>11}"
               f"{'pos N m':>11}{'horiz m':>11}{'RMSE m':>10}")
         for m, r in n8["estimates"].items():
             pk = r["peak"]
-            print(f"  {m:<20}{pk['vel_east_m_per_s']:>11.4f}{pk['vel_north_m_per_s']:>11.4f}"
+            print(f"  {m:<32}{pk['vel_east_m_per_s']:>11.4f}{pk['vel_north_m_per_s']:>11.4f}"
                   f"{pk['pos_east_m']:>11.1f}{pk['pos_north_m']:>11.1f}"
                   f"{pk['horizontal_m']:>11.1f}{r['horizontal_rmse_m']:>10.1f}")
     print(f"wrote {path}")
@@ -233,13 +234,15 @@ def nav8h_part(kfjax, t3, table3_data, imu, scale, nav_rate_hz, hours, spacing_s
     ``hours``, navigated from the true attitude at ``nav_rate_hz``; error series and peaks."""
     import numpy as np
 
+    from kfjax.filter.kalman import BIAS_NAMES
     from kfjax.filter.navigation import BiasCompensation, navigate_log
     from kfjax.nav.strapdown import StrapdownConfig
-    from kfjax.optimise._minimise import calibrated_x
+    from kfjax.optimise._minimise import calibrated_x, jacobian_diagnostics
+    from kfjax.optimise._problem import Problem
     from kfjax.studies.study import IMUS
 
     _, data, cfg, x_true = table3_data()
-    biases = {}
+    biases, uninformed = {}, {}
     for name, run in NAV8H_ESTIMATES:
         if run is None:
             biases[name] = np.asarray(calibrated_x(np.zeros(6), data, cfg))
@@ -247,6 +250,15 @@ def nav8h_part(kfjax, t3, table3_data, imu, scale, nav_rate_hz, hours, spacing_s
             biases[name] = np.asarray(x_true)
         elif run in t3["runs"]:
             biases[name] = np.asarray(t3["runs"][run]["calibrated_x"])
+            # as `kfjax navigate --biases` applies an optimiser result: its uninformed components
+            # (the result's own Laplace report) withheld, set to 0
+            rep = jacobian_diagnostics(Problem(data=data, config=cfg),
+                                       np.asarray(t3["runs"][run]["x"]))
+            uninformed[name] = rep["uninformed"]
+            keep = np.array([n not in rep["uninformed"] for n in BIAS_NAMES])
+            biases[f"{name} (as applied)"] = np.where(keep, biases[name], 0.0)
+            print(f"nav8h: {name}: uninformed {', '.join(rep['uninformed']) or 'none'}",
+                  flush=True)
     sim = {k: v for k, v in scale.items() if k != "kf_rate_hz"}
     sim["navigation_duration_s"] = hours * 3600.0
     print(f"nav8h: simulating {hours:g} h at {sim['rate_hz']:g} Hz", flush=True)
@@ -266,8 +278,11 @@ def nav8h_part(kfjax, t3, table3_data, imu, scale, nav_rate_hz, hours, spacing_s
         pos, vel = np.asarray(hist.pos_en_m), np.asarray(hist.vel_enu_m_per_s)
         step = max(1, round(spacing_s / (t[1] - t[0])))
         idx = np.unique(np.r_[0, np.arange(step - 1, t.size, step), t.size - 1])
+        base = name.removesuffix(" (as applied)")
         out["estimates"][name] = {
             "gyro_bias_deg_per_h": x[:3].tolist(), "accel_bias_ug": x[3:].tolist(),
+            **({"uninformed": uninformed[base]} if base in uninformed else {}),
+            **({"withheld": uninformed[base]} if name != base else {}),
             "horizontal_rmse_m": summary.horizontal_rmse_m,
             "peak": {"vel_east_m_per_s": float(np.max(np.abs(vel[:, 0]))),
                      "vel_north_m_per_s": float(np.max(np.abs(vel[:, 1]))),

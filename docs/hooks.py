@@ -467,7 +467,11 @@ def _table3_paper() -> str:
         rows8 = []
         for m, r in n8.get("estimates", {}).items():
             pk = r.get("peak", {})
-            rows8.append([_NAMES.get(m, m), r.get("horizontal_rmse_m"), pk.get("horizontal_m"),
+            base = m.removesuffix(" (as applied)")
+            label = _NAMES.get(base, base) + (
+                f" as applied ({', '.join(r.get('withheld', [])) or 'nothing'} withheld)"
+                if base != m else "")
+            rows8.append([label, r.get("horizontal_rmse_m"), pk.get("horizontal_m"),
                           pk.get("pos_east_m"), pk.get("pos_north_m"), pk.get("vel_east_m_per_s"),
                           pk.get("vel_north_m_per_s")])
         out += (f"\n\nThe {fmt(n8.get('duration_h'))} h static navigation (the paper's Figures "
