@@ -81,13 +81,22 @@ def test_calibrate_optimiser_json(logs, tmp_path, method, extra, capsys):
                  "--json", str(nav_json)]) == 0
     nav_r = json.loads(nav_json.read_text())
     assert np.isfinite(nav_r["horizontal_rmse_m"])
-    # the components F does not inform are not applied
+    # the components F does not inform are not applied: the calibration KF's own estimate
+    # stands where the KF resolves them (kf_estimate, written by the methods through the KF),
+    # else 0
     withheld = [w.split(":")[0] for w in nav_r["biases"]["withheld"]]
-    assert set(r["uninformed"]) <= set(withheld)
+    from_kf = nav_r["biases"]["from_kf_estimate"]
+    assert set(r["uninformed"]) <= set(withheld) | set(from_kf)
+    kf = r["kf_estimate"]
+    kf_x = kf["gyro_bias_deg_per_h"] + kf["accel_bias_ug"]
     names = ("eps_x", "eps_y", "eps_z", "nab_x", "nab_y", "nab_z")
     applied = nav_r["biases"]["gyro_bias_deg_per_h"] + nav_r["biases"]["accel_bias_ug"]
     for n in r["uninformed"]:
-        assert applied[names.index(n)] == 0.0
+        i = names.index(n)
+        if n in from_kf:
+            assert kf["resolved"][i] and applied[i] == pytest.approx(kf_x[i], rel=1e-12)
+        else:
+            assert applied[i] == 0.0 and not kf["resolved"][i]
 
 
 def test_calibrate_direct_and_learn_noise(logs, tmp_path):

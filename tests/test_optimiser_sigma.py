@@ -62,6 +62,31 @@ def test_sigma_is_its_own_not_the_kfs(fits):
                                              "optimiser's variable and the biases")
 
 
+def test_navigate_takes_the_kf_estimate_for_uninformed_components(tmp_path):
+    """With the calibration KF's own estimate in the result (``kf_estimate``), an uninformed
+    component the KF resolves takes the KF's value and sigma; one it does not resolve stays
+    withheld; ``apply_all`` applies the optimiser's values."""
+    p = tmp_path / "r.json"
+    p.write_text(json.dumps({"method": "levenberg-marquardt",
+                             "gyro_bias_deg_per_h": [0.01, 0.02, 0.5],
+                             "accel_bias_ug": [10.0, 20.0, 3000.0],
+                             "gyro_bias_sigma_deg_per_h": [0.001, 0.001, 0.7],
+                             "accel_bias_sigma_ug": [2.0, 2.0, None],
+                             "uninformed": ["eps_z", "nab_z"],
+                             "kf_estimate": {"gyro_bias_deg_per_h": [0.011, 0.019, 0.007],
+                                             "accel_bias_ug": [9.0, 21.0, 400.0],
+                                             "gyro_bias_sigma_deg_per_h": [0.002, 0.002, 0.004],
+                                             "accel_bias_sigma_ug": [3.0, 3.0, 900.0],
+                                             "resolved": [True, True, True, True, True,
+                                                          False]}}))
+    b = BiasCompensation.from_json_file(p)
+    assert b.gyro_bias_deg_per_h == (0.01, 0.02, 0.007) and b.accel_bias_ug == (10.0, 20.0, 0.0)
+    assert b.from_kf == ("eps_z",) and [w.split(":")[0] for w in b.withheld] == ["nab_z"]
+    assert b.sigma[2] == 0.004 and b.sigma[5] is None
+    a = BiasCompensation.from_json_file(p, apply_all=True)
+    assert a.gyro_bias_deg_per_h[2] == 0.5 and not a.from_kf and not a.withheld
+
+
 def test_navigate_withholds_uninformed(tmp_path):
     """A result's ``uninformed`` components are applied as 0 unless apply_all."""
     p = tmp_path / "r.json"

@@ -41,6 +41,37 @@ def _sensor_error_sigma(model: str, sig) -> dict:
     return out
 
 
+def _kf_estimate(data, cfg) -> dict:
+    """The calibration KF's own estimate (x = 0) and its posterior 1-sigma, kept beside an
+    optimiser result (never as its sigma): ``kfjax navigate --biases`` applies it to the
+    components the optimiser leaves uninformed, where the KF resolves them."""
+    import jax.numpy as jnp
+
+    from kfjax.core.units import DEG_PER_H, UG
+    from kfjax.filter.two_position import RESOLVED_SIGMA_RATIO
+    from kfjax.objective.loss import calibrated_biases
+    from kfjax.optimise.uncertainty import prior_scale
+
+    bg, ba, sig = calibrated_biases(jnp.zeros(6), data, cfg, with_sigma=True)
+    si = np.array([DEG_PER_H] * 3 + [UG] * 3)
+    b = np.concatenate([np.asarray(bg), np.asarray(ba)]) / si
+    s = np.asarray(sig) / si
+    ok = np.isfinite(b) & np.isfinite(s)
+
+    def vals(v, sl):
+        return [float(a) if o else None for a, o in zip(v[sl], ok[sl], strict=True)]
+
+    resolved = ok & (s <= RESOLVED_SIGMA_RATIO * prior_scale(data.noise))
+    g, a = slice(0, 3), slice(3, 6)
+    return {"gyro_bias_deg_per_h": vals(b, g), "accel_bias_ug": vals(b, a),
+            "gyro_bias_sigma_deg_per_h": vals(s, g), "accel_bias_sigma_ug": vals(s, a),
+            "resolved": [bool(r) for r in resolved],
+            "meaning": "the calibration KF's own estimate (x = 0) and its posterior 1-sigma "
+                       f"(resolved: sigma <= {RESOLVED_SIGMA_RATIO:g} of its prior); "
+                       "'kfjax navigate --biases' applies it to the components this result "
+                       "lists as uninformed, where it is resolved"}
+
+
 def run_optimiser(args, t0: float) -> int:
     import jax.numpy as jnp
 
@@ -95,6 +126,8 @@ def run_optimiser(args, t0: float) -> int:
             out.update(_sensor_error_sigma(model, sig))
         out["sigma_source"] = res.extra["sigma_source"]
         out["uninformed"] = list(res.extra["uninformed"])
+    if not args.direct and model == "biases" and not args.learn_noise:
+        out["kf_estimate"] = _kf_estimate(data, cfg)
     out.update(res.to_dict())
     out["x_meaning"] = res.extra["x_meaning"]
     out["method"] = args.method
@@ -148,7 +181,9 @@ def run_optimiser(args, t0: float) -> int:
             warnings.warn(KfjaxWarning(
                 f"{args.method}: F does not inform {names} (navigation log too short or "
                 "without the motion that separates them): their values are not determined by "
-                "this fit and 'kfjax navigate --biases' does not apply them (--apply-all does)"),
+                "this fit and 'kfjax navigate --biases' does not apply them: it applies the "
+                "calibration KF's own estimate where the KF resolves them (the JSON's "
+                "kf_estimate), else 0 (--apply-all applies the fit's)"),
                 stacklevel=2)
     if args.json:
         write_json(args.json, out)

@@ -104,6 +104,10 @@ def run(args) -> int:
     if biases.withheld:
         print(f"navigate: {args.biases}: not applied (set to 0): {'; '.join(biases.withheld)} "
               "(--apply-all applies them)")
+    if biases.from_kf:
+        print(f"navigate: {args.biases}: {', '.join(biases.from_kf)}: not informed by the "
+              "optimiser; the calibration KF's own estimate applied (its kf_estimate, resolved "
+              "there; --apply-all applies the optimiser's)")
     if init == "fine" and args.biases:
         _warn_unheld_biases(args.biases, biases)
     config = StrapdownConfig(decimation=args.decimation, attitude_update=args.attitude_update)
@@ -112,7 +116,8 @@ def run(args) -> int:
     result = {**summary.to_dict(), "init": init, "nav": str(args.nav),
               "biases": {"gyro_bias_deg_per_h": list(biases.gyro_bias_deg_per_h),
                          "accel_bias_ug": list(biases.accel_bias_ug),
-                         "withheld": list(biases.withheld)}}
+                         "withheld": list(biases.withheld),
+                         "from_kf_estimate": list(biases.from_kf)}}
     if init == "fine":  # what the fine alignment held the biases at and which noise it assumed
         result["alignment"] = {
             "held_bias_sigma": None if biases.sigma is None else list(biases.sigma),

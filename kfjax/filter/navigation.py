@@ -74,6 +74,9 @@ class BiasCompensation:
     #: ``noise.vrw_ug_per_sqrt_hz``), None when unknown: a fine alignment of the compensated data
     #: (the same IMU) uses it (:func:`kfjax.filter.align.navigation_align_noise`)
     white_noise: tuple | None = None
+    #: components of an optimiser result that it leaves uninformed and that take the calibration
+    #: KF's own estimate instead (the result's ``kf_estimate``, where the KF resolves them)
+    from_kf: tuple[str, ...] = ()
 
     @property
     def gyro_error_matrix(self) -> np.ndarray:
@@ -131,7 +134,10 @@ class BiasCompensation:
         above 0.5 of the prior, :data:`kfjax.filter.two_position.RESOLVED_SIGMA_RATIO`), and
         every component of a KF run whose ``consistency`` verdict is ``diverged``, and the
         components an optimiser result lists in ``uninformed`` (names eps_x ... nab_z: directions
-        its objective F does not inform, :mod:`kfjax.optimise.uncertainty`).  The result's
+        its objective F does not inform, :mod:`kfjax.optimise.uncertainty`), unless the result
+        carries the calibration KF's own estimate (``kf_estimate``, written by the optimisers
+        through the KF) and the KF resolves the component: then that estimate and its sigma are
+        applied instead, listed in :attr:`from_kf`.  The result's
         1-sigma (``gyro_bias_sigma_deg_per_h``, ``accel_bias_sigma_ug``) of the applied
         components is kept as :attr:`sigma`, the calibration's white noise (``noise`` with
         ``arw_deg_per_sqrt_h`` and ``vrw_ug_per_sqrt_hz``, as ``kfjax calibrate --json`` writes
@@ -212,18 +218,56 @@ class BiasCompensation:
                 why[i] = why[i] or "the filter diverged"
         x = np.concatenate([vals["gyro_bias_deg_per_h"], vals["accel_bias_ug"]])
         x = np.where(keep, x, 0.0)
-        withheld = tuple(f"{names[i]}: {why[i]}" for i in range(6) if not keep[i])
-        sig = []
-        for key in ("gyro_bias_sigma_deg_per_h", "accel_bias_sigma_ug"):
-            v = data.get(key)
-            v = v if isinstance(v, list) and len(v) == 3 else [None] * 3
-            sig += [float(a) if isinstance(a, (int, float)) and math.isfinite(a) and a > 0
-                    else None for a in v]
+        sig = _read_sigma(data)
         sig = [s if keep[i] else None for i, s in enumerate(sig)]
+        # an optimiser result's uninformed components: the calibration KF's own estimate where it
+        # resolves them (the result's kf_estimate), else withheld
+        kf = _read_kf_estimate(data)
+        from_kf = []
+        if kf is not None and verdict != "diverged":
+            kx, ks, kres = kf
+            for i in range(6):
+                if not keep[i] and why[i] == "not informed by the optimiser's F" and kres[i]:
+                    x[i], sig[i], keep[i] = kx[i], ks[i], True
+                    from_kf.append(names[i])
+        withheld = tuple(f"{names[i]}: {why[i]}" for i in range(6) if not keep[i])
         withheld = withheld + sensor.pop("withheld", ())
         return cls(tuple(float(v) for v in x[:3]), tuple(float(v) for v in x[3:]), withheld,
                    tuple(sig) if any(s is not None for s in sig) else None, **sensor,
-                   white_noise=_read_white_noise(data))
+                   white_noise=_read_white_noise(data), from_kf=tuple(from_kf))
+
+
+def _read_sigma(data: dict) -> list:
+    """The result's 1-sigma of the six biases (deg/h x3, micro-g x3), None where absent."""
+    sig = []
+    for key in ("gyro_bias_sigma_deg_per_h", "accel_bias_sigma_ug"):
+        v = data.get(key)
+        v = v if isinstance(v, list) and len(v) == 3 else [None] * 3
+        sig += [float(a) if isinstance(a, (int, float)) and math.isfinite(a) and a > 0
+                else None for a in v]
+    return sig
+
+
+def _read_kf_estimate(data: dict):
+    """An optimiser result's ``kf_estimate`` (the calibration KF's own estimate, sigma and
+    resolved flags) as ``(values (6,), sigma (6,), resolved (6,))``; None when absent or
+    malformed (then nothing falls back on it)."""
+    kf = data.get("kf_estimate")
+    if not isinstance(kf, dict):
+        return None
+    vals = []
+    for key in ("gyro_bias_deg_per_h", "accel_bias_ug"):
+        v = kf.get(key)
+        if not (isinstance(v, list) and len(v) == 3):
+            return None
+        vals += [float(a) if isinstance(a, (int, float)) and math.isfinite(a) else None
+                 for a in v]
+    res = kf.get("resolved")
+    if not (isinstance(res, list) and len(res) == 6):
+        return None
+    sig = _read_sigma(kf)
+    ok = [r is True and v is not None and s is not None for r, v, s in zip(res, vals, sig)]
+    return vals, sig, ok
 
 
 def _read_white_noise(data: dict) -> tuple | None:
