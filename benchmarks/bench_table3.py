@@ -11,8 +11,9 @@
    log of the same IMU (same biases, new noise and Gauss-Markov drift), navigated from the true
    attitude at the Table 3 navigation rate with each estimate compensated: the two-position KF's
    own (x = 0), line search, AdaGrad-FD, AdaGrad and Levenberg-Marquardt from Table 3 (each
-   also "as applied": the components its own Laplace report calls uninformed withheld, as
-   ``kfjax navigate --biases`` withholds them), and the true biases.  East and north velocity
+   also "as applied": as ``kfjax navigate --biases`` applies the result file, the components its
+   own Laplace report calls uninformed taking the KF's own estimate where the KF resolves them,
+   else 0), and the true biases.  East and north velocity
    and position error against time (every ``--nav8h-spacing-s``, 60 s) and their peaks.  Needs
    Table 3 (run in the same call or finished before).
 
@@ -234,7 +235,7 @@ def nav8h_part(kfjax, t3, table3_data, imu, scale, nav_rate_hz, hours, spacing_s
     ``hours``, navigated from the true attitude at ``nav_rate_hz``; error series and peaks."""
     import numpy as np
 
-    from kfjax.filter.kalman import BIAS_NAMES
+    from kfjax._commands._optimise_run import _kf_estimate
     from kfjax.filter.navigation import BiasCompensation, navigate_log
     from kfjax.nav.strapdown import StrapdownConfig
     from kfjax.optimise._minimise import calibrated_x, jacobian_diagnostics
@@ -242,7 +243,8 @@ def nav8h_part(kfjax, t3, table3_data, imu, scale, nav_rate_hz, hours, spacing_s
     from kfjax.studies.study import IMUS
 
     _, data, cfg, x_true = table3_data()
-    biases, uninformed = {}, {}
+    biases, uninformed, from_kf = {}, {}, {}
+    kf_estimate = _kf_estimate(data, cfg)
     for name, run in NAV8H_ESTIMATES:
         if run is None:
             biases[name] = np.asarray(calibrated_x(np.zeros(6), data, cfg))
@@ -252,13 +254,20 @@ def nav8h_part(kfjax, t3, table3_data, imu, scale, nav_rate_hz, hours, spacing_s
             biases[name] = np.asarray(t3["runs"][run]["calibrated_x"])
             # as `kfjax navigate --biases` applies an optimiser result: its uninformed components
             # (the result's own Laplace report) withheld, set to 0
+            # (its uninformed components take the KF's own estimate where the KF resolves them,
+            # else 0: the result file kfjax calibrate writes, read by BiasCompensation)
             rep = jacobian_diagnostics(Problem(data=data, config=cfg),
                                        np.asarray(t3["runs"][run]["x"]))
             uninformed[name] = rep["uninformed"]
-            keep = np.array([n not in rep["uninformed"] for n in BIAS_NAMES])
-            biases[f"{name} (as applied)"] = np.where(keep, biases[name], 0.0)
-            print(f"nav8h: {name}: uninformed {', '.join(rep['uninformed']) or 'none'}",
-                  flush=True)
+            b = biases[name]
+            comp = BiasCompensation.from_estimate({
+                "method": run, "gyro_bias_deg_per_h": b[:3].tolist(),
+                "accel_bias_ug": b[3:].tolist(), "uninformed": rep["uninformed"],
+                "kf_estimate": kf_estimate})
+            biases[f"{name} (as applied)"] = np.r_[comp.gyro_bias_deg_per_h, comp.accel_bias_ug]
+            from_kf[name] = list(comp.from_kf)
+            print(f"nav8h: {name}: uninformed {', '.join(rep['uninformed']) or 'none'}; "
+                  f"the KF's own estimate for {', '.join(comp.from_kf) or 'none'}", flush=True)
     sim = {k: v for k, v in scale.items() if k != "kf_rate_hz"}
     sim["navigation_duration_s"] = hours * 3600.0
     print(f"nav8h: simulating {hours:g} h at {sim['rate_hz']:g} Hz", flush=True)
@@ -282,7 +291,8 @@ def nav8h_part(kfjax, t3, table3_data, imu, scale, nav_rate_hz, hours, spacing_s
         out["estimates"][name] = {
             "gyro_bias_deg_per_h": x[:3].tolist(), "accel_bias_ug": x[3:].tolist(),
             **({"uninformed": uninformed[base]} if base in uninformed else {}),
-            **({"withheld": uninformed[base]} if name != base else {}),
+            **({"withheld": [n for n in uninformed[base] if n not in from_kf[base]],
+                "from_kf_estimate": from_kf[base]} if name != base else {}),
             "horizontal_rmse_m": summary.horizontal_rmse_m,
             "peak": {"vel_east_m_per_s": float(np.max(np.abs(vel[:, 0]))),
                      "vel_north_m_per_s": float(np.max(np.abs(vel[:, 1]))),

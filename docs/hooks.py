@@ -468,8 +468,10 @@ def _table3_paper() -> str:
         for m, r in n8.get("estimates", {}).items():
             pk = r.get("peak", {})
             base = m.removesuffix(" (as applied)")
+            kf_for = ", ".join(r.get("from_kf_estimate", [])) or "none"
             label = _NAMES.get(base, base) + (
-                f" as applied ({', '.join(r.get('withheld', [])) or 'nothing'} withheld)"
+                f" as applied (the KF's estimate for {kf_for}; "
+                f"{', '.join(r.get('withheld', [])) or 'nothing'} withheld)"
                 if base != m else "")
             rows8.append([label, r.get("horizontal_rmse_m"), pk.get("horizontal_m"),
                           pk.get("pos_east_m"), pk.get("pos_north_m"), pk.get("vel_east_m_per_s"),
