@@ -314,16 +314,21 @@ def _turn_matrix() -> str:
     d = load("bench_turn_matrix.json")
     if d is None:
         return missing("bench_turn_matrix.json")
+    single = d.get("noise_free_single_pass", {})
     a = [[r.get("axis"), r.get("kf_rate_hz"), r.get("max_gyro_error_deg_per_h"),
-          r.get("max_accel_error_ug"), r.get("all_separated_resolved"), r.get("within_bar")]
-         for r in d.get("noise_free", {}).values()]
+          r.get("max_accel_error_ug"), r.get("all_separated_resolved"), r.get("within_bar"),
+          single.get(k, {}).get("max_gyro_error_deg_per_h"),
+          single.get(k, {}).get("max_accel_error_ug")]
+         for k, r in d.get("noise_free", {}).items()]
     b = [[r.get("axis"), r.get("kf_rate_hz"), r.get("resolved_components"),
           r.get("within_3sigma_fraction"), r.get("max_abs_z"), r.get("rms_z")]
          for r in d.get("noisy", {}).values()]
     return (source("bench_turn_matrix.json", d) + " Noise-free, the largest error of the "
-            "components the turn separates:\n\n"
+            "components the turn separates, with calibrate's filter (one relinearisation) and "
+            "with the single pass (the paper's, F's):\n\n"
             + table(["axis", "KF rate (Hz)", "gyro (deg/h)", "accel (micro-g)",
-                     "all resolved", "within 1e-4 deg/h, 0.1 micro-g"], a)
+                     "all resolved", "within 1e-4 deg/h, 0.1 micro-g",
+                     "single pass: gyro (deg/h)", "single pass: accel (micro-g)"], a)
             + f"\n\nNoisy (PSINS IMU, {d.get('config', {}).get('seeds', '?')} seeds), the "
             "components resolved (sigma <= 0.5 prior):\n\n"
             + table(["axis", "KF rate (Hz)", "resolved", "within 3 sigma", "max |z|", "rms z"],

@@ -176,3 +176,22 @@ def test_vel_noise_auto_makes_the_nis_consistent(name, tmp_path, capsys):
     assert auto["consistency"]["verdict"] == "consistent" and lo <= auto["consistency"]["nis_mean"] <= hi
     assert auto["noise"]["vel_noise_rule"].startswith("0.1 x")
     _check_against_truth(auto, _truth(logs[0]), must)
+
+
+def test_relinearisations_option(tmp_path, capsys):
+    """``--relinearisations`` reaches the JSON (default 1); 0 is the paper's single pass, whose
+    estimate of the resolved components agrees within a sigma on this noisy log; a negative
+    count is refused by the parser."""
+    logs, opts, must = _case("turn-y", seed=len("turn-y"))
+    paths = _user_files(tmp_path, logs)
+    res1, _ = _calibrate(tmp_path, paths, opts, capsys)
+    res0, _ = _calibrate(tmp_path, paths, [*opts, "--relinearisations", "0"], capsys)
+    assert (res1["relinearisations"], res0["relinearisations"]) == (1, 0)
+    x1 = np.array(res1["gyro_bias_deg_per_h"] + res1["accel_bias_ug"])
+    x0 = np.array(res0["gyro_bias_deg_per_h"] + res0["accel_bias_ug"])
+    sig = np.array(res1["gyro_bias_sigma_deg_per_h"] + res1["accel_bias_sigma_ug"])
+    for k in (NAMES.index(n) for n in must):
+        assert abs(x1[k] - x0[k]) <= sig[k], (NAMES[k], x1[k], x0[k], sig[k])
+    with pytest.raises(SystemExit):
+        main(["calibrate", *paths, "--method", "kf", "--relinearisations", "-1"])
+    assert "non-negative" in capsys.readouterr().err

@@ -29,6 +29,18 @@ m), and nav_rmse_m, the RMSE of the navigation log compensated by the estimate i
 ablation). The JSON (gyro_bias_deg_per_h, accel_bias_ug) is what 'kfjax navigate --biases' reads."""
 
 
+def _non_negative_int(text: str) -> int:
+    import argparse
+
+    try:
+        n = int(text)
+    except ValueError:
+        n = -1
+    if n < 0:
+        raise argparse.ArgumentTypeError(f"expected a non-negative whole number, got {text!r}")
+    return n
+
+
 def register(sub) -> None:
     from kfjax._commands._calib_common import (
         add_align_option,
@@ -64,6 +76,12 @@ def register(sub) -> None:
                         "e.g. y,180 for 'x up, then x down'; once per gap")
     p.add_argument("--feedback", type=float, default=1.0,
                    help="KF feedback fraction per step (1 closed loop, 0 open loop)")
+    p.add_argument("--relinearisations", type=_non_negative_int, default=1, metavar="N",
+                   help="--method kf: further passes of the KF, each started from the previous "
+                        "one's estimate with the prior's pull towards it removed (default 1; 0: "
+                        "the paper's single pass). The first pass linearises at the prior mean, "
+                        "which on a turn about a horizontal axis at a low KF rate leaves an error "
+                        "second order in the biases")
     add_align_option(p)
     add_noise_options(p)
     add_model_option(p)
@@ -121,13 +139,16 @@ def run(args) -> int:
     elif args.method == "kf":
         est = calibrate_kf(logs, init=init, noise=noise, kf_rate_hz=args.kf_rate_hz,
                            measurements=args.measurements, noise_info=noise_info,
-                           rotations=rotations, feedback=args.feedback, history=bool(args.plot))
+                           rotations=rotations, feedback=args.feedback, history=bool(args.plot),
+                           relinearisations=args.relinearisations)
     else:
         est = calibrate_analytic(logs, rotations)
     out = est.to_dict()
     if noise_info is not None:
         out["noise"] = noise_info
     out["init"] = init
+    if args.method == "kf" and model == "biases":
+        out["relinearisations"] = args.relinearisations
     if args.nav:
         import jax.numpy as jnp
 

@@ -42,8 +42,9 @@ lets tiny noise-driven attitude corrections pose as attitude *changes* and gives
 observability (``tests/test_kalman.py``: one position leaves eps_x, eps_z, nab_x, nab_y at their
 prior with "nominal").  The latch has a cost on noise-free data with a KF told of almost no noise:
 a heading the filter corrects after the latch stays in ``F``, and a turn about x leaves eps_z
-5e-4 deg/h off (sigma 2e-4) where "estimated" gets 1.4e-5; turning the latch with the fed-back
-corrections fixes that but gives the false observability again (nab_x at 0.22 of its prior).
+5e-4 deg/h off (sigma 2e-4) in one pass where "estimated" gets 1.4e-5; turning the latch with the
+fed-back corrections fixes that but gives the false observability again (nab_x at 0.22 of its
+prior).  One relinearisation (below) removes it: 7e-6 deg/h with the latch.
 
 **Mechanisation between updates** is exact whatever the KF rate: a KF step of one IMU sample is a
 one-sample strapdown update; a step of ``kf_decimation`` samples uses the samples preintegrated once
@@ -75,6 +76,22 @@ for fine alignment.
 style partial factors such as 0.91 allowed, 0.0 = open loop) of the estimate is applied -- attitude by
 ``exp([phi x])``, velocity subtracted, biases added to the running compensation -- and removed from
 the state.  The calibrated bias is always ``compensation + remaining bias states``.
+
+**Relinearisation** (``KalmanConfig(relinearisations=n)``; ``calibrate`` uses 1, F's calibration
+pass and the paper 0).  One pass linearises the mechanisation at its running estimate, which starts
+at the prior mean: until the biases are learnt, the attitude and velocity corrections it feeds
+back answer the biases' own drift, and the filter is linearised about an attitude that is off by
+them.  What that leaves is second order in the bias (halving the biases divides it by 4.4) and
+grows with the KF step: on a noise-free turn about y, eps_z is 7.7e-4 deg/h off at a 1 Hz KF
+(sigma 3e-4), 9e-6 at 10 Hz, with a zero-velocity noise ten times lower still 2.9e-3 (30 sigma);
+an initial attitude prior of 1e-3 deg instead of 0.5 deg removes it.  A second pass started from
+the first pass's estimate ``b1`` (as compensation and prior mean) runs linearised near the truth;
+as the estimate of a linear-Gaussian filter moves with its prior mean by ``P_post P0^-1`` (the
+bias states are constant and their prior independent of the attitude's), the pass's estimate
+less ``P_post P0^-1 (b1 - b0)`` is the estimate with the given prior mean ``b0``: a component the
+data resolve keeps the data's value, one they do not returns to its prior.  Noise-free, every
+turn axis and KF rate from 1 Hz to the IMU rate: within 2e-5 deg/h and 3e-4 micro-g after one
+relinearisation (``benchmarks/bench_turn_matrix.py``).
 
 Everything runs in one ``lax.scan`` (with :func:`kfjax.core.scan.checkpointed_scan`), float64, and is
 differentiable with respect to the initial bias compensation and the noise parameters.
@@ -145,6 +162,9 @@ class KalmanConfig(eqx.Module):
     - ``earth_rate_correlation``: model that the Earth-rate measurement's gyro noise is the noise
       that drove ``phi`` over the same step (True, the default; False treats them as independent,
       which counts the gyro's information twice).
+    - ``relinearisations``: further passes over the data, each linearised at the bias estimate of
+      the pass before (an iterated filter; 0, the default, is the single pass of the paper and
+      of F; ``calibrate`` uses 1).  See "Relinearisation" in the module docstring.
     """
 
     kf_decimation: int = eqx.field(static=True, default=1)
@@ -163,6 +183,7 @@ class KalmanConfig(eqx.Module):
     measurements: Literal["velocity", "velocity+earth-rate"] = eqx.field(static=True,
                                                                        default="velocity")
     earth_rate_correlation: bool = eqx.field(static=True, default=True)
+    relinearisations: int = eqx.field(static=True, default=0)
 
     def __check_init__(self):
         if not (isinstance(self.kf_decimation, int) and self.kf_decimation >= 1):
@@ -173,6 +194,9 @@ class KalmanConfig(eqx.Module):
             raise ConfigError(f"unknown discretisation {self.discretisation!r}")
         if self.linearise not in ("nominal", "estimated"):
             raise ConfigError(f"linearise must be 'nominal' or 'estimated', got {self.linearise!r}")
+        if not (isinstance(self.relinearisations, int) and self.relinearisations >= 0):
+            raise ConfigError("relinearisations must be a non-negative int, got "
+                              f"{self.relinearisations!r}")
         if self.measurements not in MEASUREMENTS:
             raise ConfigError(f"measurements must be one of {', '.join(MEASUREMENTS)}, got "
                               f"{self.measurements!r}")
@@ -626,17 +650,48 @@ def kalman_filter(
 
     **Returns:** :class:`KalmanResult`.  Non-finite values do not raise here (this function is traced);
     ``bad_step`` says where; :func:`check_finite` raises :class:`NumericalError`.
+
+    With ``config.relinearisations = n`` the filter runs ``1 + n`` passes; each after the first
+    starts from the previous pass's bias estimate and removes the prior's pull towards it (module
+    docstring, Relinearisation), so the prior stays the given one.
     """
     require_float64(data.dtheta_rad, data.dv_m_per_s, data.C_bn0, what="calibration data")
+    zeros = jnp.zeros(3, jnp.float64)
+    bg0 = zeros if gyro_bias0_rad_per_s is None else jnp.asarray(gyro_bias0_rad_per_s, jnp.float64)
+    ba0 = zeros if accel_bias0_m_per_s2 is None else jnp.asarray(accel_bias0_m_per_s2, jnp.float64)
+    bias0 = jnp.concatenate([bg0, ba0])
+    res = _kalman_pass(data, noise, config, bias0)
+    if config.relinearisations:
+        # the prior's weight on the estimate, P_post P0^-1 over the bias states (their prior is
+        # independent of the attitude/velocity prior, and they are constant): a pass from the
+        # prior mean ``at`` instead of ``bias0`` moves the estimate by exactly this times the shift
+        prior_var = jnp.concatenate([noise.gyro_bias0_sigma_rad_per_s,
+                                     noise.accel_bias0_sigma_m_per_s2]) ** 2
+    for _ in range(config.relinearisations):
+        at = jnp.concatenate([res.gyro_bias_rad_per_s, res.accel_bias_m_per_s2])
+        first_bad = res.bad_step
+        res = _kalman_pass(data, noise, config, at)
+        # a pass that went non-finite names its step; the next one, started from its NaN, would
+        # name step 0
+        res = eqx.tree_at(lambda r: r.bad_step, res,
+                          jnp.where(first_bad >= 0, first_bad, res.bad_step))
+        weight = res.P[EPS.start:, EPS.start:] / prior_var[None, :]
+        est = jnp.concatenate([res.gyro_bias_rad_per_s, res.accel_bias_m_per_s2])
+        est = est - _mm(weight, at - bias0)
+        res = eqx.tree_at(lambda r: (r.gyro_bias_rad_per_s, r.accel_bias_m_per_s2), res,
+                          (est[:3], est[3:]))
+    return res
+
+
+def _kalman_pass(data: CalData, noise: KalmanNoise, config: KalmanConfig, bias0):
+    """One closed-loop pass of :func:`kalman_filter` from the prior mean (and initial bias
+    compensation) ``bias0`` (6,) (rad/s, m/s^2)."""
     d = config.kf_decimation
     n_kf = data.hold.shape[0]
     dt = data.dt_s
     T = dt * d
     sd = config.strapdown()
-    zeros = jnp.zeros(3, jnp.float64)
-    bg0 = zeros if gyro_bias0_rad_per_s is None else jnp.asarray(gyro_bias0_rad_per_s, jnp.float64)
-    ba0 = zeros if accel_bias0_m_per_s2 is None else jnp.asarray(accel_bias0_m_per_s2, jnp.float64)
-    bias0 = jnp.concatenate([bg0, ba0])
+    bg0, ba0 = bias0[:3], bias0[3:]
 
     nav0 = static_state(data.C_bn0, data.lat_rad, data.lon_rad, data.height_m)
     P0 = noise.initial_covariance()

@@ -282,6 +282,7 @@ def calibrate_kf(
     accel_bias0_ug=None,
     measurements: str = "velocity",
     noise_info: dict | None = None,
+    relinearisations: int = 1,
 ) -> BiasEstimate:
     """Two-position calibration with the 12-state KF (:func:`kfjax.filter.kalman.kalman_filter`).
 
@@ -295,7 +296,13 @@ def calibrate_kf(
     static stretches at the KF rate (:func:`kfjax.filter.kf_noise.choose_kalman_noise`);
     ``noise_info`` is the ``info`` of that function for a ``noise`` chosen by it (where the noise
     came from decides the advice of an untrusted run; without it a given ``noise`` counts as the
-    caller's).  Every run is checked for consistency
+    caller's).  ``relinearisations``: further passes, each started from the previous one's
+    estimate with the prior's pull towards it removed (default 1; 0 is the paper's single pass;
+    :class:`~kfjax.filter.kalman.KalmanConfig`): the first pass linearises the mechanisation at
+    the prior mean, and on a turn with gravity off the rotation axis at a low KF rate that leaves
+    an error second order in the biases (a y turn at 1 Hz, noise-free: eps_z 7.7e-4 deg/h off in
+    one pass, 4e-7 with one relinearisation; ``benchmarks/bench_turn_matrix.py``).
+    Every run is checked for consistency
     (:mod:`kfjax.filter.consistency`): an inconsistent or diverged run warns (:class:`KfjaxWarning`)
     and reports no sigma, or a rescaled one.
     **Returns:** :class:`BiasEstimate` with 1-sigma; ``extra["result"]`` the :class:`KalmanResult`.
@@ -320,7 +327,8 @@ def calibrate_kf(
         d = kf_decimation_for(logs[0].rate_hz, kf_rate_hz)
         data = cal_data_from_logs(logs, d, C0, rotations, jump_sigma_deg)
         cfg = KalmanConfig(kf_decimation=d, feedback=feedback, linearise=linearise,
-                           store_history=history, measurements=measurements)
+                           store_history=history, measurements=measurements,
+                           relinearisations=int(relinearisations))
         bg0 = None if gyro_bias0_deg_per_h is None else np.asarray(gyro_bias0_deg_per_h) * DEG_PER_H
         ba0 = None if accel_bias0_ug is None else np.asarray(accel_bias0_ug) * UG
         res = kalman_filter_jit(data, noise, cfg, bg0, ba0)

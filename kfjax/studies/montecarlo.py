@@ -146,7 +146,7 @@ def _kf_outputs(cfg):
 def montecarlo_kf(n_seeds: int, scenario: str = "psins", *, seed0: int = 0,
                   kf_rate_hz: float | None = 10.0, chunk: int = 50, devices=None,
                   progress: bool = True, vel_noise_m_per_s=0.01, execution: str = "auto",
-                  **scenario_kw) -> MonteCarloResult:
+                  relinearisations: int = 1, **scenario_kw) -> MonteCarloResult:
     """Monte-Carlo of the two-position KF over seeds ``seed0 .. seed0 + n_seeds - 1``.
 
     **Arguments:** ``n_seeds``; ``scenario`` ("psins", "paper", "two-position",
@@ -157,7 +157,10 @@ def montecarlo_kf(n_seeds: int, scenario: str = "psins", *, seed0: int = 0,
     (m/s at 100 Hz, or ``"auto"``: :func:`kfjax.filter.kf_noise.choose_kalman_noise`);
     ``execution`` of the KF batch: ``"auto"`` (the measured rule,
     :func:`kfjax.studies.execution.choose_execution` with ``workload="kf"``), ``"vmap"``,
-    ``"devices"``, ``"lax-map"`` or ``"loop"`` (the same numbers whichever runs).  Under
+    ``"devices"``, ``"lax-map"`` or ``"loop"`` (the same numbers whichever runs);
+    ``relinearisations``, the filter's further passes (default 1, as ``calibrate``: each seed's
+    result is what :func:`kfjax.calibrate_kf` gives on its log; 0 is the paper's single pass,
+    :class:`~kfjax.filter.kalman.KalmanConfig`).  Under
     ``jax.distributed`` with several processes each simulates and filters its contiguous share
     of the seeds and the per-seed results are gathered, so every process returns the whole
     result (:mod:`kfjax.studies.distributed`; ``timing_s`` is this process's).
@@ -210,7 +213,8 @@ def montecarlo_kf(n_seeds: int, scenario: str = "psins", *, seed0: int = 0,
                                                       vel_noise_m_per_s=vel_noise_m_per_s)
                     d = kf_decimation_for(log.rate_hz, kf_rate_hz)
                     if cfg is None:
-                        cfg = KalmanConfig(kf_decimation=d)
+                        cfg = KalmanConfig(kf_decimation=d,
+                                           relinearisations=int(relinearisations))
                     if info0 is None:
                         info0 = dict(info, kf_rate_hz=rate_used_hz(log.rate_hz, d))
                     C0 = initial_attitude(log, "truth", noise=noise)
