@@ -21,6 +21,10 @@ code, caches and peak RSS do not mix:
   the time; ``ru_maxrss`` at the end is the peak RSS (data + JAX + that one function); each runs
   twice, compiling into an empty persistent compilation cache, then loading from it
   (``*_cached``: the first-call overhead of a rerun, and the peak RSS without the compiler's);
+- ``F_W1_entry`` / ``grad_W1_entry`` (with ``F`` / ``grad``): the same through kfjax's entry
+  points (``loss_jit``, ``loss_and_grad_jit``), cold and warm (``*_cached``): with the compile
+  cache on they also keep the traced program (:mod:`kfjax.core.export_cache`), so a warm first
+  call neither traces nor compiles;
 - ``compile_F_W1`` / ``compile_grad_W1`` (with ``F`` / ``grad``): where the compile time goes,
   tracing, lowering and XLA's compile timed alone through jax's ahead-of-time stages (``.trace``,
   ``.lower``, ``.compile``), cold and from a warm cache of their own (``*_cached``);
@@ -153,8 +157,17 @@ def part_F(spec, grad=False):
 
     import kfjax
 
-    fn = jax.grad(kfjax.loss) if grad else kfjax.loss
-    f = jax.jit(fn, static_argnums=2)
+    if spec.get("entry") == "kfjax":
+        # kfjax's own compiled entry points (what kfjax loss, calibrate --nav, the demo and
+        # kfjax.objective.evaluate call): with the compile cache on, their traced program is kept
+        # on disk too (kfjax.core.export_cache)
+        from kfjax.objective.loss import loss_and_grad_jit, loss_jit
+
+        def f(x, data, cfg):
+            return loss_and_grad_jit(x, data, cfg)[1] if grad else loss_jit(x, data, cfg)
+    else:
+        fn = jax.grad(kfjax.loss) if grad else kfjax.loss
+        f = jax.jit(fn, static_argnums=2)
     x = jnp.zeros(6)
     rss0 = _peak_rss_mib()
     first, later, val = _first_and_later(lambda: jax.block_until_ready(f(x, data, cfg)),
@@ -169,7 +182,8 @@ def part_F(spec, grad=False):
            "first_call_s": first, "later_calls_s": later,
            "time_s": float(np.median(later)), "compile_s": first - later[0],
            "peak_rss_before_call_mib": rss0, "peak_rss_mib": peak, "xla_temp_mib": temp,
-           "compile_cache": "warm" if spec.get("cached") else "cold"}
+           "compile_cache": "warm" if spec.get("cached") else "cold",
+           "entry": spec.get("entry", "jax.jit")}
     if grad:
         out["grad"] = np.asarray(val).tolist()
     else:
@@ -444,8 +458,10 @@ def headline(parts) -> tuple[dict, dict]:
         "grad_peak_rss_over_forward_with_compile": _ratio(_get(g1, "peak_rss_mib"),
                                                           _get(F1, "peak_rss_mib")),
         "grad_xla_temp_over_forward": _ratio(_get(g1, "xla_temp_mib"), _get(F1, "xla_temp_mib")),
-        "compile_F_cached_s": _get(parts, "F_W1_cached", "compile_s"),
-        "compile_grad_cached_s": _get(parts, "grad_W1_cached", "compile_s"),
+        "compile_F_cached_s": _get(parts, "F_W1_entry_cached", "compile_s"),
+        "compile_grad_cached_s": _get(parts, "grad_W1_entry_cached", "compile_s"),
+        "compile_F_cached_plain_jit_s": _get(parts, "F_W1_cached", "compile_s"),
+        "compile_grad_cached_plain_jit_s": _get(parts, "grad_W1_cached", "compile_s"),
         "fd_vmap_W1_s": _get(parts, "batch_W1", "time_s"),
         "grad_over_fd_vmap": _ratio(_get(g1, "time_s"), _get(parts, "batch_W1", "time_s")),
         "speedup_best_vs_adagrad_fd_vmap": _get(parts, "optimisers",
@@ -547,6 +563,15 @@ def limits(h, parts, targets) -> dict:
         if name not in unmet:
             continue
         key = f"compile_{prog}_W1" + ("_cached" if name.endswith("cached_s") else "")
+        if name == "compile_grad_cached_s":  # (the figure is the entry point's: no tracing)
+            e = parts.get("grad_W1_entry_cached") or {}
+            if "compile_s" in e:
+                out[name] = (
+                    f"kfjax's gradient at W1 from warm caches: {e['compile_s']:.2f} s of first "
+                    "call over a later one, with no tracing or lowering (the program comes from "
+                    "kfjax.core.export_cache): what remains is XLA's load of the executable "
+                    "and the first run's dispatch")
+                continue
         c = parts.get(key) or {}
         if "trace_s" in c:
             out[name] = (
@@ -714,6 +739,15 @@ def main(argv=None) -> int:
                 spec = {**base, **cache, "workload": w, "repeat": rep_grad}
                 plan.append((f"grad_{w}", "grad", spec))
                 plan.append((f"grad_{w}_cached", "grad", {**spec, "cached": True}))
+            # the same through kfjax's entry points, whose traced programs the cache keeps too
+            # (W1 only; a cache of its own, cold then warm)
+            for prog in ("F", "grad"):
+                if w == "W1" and prog in parts_wanted:
+                    spec = {**base, "workload": w, "entry": "kfjax",
+                            "repeat": rep_F if prog == "F" else rep_grad,
+                            "cache_dir": os.path.join(tmp, f"jax-cache-entry-{prog}")}
+                    plan.append((f"{prog}_{w}_entry", prog, spec))
+                    plan.append((f"{prog}_{w}_entry_cached", prog, {**spec, "cached": True}))
             # where the compile time goes (W1 only): a cache of its own, cold then warm
             for prog in ("F", "grad"):
                 if w == "W1" and prog in parts_wanted:
@@ -803,9 +837,16 @@ def main(argv=None) -> int:
                               "fresh process with a cache of its own",
             "limits": "limits: for each target not met, what limits it, built from this run's "
                       "own measurements",
-            "compile_cached": "compile_*_cached_s: first call minus a later call in a process "
-                              "that loads the program from the persistent compilation cache "
-                              "(kfjax.enable_compile_cache; what remains is tracing and lowering)",
+            "compile_cached": "compile_F_cached_s / compile_grad_cached_s: first call minus a "
+                              "later call of kfjax's entry points (kfjax.objective.loss.loss_jit "
+                              "and loss_and_grad_jit, which kfjax loss, calibrate --nav, the demo "
+                              "and kfjax.objective.evaluate call) in a fresh process whose "
+                              "caches a cold run filled: XLA's executable from the persistent "
+                              "compilation cache, the traced and lowered program from "
+                              "kfjax.core.export_cache (parts F_W1_entry*, grad_W1_entry*). "
+                              "*_plain_jit_s: the same of a plain jax.jit(jax.grad(kfjax.loss)) "
+                              "(parts F_W1_cached, grad_W1_cached), which the compile cache "
+                              "alone serves (what remains is tracing and lowering)",
             "whole_loop": "every part runs with whole-loop compilation (kfjax.core.whole_loop, "
                           "set by import kfjax); the *_plain parts and the *_whole_loop_off_s "
                           "figures run the same code with KFJAX_WHOLE_LOOP=0, in the same run; "

@@ -13,7 +13,9 @@ Programs that compile in under a second are not written (JAX's
 ``jax_persistent_cache_min_compile_time_secs``).  Where the ``filelock`` package is installed
 (JAX's eviction needs it) the folder is capped at :data:`DEFAULT_MAX_BYTES`, least recently used
 entries going first, unless a cap is set already; without it the folder is not capped (a program
-of F is a few hundred kB; delete the folder to clear it).
+of F is a few hundred kB; delete the folder to clear it).  While it is on, kfjax's own entry
+points also keep their traced programs in its subfolder ``kfjax-export``
+(:mod:`kfjax.core.export_cache`), so a rerun does not trace them either.
 """
 
 from __future__ import annotations

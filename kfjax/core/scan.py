@@ -122,8 +122,16 @@ def checkpointed_scan(
     return carry, ys
 
 
-def jit_scan_program(fun: Callable, static_argnums=()) -> Callable:
+def jit_scan_program(fun: Callable, static_argnums=(), *, cache_name: str | None = None,
+                     out_structure: Callable | None = None) -> Callable:
     """``jax.jit(fun)`` with :data:`CPU_COMPILER_OPTIONS` (for the package's compiled entry points
-    whose bodies are long scans of small-matrix steps)."""
+    whose bodies are long scans of small-matrix steps).  With ``cache_name`` (and
+    ``out_structure``, the output's tree structure from the arguments) the traced program is also
+    kept on disk while the compile cache is on (:mod:`kfjax.core.export_cache`)."""
     options = CPU_COMPILER_OPTIONS if _xla_knows_ynn_option() else None
-    return jax.jit(fun, static_argnums=static_argnums, compiler_options=options)
+    if cache_name is None:
+        return jax.jit(fun, static_argnums=static_argnums, compiler_options=options)
+    from kfjax.core.export_cache import ExportCachedProgram
+
+    return ExportCachedProgram(fun, cache_name, static_argnums, out_structure=out_structure,
+                               compiler_options=options)

@@ -262,8 +262,13 @@ def loss(theta, data: LossData, config: LossConfig) -> jax.Array:
 
 # jit with the scan-program compiler options (kfjax.core.scan.CPU_COMPILER_OPTIONS); the configuration
 # (argument 2) is static, theta and the data are traced
-loss_jit = jit_scan_program(loss, static_argnums=2)
-loss_and_grad_jit = jit_scan_program(jax.value_and_grad(loss), static_argnums=2)
+# and, while the compile cache is on, their traced programs kept on disk
+# (kfjax.core.export_cache: a warm start of the gradient needs no tracing)
+loss_jit = jit_scan_program(loss, static_argnums=2, cache_name="loss",
+                            out_structure=lambda theta, data, config: jax.tree_util.tree_structure(0.0))
+loss_and_grad_jit = jit_scan_program(
+    jax.value_and_grad(loss), static_argnums=2, cache_name="loss_and_grad",
+    out_structure=lambda theta, data, config: jax.tree_util.tree_structure((0.0, theta)))
 jacfwd_jit = jit_scan_program(jax.jacfwd(loss), static_argnums=2)
 residual_vector_jit = jit_scan_program(residual_vector, static_argnums=2)
 
