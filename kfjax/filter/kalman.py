@@ -89,7 +89,9 @@ the first pass's estimate ``b1`` (as compensation and prior mean) runs linearise
 as the estimate of a linear-Gaussian filter moves with its prior mean by ``P_post P0^-1`` (the
 bias states are constant and their prior independent of the attitude's), the pass's estimate
 less ``P_post P0^-1 (b1 - b0)`` is the estimate with the given prior mean ``b0``: a component the
-data resolve keeps the data's value, one they do not returns to its prior.  Noise-free, every
+data resolve keeps the data's value, one they do not returns to its prior (exact for a linear
+model without bias random walk, the default; with one, the biases are not constant and the
+correction is approximate).  Noise-free, every
 turn axis and KF rate from 1 Hz to the IMU rate: within 2e-5 deg/h and 3e-4 micro-g after one
 relinearisation (``benchmarks/bench_turn_matrix.py``).
 
