@@ -18,7 +18,11 @@ the KF and should be nearer the truth there.
 
     python benchmarks/bench_map_holdout.py [--seeds 10] [--json OUT.json]
 
-(``benchmarks/results/map_holdout.json``; about 10 minutes for 10 seeds on 2 cores).
+Each twice: with the zero-velocity noise of F's calibration pass (PSINS' 0.01 m/s at 100 Hz:
+``cases``) and with the calibration KF's default ``auto`` (``cases_vel_noise_auto``, whose sigma
+are consistent, so ``map``'s prior is the KF's actual uncertainty rather than an upper bound).
+
+(``benchmarks/results/map_holdout.json``; about 8 minutes for 10 seeds on 2 cores).
 """
 
 from __future__ import annotations
@@ -74,40 +78,52 @@ def main(argv=None) -> int:
     from kfjax.studies.study import HOLDOUT_ATTITUDE_DEG, QUICK_SCALE
 
     t0 = time.perf_counter()
-    cases = {}
-    for name, att in (("same-attitude", (0.0, 0.0, 0.0)), ("rolled", HOLDOUT_ATTITUDE_DEG)):
-        t1 = time.perf_counter()
-        st = kfjax.holdout_study(range(args.seeds), imu="paper", scale=dict(QUICK_SCALE),
-                                 methods=("kf", "map"), holdout_attitude_deg=att)
-        cases[name] = {"holdout_attitude_deg": list(att), **_compare(st),
-                       "per_seed": {m: st["per_seed"][m] for m in ("kf", "map")},
-                       "run_s": time.perf_counter() - t1}
-        print(f"{name}: {time.perf_counter() - t1:.0f} s", flush=True)
+    by_rule = {}
+    for rule in (0.01, "auto"):
+        cases = by_rule[rule] = {}
+        for name, att in (("same-attitude", (0.0, 0.0, 0.0)), ("rolled", HOLDOUT_ATTITUDE_DEG)):
+            t1 = time.perf_counter()
+            st = kfjax.holdout_study(range(args.seeds), imu="paper", scale=dict(QUICK_SCALE),
+                                     methods=("kf", "map"), holdout_attitude_deg=att,
+                                     vel_noise_m_per_s=rule)
+            cases[name] = {"holdout_attitude_deg": list(att), **_compare(st),
+                           "per_seed": {m: st["per_seed"][m] for m in ("kf", "map")},
+                           "run_s": time.perf_counter() - t1}
+            print(f"{name} (zero-velocity noise {rule}): {time.perf_counter() - t1:.0f} s",
+                  flush=True)
     report = {
         "benchmark": "map_holdout",
         "date": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
         "machine": machine_info(),
         "config": {"seeds": args.seeds, "imu": "paper", "scale": dict(QUICK_SCALE),
-                   "methods": ["kf", "map"], "bias_prior": "spec"},
+                   "methods": ["kf", "map"], "bias_prior": "spec",
+                   "vel_noise": {"cases": "0.01 m/s at 100 Hz (F's default, PSINS')",
+                                 "cases_vel_noise_auto": "auto, R = (0.05 VRW)^2 T (the "
+                                                         "calibration KF's default)"}},
         "units": "RMSE m; biases and errors deg/h (eps), micro-g (nab)",
-        "cases": cases,
+        "cases": by_rule[0.01],
+        "cases_vel_noise_auto": by_rule["auto"],
         "run_s": time.perf_counter() - t0,
     }
     Path(args.json).parent.mkdir(parents=True, exist_ok=True)
     Path(args.json).write_text(json.dumps(report, indent=2) + "\n")
-    print(f"{'held-out log':<15}{'KF mean m':>11}{'map mean m':>12}{'map<=KF seeds':>15}"
-          f"{'map no worse (paired)':>23}")
-    for name, c in cases.items():
-        print(f"{name:<15}{c['mean_holdout_m']['kf']:>11.3f}{c['mean_holdout_m']['map']:>12.3f}"
-              f"{c['seeds_map_no_worse']:>9d} / {c['n_seeds']:<3d}{str(c['map_no_worse']):>23}")
-    print("rms over seeds per component (deg/h, micro-g):")
-    print(f"  {'':<28}" + "".join(f"{k:>9}" for k in COMPONENTS))
-    c = cases["same-attitude"]
-    rows = [("map - kf", c["rms_map_minus_kf"]),
-            ("kf error vs truth", c["rms_error_vs_truth"]["kf"]),
-            ("map error vs truth", c["rms_error_vs_truth"]["map"])]
-    for label, r in rows:
-        print(f"  {label:<28}" + "".join(f"{r[k]:>9.4f}" for k in COMPONENTS))
+    for rule, cases in by_rule.items():
+        print(f"\nzero-velocity noise {rule}")
+        print(f"{'held-out log':<15}{'KF mean m':>11}{'map mean m':>12}{'map<=KF seeds':>15}"
+              f"{'map no worse (paired)':>23}")
+        for name, c in cases.items():
+            print(f"{name:<15}{c['mean_holdout_m']['kf']:>11.3f}"
+                  f"{c['mean_holdout_m']['map']:>12.3f}"
+                  f"{c['seeds_map_no_worse']:>9d} / {c['n_seeds']:<3d}"
+                  f"{str(c['map_no_worse']):>23}")
+        print("rms over seeds per component (deg/h, micro-g), same-attitude case:")
+        print(f"  {'':<28}" + "".join(f"{k:>9}" for k in COMPONENTS))
+        c = cases["same-attitude"]
+        rows = [("map - kf", c["rms_map_minus_kf"]),
+                ("kf error vs truth", c["rms_error_vs_truth"]["kf"]),
+                ("map error vs truth", c["rms_error_vs_truth"]["map"])]
+        for label, r in rows:
+            print(f"  {label:<28}" + "".join(f"{r[k]:>9.4f}" for k in COMPONENTS))
     print(f"({args.seeds} seeds, {report['run_s']:.0f} s; {args.json})")
     return 0
 

@@ -7,9 +7,11 @@ devices).  Reported under the issue's names: ``montecarlo_within_3sigma`` (targe
 ``montecarlo_nonfinite`` (target 0), ``montecarlo_non_psd`` (target 0), the NEES mean with its
 95 % chi-square bounds, the per-component error spread against the mean sigma, and the time taken
 (simulation and KF separately; the first chunk's KF time includes compilation).  The NEES is
-judged two-sided (``montecarlo_nees_verdict``: consistent, conservative or optimistic), and the
-same seeds run again with the zero-velocity noise from the data's VRW
-(``vel_noise_m_per_s="auto"``): ``montecarlo_vel_auto_*``, side by side.
+judged two-sided (``montecarlo_nees_verdict``: consistent, conservative or optimistic).  The
+zero-velocity noise is the calibration KF's default, ``"auto"`` (from the VRW; the
+``montecarlo_vel_auto_*`` keys repeat it), and the same seeds run again with PSINS' fixed 0.01 m/s
+at 100 Hz (``vel_noise_m_per_s=0.01``, the default before): ``montecarlo_vel_fixed_*``, side by
+side.
 
 Also measured: the simulator's time per log (generation is ~15 ms a log, so the logs are made by
 the simulator itself, seed by seed, one chunk at a time).
@@ -55,8 +57,9 @@ def main(argv=None) -> int:
     r = kfjax.montecarlo_kf(args.seeds, "psins", chunk=args.chunk)
     wall = time.perf_counter() - t0
     d = r.to_dict()
-    auto = kfjax.montecarlo_kf(args.seeds, "psins", chunk=args.chunk,
-                               vel_noise_m_per_s="auto").to_dict()
+    auto = d  # the default is "auto"
+    fixed = kfjax.montecarlo_kf(args.seeds, "psins", chunk=args.chunk,
+                                vel_noise_m_per_s=0.01).to_dict()
     out = {
         "benchmark": "montecarlo",
         "date": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
@@ -75,6 +78,11 @@ def main(argv=None) -> int:
         "montecarlo_vel_auto_nees_mean": auto["nees_mean"],
         "montecarlo_vel_auto_nees_verdict": auto["nees_verdict"],
         "montecarlo_vel_auto_nonfinite": auto["nonfinite"],
+        "montecarlo_vel_fixed_within_3sigma": fixed["within_3sigma"],
+        "montecarlo_vel_fixed_nees_mean": fixed["nees_mean"],
+        "montecarlo_vel_fixed_nees_verdict": fixed["nees_verdict"],
+        "montecarlo_vel_fixed_nonfinite": fixed["nonfinite"],
+        "per_component_vel_fixed": fixed["per_component"],
         "targets_met": {"within_3sigma>=0.99": d["within_3sigma"] >= 0.99,
                         "nonfinite==0": d["nonfinite"] == 0, "non_psd==0": d["non_psd"] == 0},
         "per_component": d["per_component"],
@@ -89,8 +97,9 @@ def main(argv=None) -> int:
           f"(dof {d['nees_dof']}, 95% bounds {d['nees_bounds_95'][0]:.3f}-"
           f"{d['nees_bounds_95'][1]:.3f}: {d['nees_verdict']})  nonfinite {d['nonfinite']}  "
           f"non-PSD {d['non_psd']}")
-    print(f"with --vel-noise auto: within 3 sigma {auto['within_3sigma']:.4f}  NEES "
-          f"{auto['nees_mean']:.3f} ({auto['nees_verdict']})  nonfinite {auto['nonfinite']}")
+    print(f"with --vel-noise 0.01 (PSINS' fixed): within 3 sigma {fixed['within_3sigma']:.4f}  "
+          f"NEES {fixed['nees_mean']:.3f} ({fixed['nees_verdict']})  nonfinite "
+          f"{fixed['nonfinite']}")
     print(f"{'component':10s} {'obs':>4s} {'err mean':>11s} {'err std':>11s} {'mean sigma':>11s} "
           f"{'std/sigma':>9s}")
     for k, v in d["per_component"].items():

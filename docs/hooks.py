@@ -341,20 +341,52 @@ def _map_holdout() -> str:
     if d is None:
         return missing("map_holdout.json")
     rows = []
-    for case, c in d.get("cases", {}).items():
-        m = c.get("mean_holdout_m", {})
-        rows.append([case, m.get("kf"), m.get("map"),
-                     f"{c.get('seeds_map_no_worse')} / {c.get('n_seeds')}", c.get("map_no_worse")])
-    out = table(["held-out log", "KF mean RMSE (m)", "map mean RMSE (m)", "seeds map <= KF",
-                 "map no worse (paired)"], rows)
-    c = d.get("cases", {}).get("same-attitude", {})
     comps = ["eps_x", "eps_y", "eps_z", "nab_x", "nab_y", "nab_z"]
-    crow = [["map - KF (rms)"] + [c.get("rms_map_minus_kf", {}).get(k) for k in comps]]
-    for meth in ("kf", "map"):
-        e = c.get("rms_error_vs_truth", {}).get(meth, {})
-        crow.append([f"{meth} error vs truth (rms)"] + [e.get(k) for k in comps])
+    crow = []
+    for key, rule in (("cases", "0.01 m/s (F's)"), ("cases_vel_noise_auto", "auto (the KF's)")):
+        for case, c in d.get(key, {}).items():
+            m = c.get("mean_holdout_m", {})
+            rows.append([rule, case, m.get("kf"), m.get("map"),
+                         f"{c.get('seeds_map_no_worse')} / {c.get('n_seeds')}",
+                         c.get("map_no_worse")])
+        c = d.get(key, {}).get("same-attitude", {})
+        if c:
+            crow.append([f"{rule}: map - KF (rms)"]
+                        + [c.get("rms_map_minus_kf", {}).get(k) for k in comps])
+            for meth in ("kf", "map"):
+                e = c.get("rms_error_vs_truth", {}).get(meth, {})
+                crow.append([f"{rule}: {meth} error vs truth (rms)"] + [e.get(k) for k in comps])
+    out = table(["zero-velocity noise", "held-out log", "KF mean RMSE (m)", "map mean RMSE (m)",
+                 "seeds map <= KF", "map no worse (paired)"], rows)
     return (source("map_holdout.json", d) + "\n\n" + out + "\n\n"
             + table(["same-attitude log, over seeds (deg/h, micro-g)"] + comps, crow))
+
+
+@gen("zupt-noise")
+def _zupt_noise() -> str:
+    d = load("bench_zupt_noise.json")
+    if d is None:
+        return missing("bench_zupt_noise.json")
+    rows = []
+    for case, c in d.get("simulated", {}).items():
+        f, a = c.get("fixed", {}), c.get("auto", {})
+        lo, hi = a.get("nis_bounds_95", [None, None])
+        rows.append([case, f.get("nis_mean"), a.get("nis_mean"), f"{lo:.3f}-{hi:.3f}"
+                     if lo is not None else None, f.get("rms_z"), a.get("rms_z"),
+                     a.get("within_3sigma_fraction"),
+                     c.get("max_estimate_change_over_fixed_sigma")])
+    out = table(["measurements / turn axis @ KF rate (Hz)", "NIS 0.01 m/s", "NIS auto",
+                 "95 % bounds", "rms z 0.01 m/s", "rms z auto", "auto within 3 sigma",
+                 "largest change (0.01 m/s sigma)"], rows)
+    real = []
+    for name, c in d.get("real", {}).items():
+        for rule in ("fixed", "auto"):
+            r = c.get(rule, {})
+            real.append([name, rule, r.get("nis_mean"), r.get("verdict")])
+    if real:
+        out += "\n\nReal logs (KF at 10 Hz, noise from the data):\n\n" + table(
+            ["log", "rule", "mean NIS", "verdict"], real)
+    return source("bench_zupt_noise.json", d) + "\n\n" + out
 
 
 @gen("earth-rate")

@@ -63,6 +63,9 @@ def test_headline_names_and_targets():
         "grad_W1": {"time_s": 10.0, "peak_rss_mib": 800.0, "compile_s": 5.0},
         "F_W1_cached": {"time_s": 2.0, "peak_rss_mib": 300.0, "compile_s": 0.5},
         "grad_W1_cached": {"time_s": 10.0, "peak_rss_mib": 420.0, "compile_s": 1.5},
+        # kfjax's entry points (loss_jit / loss_and_grad_jit: the traced program kept on disk)
+        "F_W1_entry_cached": {"time_s": 2.0, "compile_s": 0.25},
+        "grad_W1_entry_cached": {"time_s": 10.0, "compile_s": 0.75},
         "F_W2": {"time_s": 0.5, "F_m": 1.01},
         "numpy_W1": {"time_s": 100.0, "F_m": 1.0 + 1e-12},
         "batch_W1": {"time_s": 5.0},
@@ -77,7 +80,8 @@ def test_headline_names_and_targets():
     assert h["speedup_F_vs_numpy"] == 50.0 and h["grad_over_F_W1"] == 5.0
     assert h["grad_peak_rss_over_forward"] == 1.4 and h["grad_over_fd_vmap"] == 2.0
     assert h["grad_peak_rss_over_forward_with_compile"] == 2.0
-    assert h["compile_grad_s"] == 5.0 and h["compile_grad_cached_s"] == 1.5
+    assert h["compile_grad_s"] == 5.0 and h["compile_grad_cached_s"] == 0.75
+    assert h["compile_F_cached_s"] == 0.25 and h["compile_grad_cached_plain_jit_s"] == 1.5
     assert h["vmap128_per_eval_over_F"] == pytest.approx(0.08)
     assert h["speedup_nav_vs_pyins"] == 4.0 and h["speedup_nav_vs_pyins_kernel"] == 0.5
     assert h["speedup_kf_vs_dynamax"] is None and notes["speedup_kf_vs_dynamax"] == "not installed"

@@ -104,9 +104,14 @@ def test_demo_quick(tmp_path, capsys):
     err = np.abs(np.asarray(kf["accel_bias_ug"]) - res["truth"]["accel_bias_ug"])
     assert np.all(err < 3 * np.asarray(kf["accel_bias_sigma_ug"]))
     assert len(res["loss"]["gradient_at_zero"]) == 6 and res["loss"]["F_at_zero_m"] > 0
-    # F(0) navigates with the KF estimate started from x = 0: the same as compensating by it
+    # F(0) navigates with its calibration pass's estimate from x = 0 (the paper's single pass with
+    # PSINS' 0.01 m/s zero-velocity noise), the KF estimate is calibrate's (one relinearisation,
+    # zero-velocity noise 'auto'): two estimates of the same biases from the same log, whose
+    # navigation agrees to tens of percent, not exactly (tests/test_one_alignment.py checks the
+    # exact identity with the same filter)
     assert res["loss"]["F_at_zero_m"] == pytest.approx(nav["KF estimate"]["horizontal_rmse_m"],
-                                                       rel=0.05)
+                                                       rel=0.5)
+    assert res["calibration"]["kf"]["noise"]["vel_noise_rule"] != "given"
     assert (tmp_path / "demo" / "demo.png").exists()
     assert (tmp_path / "demo" / "calibration.mcap").exists()
     # the optimisers, each judged in sample and on the second navigation log

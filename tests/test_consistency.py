@@ -231,3 +231,26 @@ def test_navigate_does_not_apply_what_the_result_marks_undetermined(tmp_path):
     b = BiasCompensation.from_json_file(p)
     assert b.gyro_bias_deg_per_h == (0.0, 0.0, 0.0) and b.accel_bias_ug == (0.0, 0.0, 0.0)
     assert len(b.withheld) == 6
+
+
+def test_vel_noise_auto_is_the_same_fraction_of_the_vrw_at_every_kf_rate():
+    """``--vel-noise auto`` keeps ``R = (f VRW)^2 T`` at whatever KF period the noise is run at (the
+    rule lives in :class:`KalmanNoise`, not in a tolerance fixed at the rate it was chosen for),
+    and the tolerance it quotes (m/s at 100 Hz) gives the same R at the rate it was chosen for."""
+    from kfjax.filter.kf_noise import ZUPT_NOISE_FRACTION
+
+    log = kfjax.simulate_psins_two_position(0, static1_s=40.0, rotation_s=10.0, static2_s=40.0)
+    for rate in (1.0, 10.0, 50.0):
+        noise, info = kfjax.choose_kalman_noise(log, use_truth=True, kf_rate_hz=rate,
+                                                vel_noise_m_per_s="auto")
+        vrw = float(noise.vrw)
+        for T in (1.0, 0.1, 0.02):
+            np.testing.assert_allclose(float(noise.vel_meas_var(T)),
+                                       (ZUPT_NOISE_FRACTION * vrw) ** 2 * T, rtol=1e-12)
+        quoted = KalmanNoise.from_human(vel_noise_m_per_s=info["vel_noise_m_per_s"])
+        np.testing.assert_allclose(float(quoted.vel_meas_var(1.0 / rate)),
+                                   float(noise.vel_meas_var(1.0 / rate)), rtol=1e-12)
+        assert info["vel_noise_rule"] != "given"
+    fixed, info = kfjax.choose_kalman_noise(log, use_truth=True, vel_noise_m_per_s=0.01)
+    np.testing.assert_allclose(float(fixed.vel_meas_var(0.1)), 0.01**2 / 100.0 / 0.1, rtol=1e-12)
+    assert info["vel_noise_rule"] == "given"

@@ -23,35 +23,38 @@ def mc20():
 
 
 def test_montecarlo_20_seeds_consistent(mc20):
+    """With the default zero-velocity noise (``"auto"``, R from the VRW) the mean NEES lies inside
+    its two-sided 95 % bounds over 20 seeds, and the 3-sigma fraction holds."""
     r = mc20
     assert r.nonfinite == 0 and r.non_psd == 0
     # turn about z: eps_z is not observable, the other five are (calibrate_kf's 0.9 rule)
     np.testing.assert_array_equal(r.observable.all(0), [True, True, False, True, True, True])
     assert r.nees_dof == 5
-    assert r.within_3sigma >= 0.97  # 100 pairs; a consistent filter misses ~0.3 of them
-    # the 0.01 m/s ZUPT noise is far above the simulator's exact zero velocity: the filter is
-    # conservative (NEES below its two-sided bounds), and reported so, not as met
-    assert 0 < r.nees_mean < r.nees_bounds[0] and r.nees_verdict == "conservative"
+    assert r.within_3sigma >= 0.95  # 100 pairs; a consistent filter misses ~0.3 of them
+    lo, hi = r.nees_bounds
+    assert r.nees_verdict == "consistent" and lo <= r.nees_mean <= hi, (r.nees_mean, lo, hi)
     d = r.to_dict()
-    assert d["nees_verdict"] == "conservative" and not d["nees_within_bounds"]
+    assert d["nees_verdict"] == "consistent" and d["nees_within_bounds"]
     assert d["per_component"]["nab_x"]["unit"] == "micro-g" and d["noise"]["source"] == "truth"
+    assert d["noise"]["vel_noise_rule"].startswith("0.05 x")
     assert d["timing_s"]["total"] > 0
 
 
-def test_montecarlo_with_the_zupt_noise_from_the_data_is_consistent_two_sided():
-    """With ``vel_noise_m_per_s="auto"`` (R from the VRW) the mean NEES lies inside its two-sided
-    95 % bounds over the same 20 seeds, and the 3-sigma fraction holds."""
-    r = montecarlo_kf(20, "psins", progress=False, chunk=20, vel_noise_m_per_s="auto", **SHORT)
-    lo, hi = r.nees_bounds
-    assert r.nonfinite == 0 and r.nees_verdict == "consistent", (r.nees_mean, lo, hi)
-    assert r.within_3sigma >= 0.95
-    assert r.noise["vel_noise_rule"].startswith("0.1 x")
+def test_montecarlo_with_psins_fixed_zupt_noise_is_reported_conservative():
+    """PSINS' 0.01 m/s zero-velocity noise is far above the simulator's exact zero velocity: the
+    filter is conservative (NEES below its two-sided bounds), and reported so, not as met."""
+    r = montecarlo_kf(20, "psins", progress=False, chunk=20, vel_noise_m_per_s=0.01, **SHORT)
+    assert r.nonfinite == 0 and r.within_3sigma >= 0.97
+    assert 0 < r.nees_mean < r.nees_bounds[0] and r.nees_verdict == "conservative"
+    d = r.to_dict()
+    assert d["nees_verdict"] == "conservative" and not d["nees_within_bounds"]
+    assert d["noise"]["vel_noise_rule"] == "given"
 
 
 def test_montecarlo_seed_equals_single_run(mc20):
     # the batched run of seed 3 gives what calibrate_kf gives on the simulator's own log
     log = kfjax.simulate_psins_two_position(3, **SHORT)
-    noise, _ = kfjax.choose_kalman_noise(log, use_truth=True)
+    noise, _ = kfjax.choose_kalman_noise(log, use_truth=True, vel_noise_m_per_s="auto")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", kfjax.KfjaxWarning)
         est = kfjax.calibrate_kf(log, init="truth", noise=noise)

@@ -105,9 +105,10 @@ def test_a_calibration_result_aligns_navigate_as_F_does(logs, tmp_path):
     p_cal, p_nav, p_res = tmp_path / "cal.mcap", tmp_path / "nav.mcap", tmp_path / "r.json"
     save_log(p_cal, cal)
     save_log(p_nav, nav)
-    # (the single pass: F's calibration pass is the paper's; calibrate's default relinearises)
+    # (the single pass with PSINS' zero-velocity noise: F's calibration pass is the paper's;
+    # calibrate's default relinearises and takes the zero-velocity noise 'auto')
     assert main(["calibrate", str(p_cal), "--method", "kf", "--init", "coarse",
-                 "--relinearisations", "0", "--json", str(p_res)]) == 0
+                 "--relinearisations", "0", "--vel-noise", "0.01", "--json", str(p_res)]) == 0
     comp = BiasCompensation.from_json_file(p_res, apply_all=True)
     res = json.loads(p_res.read_text())
     assert comp.white_noise == (res["noise"]["arw_deg_per_sqrt_h"],

@@ -162,19 +162,20 @@ def test_non_integer_rate_and_ms_stamps(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("name", ["turn-x", "turn-y", "turn-z"])
-def test_vel_noise_auto_makes_the_nis_consistent(name, tmp_path, capsys):
-    """The default zero-velocity noise (PSINS' 0.01 m/s at 100 Hz) leaves the filter conservative
-    (mean NIS near 0.01); ``--vel-noise auto`` (R from the data's VRW) puts the mean NIS inside its
-    95 % bounds, the estimates still within 3 sigma of the truth."""
+def test_vel_noise_auto_is_the_default_and_makes_the_nis_consistent(name, tmp_path, capsys):
+    """The default zero-velocity noise (``auto``: R from the data's VRW) puts the mean NIS inside
+    its 95 % bounds, the estimates within 3 sigma of the truth; PSINS' fixed 0.01 m/s at 100 Hz
+    (``--vel-noise 0.01``) leaves the filter conservative (mean NIS near 0.01)."""
     logs, opts, must = _case(name, seed=len(name))
     paths = _user_files(tmp_path, logs)
-    res, _ = _calibrate(tmp_path, paths, opts, capsys)
+    res, _ = _calibrate(tmp_path, paths, [*opts, "--vel-noise", "0.01"], capsys)
     assert res["consistency"]["verdict"] == "conservative"
     assert res["consistency"]["nis_mean"] < 0.1
-    auto, _ = _calibrate(tmp_path, paths, [*opts, "--vel-noise", "auto"], capsys)
+    assert res["noise"]["vel_noise_rule"] == "given"
+    auto, _ = _calibrate(tmp_path, paths, opts, capsys)
     lo, hi = auto["consistency"]["nis_bounds"]
     assert auto["consistency"]["verdict"] == "consistent" and lo <= auto["consistency"]["nis_mean"] <= hi
-    assert auto["noise"]["vel_noise_rule"].startswith("0.1 x")
+    assert auto["noise"]["vel_noise_rule"].startswith("0.05 x")
     _check_against_truth(auto, _truth(logs[0]), must)
 
 

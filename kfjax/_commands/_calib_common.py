@@ -125,18 +125,29 @@ def add_noise_options(p) -> None:
     p.add_argument("--bias-prior", metavar="DEG_PER_H,UG", default=None,
                    help="1-sigma of the bias prior: gyro deg/h, accelerometer micro-g (default "
                         "0.1,1000; widen it for a tactical or MEMS IMU)")
-    p.add_argument("--vel-noise", type=_vel_noise, default=0.01, metavar="M_PER_S|auto",
-                   help="zero-velocity measurement noise (m/s) at 100 Hz; R = r^2 / T_kf with "
-                        "r = vel_noise / sqrt(100 Hz) (density form; default 0.01, PSINS'); "
-                        "'auto': a tenth of the velocity noise the VRW puts into one KF step, "
-                        "R = (0.1 VRW)^2 T_kf, which makes the filter's NIS consistent on "
-                        "simulated static data")
+    p.add_argument("--vel-noise", type=_vel_noise, default=None, metavar="M_PER_S|auto",
+                   help="zero-velocity measurement noise: 'auto' (the calibration KF's default) "
+                        "is a tenth of the velocity noise the VRW puts into one KF step, "
+                        "R = (0.1 VRW)^2 T_kf, which makes the filter's NIS and sigma consistent "
+                        "on simulated static data; a number is m/s at 100 Hz, R = r^2 / T_kf "
+                        "with r = vel_noise / sqrt(100 Hz) (density form; 0.01 is PSINS' "
+                        "tolerance and the default of F's calibration pass: loss, sweep and the "
+                        "optimisers)")
 
 
-def noise_from_args(args, logs=None, *, quiet: bool = False):
+#: ``--vel-noise`` when not given: the calibration KF's (``calibrate --method kf``, the KF
+#: estimate kept beside an optimiser result) and F's calibration pass's (``loss``, ``sweep``, the
+#: optimisers, ``calibrate --nav``'s ``loss_m``).
+KF_VEL_NOISE_DEFAULT = "auto"
+F_VEL_NOISE_DEFAULT = 0.01
+
+
+def noise_from_args(args, logs=None, *, quiet: bool = False, vel_noise_default="auto"):
     """``(KalmanNoise, info)`` of the ``--noise/--arw/--vrw/--vel-noise/--bias-prior`` options for
     ``logs`` (see :func:`kfjax.filter.kf_noise.choose_kalman_noise`: without options, from the data);
-    the choice is printed as one line unless ``quiet``."""
+    without ``--vel-noise`` the zero-velocity noise is ``vel_noise_default``
+    (:data:`KF_VEL_NOISE_DEFAULT` for the calibration KF, :data:`F_VEL_NOISE_DEFAULT` for F's
+    calibration pass, the paper's objective); the choice is printed as one line unless ``quiet``."""
     from kfjax._commands._common import parse_floats
 
     bias_prior = None
@@ -147,11 +158,18 @@ def noise_from_args(args, logs=None, *, quiet: bool = False):
         bias_prior = (g, a)
     noise, info = choose_kalman_noise(
         logs, fit_path=getattr(args, "noise", None), arw=args.arw, vrw=args.vrw,
-        vel_noise_m_per_s=args.vel_noise, kf_rate_hz=getattr(args, "kf_rate_hz", 10.0),
+        vel_noise_m_per_s=vel_noise_of(args, vel_noise_default),
+        kf_rate_hz=getattr(args, "kf_rate_hz", 10.0),
         bias_prior=bias_prior)
     if not quiet:
         print(describe_noise(info))
     return noise, info
+
+
+def vel_noise_of(args, default="auto"):
+    """``--vel-noise`` as given, else ``default``."""
+    v = getattr(args, "vel_noise", None)
+    return default if v is None else v
 
 
 def truth_dict(log):

@@ -41,10 +41,13 @@ def _sensor_error_sigma(model: str, sig) -> dict:
     return out
 
 
-def _kf_estimate(data, cfg) -> dict:
+def _kf_estimate(data, cfg, noise=None) -> dict:
     """The calibration KF's own estimate (x = 0) and its posterior 1-sigma, kept beside an
     optimiser result (never as its sigma): ``kfjax navigate --biases`` applies it to the
-    components the optimiser leaves uninformed, where the KF resolves them."""
+    components the optimiser leaves uninformed, where the KF resolves them.  ``noise``: the
+    calibration KF's (``calibrate --method kf``'s zero-velocity noise, not F's); default the
+    data's."""
+    import equinox as eqx
     import jax.numpy as jnp
 
     from kfjax.core.units import DEG_PER_H, UG
@@ -52,6 +55,8 @@ def _kf_estimate(data, cfg) -> dict:
     from kfjax.objective.loss import calibrated_biases
     from kfjax.optimise.uncertainty import prior_scale
 
+    if noise is not None:
+        data = eqx.tree_at(lambda d: d.noise, data, noise)
     bg, ba, sig = calibrated_biases(jnp.zeros(6), data, cfg, with_sigma=True)
     si = np.array([DEG_PER_H] * 3 + [UG] * 3)
     b = np.concatenate([np.asarray(bg), np.asarray(ba)]) / si
@@ -75,7 +80,12 @@ def _kf_estimate(data, cfg) -> dict:
 def run_optimiser(args, t0: float) -> int:
     import jax.numpy as jnp
 
-    from kfjax._commands._calib_common import noise_from_args, parse_rotation, truth_dict
+    from kfjax._commands._calib_common import (
+        F_VEL_NOISE_DEFAULT,
+        noise_from_args,
+        parse_rotation,
+        truth_dict,
+    )
     from kfjax._commands._common import load_input, write_json
     from kfjax.filter.align import default_init
     from kfjax.objective.loss import build_loss_data, evaluate
@@ -97,7 +107,7 @@ def run_optimiser(args, t0: float) -> int:
         check_holdout(nav, holdout)
     rotations = None if args.rotation is None else [parse_rotation(r) for r in args.rotation]
     init = args.init or default_init(*logs, nav, *([holdout] if holdout is not None else []))
-    noise, noise_info = noise_from_args(args, logs)
+    noise, noise_info = noise_from_args(args, logs, vel_noise_default=F_VEL_NOISE_DEFAULT)
     common = dict(init=init, noise=noise, rotations=rotations, kf_rate_hz=args.kf_rate_hz,
                   measurements=args.measurements,
                   nav_rate_hz=args.kf_rate_hz, align_window_s=args.align_s,
@@ -127,7 +137,8 @@ def run_optimiser(args, t0: float) -> int:
         out["sigma_source"] = res.extra["sigma_source"]
         out["uninformed"] = list(res.extra["uninformed"])
     if not args.direct and model == "biases" and not args.learn_noise:
-        out["kf_estimate"] = _kf_estimate(data, cfg)
+        kf_noise, _ = noise_from_args(args, logs, quiet=True)  # the calibration KF's own noise
+        out["kf_estimate"] = _kf_estimate(data, cfg, kf_noise)
     out.update(res.to_dict())
     out["x_meaning"] = res.extra["x_meaning"]
     out["method"] = args.method

@@ -94,7 +94,12 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from kfjax._commands._calib_common import noise_from_args, parse_rotation, truth_dict
+    from kfjax._commands._calib_common import (
+        F_VEL_NOISE_DEFAULT,
+        noise_from_args,
+        parse_rotation,
+        truth_dict,
+    )
     from kfjax._commands._common import load_input, write_json
     from kfjax.filter.align import default_init
     from kfjax.filter.two_position import calibrate_analytic, calibrate_kf
@@ -127,7 +132,11 @@ def run(args) -> int:
     init = args.init or default_init(*logs, *([nav] if nav is not None else []))
     noise = noise_info = None
     if args.method == "kf" or args.nav:
-        noise, noise_info = noise_from_args(args, logs)
+        # the 12-state KF's zero-velocity noise defaults to 'auto' (consistent NIS and sigma on
+        # simulated logs, benchmarks/bench_zupt_noise.py); the systematic filter keeps PSINS'
+        kf12 = args.method == "kf" and model == "biases"
+        noise, noise_info = noise_from_args(
+            args, logs, vel_noise_default="auto" if kf12 else F_VEL_NOISE_DEFAULT)
     if args.method == "kf" and model != "biases":
         from kfjax._commands._calib_common import systematic_prior_from_args
         from kfjax.filter.systematic import calibrate_systematic
@@ -154,6 +163,8 @@ def run(args) -> int:
 
         from kfjax.objective.loss import build_loss_data, evaluate
 
+        # F's calibration pass takes F's zero-velocity noise (as `kfjax loss`), not the KF's
+        noise, _ = noise_from_args(args, logs, quiet=True, vel_noise_default=F_VEL_NOISE_DEFAULT)
         x = jnp.asarray(est.x_scaled)
         for key, direct in (("loss_m", False), ("nav_rmse_m", True)):
             data, cfg = build_loss_data(logs, nav, init=init, noise=noise, rotations=rotations,

@@ -89,7 +89,10 @@ def run(args) -> int:
           f"({nav.duration_s / 60:.1f} min static), {nav.rate_hz:g} Hz")
 
     # 2. calibration: analytic baseline and the paper's KF
-    noise, noise_info = choose_kalman_noise(cal, kf_rate_hz=args.kf_rate_hz)  # a user's default
+    # a user's defaults: the calibration KF's zero-velocity noise 'auto', F's PSINS' 0.01 m/s
+    noise, noise_info = choose_kalman_noise(cal, kf_rate_hz=args.kf_rate_hz,
+                                            vel_noise_m_per_s="auto")
+    noise_F = choose_kalman_noise(cal, kf_rate_hz=args.kf_rate_hz)[0]
     print(f"{stamp()} {describe_noise(noise_info)}")
     analytic = calibrate_analytic([cal])
     kf = calibrate_kf([cal], init="truth", noise=noise, kf_rate_hz=args.kf_rate_hz,
@@ -109,7 +112,7 @@ def run(args) -> int:
 
     # 3. the KF-based loss F and its gradient
     data, cfg = build_loss_data(cal, nav, init="truth", kf_rate_hz=args.kf_rate_hz,
-                                nav_rate_hz=args.kf_rate_hz, noise=noise,
+                                nav_rate_hz=args.kf_rate_hz, noise=noise_F,
                                 measurements=args.measurements)
     t1 = time.perf_counter()
     F0, grad0 = evaluate(jnp.zeros(6), data, cfg, gradient=True)

@@ -36,7 +36,7 @@ def register(sub) -> None:
 def run(args) -> int:
     import jax.numpy as jnp
 
-    from kfjax._commands._calib_common import noise_from_args
+    from kfjax._commands._calib_common import F_VEL_NOISE_DEFAULT, noise_from_args
     from kfjax._commands._common import load_input, parse_floats, write_json
     from kfjax.filter.align import default_init
     from kfjax.objective.loss import build_loss_data, evaluate
@@ -45,7 +45,7 @@ def run(args) -> int:
     x = parse_floats(args.x, 6, "--x")
     cal, nav = load_input(args.cal, args), load_input(args.nav, args)
     init = args.init or default_init(cal, nav)
-    noise, noise_info = noise_from_args(args, cal)
+    noise, noise_info = noise_from_args(args, cal, vel_noise_default=F_VEL_NOISE_DEFAULT)
     data, cfg = build_loss_data(cal, nav, init=init, noise=noise, kf_rate_hz=args.kf_rate_hz,
                                 measurements=args.measurements,
                                 nav_rate_hz=args.nav_rate_hz, align_window_s=args.align_s, direct=args.direct)

@@ -10,8 +10,10 @@ the two-sided 95 % bounds ``chi2.ppf(0.025 | 0.975, 3 n) / n``.
 
 - ``"consistent"``: the mean NIS lies inside its bounds.
 - ``"conservative"``: below the lower bound.  The assumed noise exceeds what the innovations show
-  (typical of a static zero-velocity filter: the true velocity is exactly zero, while R allows
-  millimetres per second); the reported 1-sigma are upper bounds.  No warning.
+  (typical of a zero-velocity filter given a fixed tolerance such as PSINS' 0.01 m/s: the true
+  velocity is exactly zero, while R allows millimetres per second; the default ``"auto"`` rule,
+  :data:`kfjax.filter.kf_noise.ZUPT_NOISE_FRACTION`, is consistent on simulated logs); the
+  reported 1-sigma are upper bounds.  No warning.
 - ``"inconsistent"``: above the upper bound: Q or R is too small for the data, the filter trusts
   itself too much.  A warning names the cause and the fix.  The 1-sigma are multiplied by the
   variance factor ``sqrt(mean NIS / 3)`` while the mean NIS stays below

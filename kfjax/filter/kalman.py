@@ -213,14 +213,24 @@ class KalmanConfig(eqx.Module):
         )
 
 
+def _f64(v) -> jax.Array:
+    """``v`` as a float64 array whatever ``jax_enable_x64`` says."""
+    with jax.enable_x64(True):
+        return jnp.asarray(np.asarray(v, np.float64))
+
+
 class KalmanNoise(eqx.Module):
     """Noise densities and prior sigmas of the filter, SI, as arrays (differentiable, batchable).
 
     ``arw`` gyro angle random walk (rad/sqrt(s)); ``vrw`` velocity random walk (m/s/sqrt(s));
     ``gyro_bias_rw`` (rad/s/sqrt(s)) and ``accel_bias_rw`` (m/s^2/sqrt(s)) bias random walks;
-    ``vel_meas_density`` zero-velocity measurement noise density ``r`` (m/s * sqrt(s),
-    ``R = r^2 / T_kf``); ``phi0_sigma_rad`` (3,), ``dv0_sigma_m_per_s`` (3,),
-    ``gyro_bias0_sigma_rad_per_s`` (3,), ``accel_bias0_sigma_m_per_s2`` (3,): prior 1-sigma.
+    ``vel_meas_density`` zero-velocity measurement noise density ``r`` (m/s * sqrt(s)) and
+    ``vel_meas_vrw_fraction`` ``f`` (dimensionless): the zero-velocity measurement variance per
+    axis of a KF step of ``T_kf`` s is ``R = r^2 / T_kf + (f vrw)^2 T_kf`` (:meth:`vel_meas_var`):
+    a fixed tolerance (``f = 0``, PSINS' form) or a fraction of the velocity noise the VRW puts
+    into one step (``r = 0``, ``--vel-noise auto``), which holds at every KF rate;
+    ``phi0_sigma_rad`` (3,), ``dv0_sigma_m_per_s`` (3,), ``gyro_bias0_sigma_rad_per_s`` (3,),
+    ``accel_bias0_sigma_m_per_s2`` (3,): prior 1-sigma.
     Build it in human units with :meth:`from_human`.
     """
 
@@ -233,6 +243,7 @@ class KalmanNoise(eqx.Module):
     dv0_sigma_m_per_s: jax.Array
     gyro_bias0_sigma_rad_per_s: jax.Array
     accel_bias0_sigma_m_per_s2: jax.Array
+    vel_meas_vrw_fraction: jax.Array = eqx.field(default_factory=lambda: _f64(0.0))
 
     @classmethod
     def from_human(
@@ -243,6 +254,7 @@ class KalmanNoise(eqx.Module):
         accel_bias_rw_ug_per_sqrt_s: float = 0.0,
         vel_noise_m_per_s: float = 0.01,
         vel_noise_rate_hz: float = 100.0,
+        vel_noise_vrw_fraction: float = 0.0,
         phi0_sigma_deg=(0.1, 0.1, 0.5),
         dv0_sigma_m_per_s=(0.1, 0.1, 0.1),
         gyro_bias0_sigma_deg_per_h=(0.1, 0.1, 0.1),
@@ -252,14 +264,13 @@ class KalmanNoise(eqx.Module):
         VRW 1 micro-g/sqrt(Hz), velocity measurement 0.01 m/s at 100 Hz, initial attitude error
         [0.1, 0.1, 0.5] deg) with bias priors 0.1 deg/h and 1000 micro-g (10x a navigation-grade
         IMU).  ``vel_noise_m_per_s`` at ``vel_noise_rate_hz`` becomes the density
-        ``r = vel_noise_m_per_s / sqrt(vel_noise_rate_hz)``.  The arrays are float64 whatever
-        ``jax_enable_x64`` says (the calibration runs in float64 inside ``jax.enable_x64``)."""
+        ``r = vel_noise_m_per_s / sqrt(vel_noise_rate_hz)``; ``vel_noise_vrw_fraction`` is ``f``
+        of :meth:`vel_meas_var` (give ``vel_noise_m_per_s=0`` for the VRW rule alone).  The arrays
+        are float64 whatever ``jax_enable_x64`` says (the calibration runs in float64 inside
+        ``jax.enable_x64``)."""
         from kfjax.core.units import DEG_PER_H_PER_SQRT_H, UG_PER_SQRT_S
 
-        def f(v):
-            with jax.enable_x64(True):
-                return jnp.asarray(np.asarray(v, np.float64))
-
+        f = _f64
         return cls(
             arw=f(arw_deg_per_sqrt_h * DEG_PER_SQRT_H),
             vrw=f(vrw_ug_per_sqrt_hz * UG_PER_SQRT_HZ),
@@ -270,7 +281,13 @@ class KalmanNoise(eqx.Module):
             dv0_sigma_m_per_s=f(np.broadcast_to(dv0_sigma_m_per_s, 3)),
             gyro_bias0_sigma_rad_per_s=f(np.broadcast_to(gyro_bias0_sigma_deg_per_h, 3) * DEG_PER_H),
             accel_bias0_sigma_m_per_s2=f(np.broadcast_to(accel_bias0_sigma_ug, 3) * UG),
+            vel_meas_vrw_fraction=f(vel_noise_vrw_fraction),
         )
+
+    def vel_meas_var(self, T) -> jax.Array:
+        """Zero-velocity measurement variance per axis ((m/s)^2) of a KF step of ``T`` s:
+        ``r^2 / T + (f vrw)^2 T`` (the class docstring)."""
+        return self.vel_meas_density**2 / T + (self.vel_meas_vrw_fraction * self.vrw) ** 2 * T
 
     def initial_covariance(self) -> jax.Array:
         sig = jnp.concatenate(
@@ -698,7 +715,7 @@ def _kalman_pass(data: CalData, noise: KalmanNoise, config: KalmanConfig, bias0)
     nav0 = static_state(data.C_bn0, data.lat_rad, data.lon_rad, data.height_m)
     P0 = noise.initial_covariance()
     qdiag = noise.process_density()
-    R = jnp.eye(3) * noise.vel_meas_density**2 / T
+    R = jnp.eye(3) * noise.vel_meas_var(T)
     gain_mask = None
     if not config.estimate_biases:
         gain_mask = jnp.concatenate([jnp.ones(6), jnp.zeros(6)])

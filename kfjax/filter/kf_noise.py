@@ -33,23 +33,27 @@ MIN_NOISE_STEPS = 20
 #: deg/sqrt(h), VRW 1 micro-g/sqrt(Hz)): a filter with Q near 0 (noise-free simulated data, a
 #: stretch of constant quantised counts) stops adapting and is numerically fragile.
 DATA_NOISE_FLOOR = {"arw_deg_per_sqrt_h": 1e-4, "vrw_ug_per_sqrt_hz": 1.0}
-#: Zero-velocity measurement noise default: 0.01 m/s at 100 Hz (PSINS), in density form.
+#: Zero-velocity measurement noise of F's calibration pass (``loss``, ``sweep``, the optimisers)
+#: and of this module's functions when not told otherwise: 0.01 m/s at 100 Hz (PSINS), in density
+#: form.  The calibration KF (``calibrate --method kf``, :func:`kfjax.calibrate_kf`,
+#: :func:`kfjax.montecarlo_kf`) defaults to ``"auto"`` (:data:`ZUPT_NOISE_FRACTION`).
 DEFAULT_VEL_NOISE_M_PER_S = 0.01
-#: ``vel_noise_m_per_s="auto"`` (``--vel-noise auto``): the zero-velocity measurement noise as this
-#: fraction of the velocity noise that the chosen VRW puts into one KF step (``VRW sqrt(T)``),
-#: ``R = (ZUPT_NOISE_FRACTION VRW)^2 T``.  A static base's velocity is zero, so the tolerance only
-#: has to stay below what the filter's own noise explains; PSINS' fixed 0.01 m/s at 100 Hz is tens
-#: to thousands of times that and makes the filter conservative by as much.  Measured on simulated
-#: two-position logs (turns about x, y, z, 3 seeds each, ARW 2e-3 deg/sqrt(h), VRW 10
-#: micro-g/sqrt(Hz), noise from the data, KF at 10 Hz): mean NIS 0.012-0.016 with 0.01 m/s,
-#: 2.95-2.98 (inside the 95 % bounds 2.91-3.09) with this rule, the estimates unchanged to a tenth
-#: of their sigma.  Not the default: with R that small the filter's own model errors show (open
-#: loop, whose transition matrix omits the gravity gradient: mean NIS 3.6, "inconsistent"), the
-#: rule ties R to the KF period the noise was chosen at (a noise chosen at 10 Hz and run at another
-#: rate gets another R), and F far from the KF's prior turns non-finite (the paper's AdaGrad-FD
-#: probes x = 50 scaled units at its first step: eps_x 20-50 scaled units gives F 9e4-9e6 m with
-#: the default and NaN with this rule, on a paper-class log at 2 Hz), so AdaGrad-FD stops at once.
-ZUPT_NOISE_FRACTION = 0.1
+#: ``vel_noise_m_per_s="auto"`` (``--vel-noise auto``, the calibration KF's default): the
+#: zero-velocity measurement noise as this fraction of the velocity noise that the chosen VRW puts
+#: into one KF step, ``R = (ZUPT_NOISE_FRACTION VRW)^2 T`` at every KF rate
+#: (:meth:`~kfjax.filter.kalman.KalmanNoise.vel_meas_var`).  A static base's velocity is zero, so
+#: the tolerance only has to stay below what the filter's own noise explains (it raises the
+#: innovation variance by ``f^2``, 0.25 %); PSINS' fixed 0.01 m/s at 100 Hz is tens to thousands
+#: of times that and makes the filter conservative by as much.  Measured
+#: (``benchmarks/bench_zupt_noise.py``: simulated navigation-grade two-position logs turning about
+#: x, y and z, KF at 1, 10 and 50 Hz, both measurement sets, 10 seeds, noise from the data): mean
+#: NIS 2.99-3.05, inside its pooled 95 % bounds in every case (0.001-0.08 with 0.01 m/s), every
+#: run "consistent", rms z of the resolved components 0.88-1.12 (0.70-1.14 with 0.01 m/s), 98-100 %
+#: within 3 sigma; open loop (``feedback=0``) consistent too.  Not F's default: far from the KF's
+#: prior F turns non-finite with R that small (the paper's AdaGrad-FD probes x = 50 scaled units at
+#: its first step: eps_x 20-50 scaled units gives F 9e4-9e6 m with 0.01 m/s and NaN with this
+#: rule, on a paper-class log at 2 Hz), and F is the paper's objective.
+ZUPT_NOISE_FRACTION = 0.05
 
 
 def kalman_noise_for(log=None, *, fit_path=None, arw=None, vrw=None, vel_noise_m_per_s=0.01):
@@ -274,24 +278,30 @@ def choose_kalman_noise(logs=None, *, fit_path=None, arw=None, vrw=None,
     for k, v in kw.items():
         if not np.all(np.isfinite(v)) or np.any(np.asarray(v) < 0):
             raise ConfigError(f"KF noise {k} = {v} must be finite and non-negative")
-    if vel_noise_m_per_s == "auto":  # R = (f VRW)^2 T = r^2 / T: r = f VRW T, quoted at 100 Hz
+    fraction = 0.0
+    if vel_noise_m_per_s == "auto":  # R = (f VRW)^2 T at every KF rate (KalmanNoise.vel_meas_var)
+        fraction = ZUPT_NOISE_FRACTION
         T = 1.0 / (rate_used if rate_used is not None else (kf_rate_hz or 10.0))
         vrw_si = float(KalmanNoise.from_human(**{k: v for k, v in kw.items()
                                                  if k == "vrw_ug_per_sqrt_hz"}).vrw)
-        vel_noise_m_per_s = ZUPT_NOISE_FRACTION * vrw_si * T * 10.0
+        quoted = fraction * vrw_si * T * 10.0  # the same R as a tolerance at 100 Hz, for the text
+        vel_noise_m_per_s = 0.0
+        if not (np.isfinite(quoted) and quoted > 0):
+            raise ConfigError("--vel-noise auto needs a positive VRW")
         info["vel_noise_rule"] = (f"{ZUPT_NOISE_FRACTION:g} x the velocity noise of a KF step "
                                   "(VRW sqrt(T))")
     else:
         vel_noise_m_per_s = float(vel_noise_m_per_s)
+        quoted = vel_noise_m_per_s
         info["vel_noise_rule"] = "given"
-    if not (np.isfinite(vel_noise_m_per_s) and vel_noise_m_per_s > 0):
-        raise ConfigError(f"--vel-noise {vel_noise_m_per_s}: must be positive (m/s at 100 Hz)")
+        if not (np.isfinite(vel_noise_m_per_s) and vel_noise_m_per_s > 0):
+            raise ConfigError(f"--vel-noise {vel_noise_m_per_s}: must be positive (m/s at 100 Hz)")
     noise = KalmanNoise.from_human(vel_noise_m_per_s=vel_noise_m_per_s, vel_noise_rate_hz=100.0,
-                                   **kw)
+                                   vel_noise_vrw_fraction=fraction, **kw)
     info.update(
         arw_deg_per_sqrt_h=float(noise.arw) / DEG_PER_SQRT_H,
         vrw_ug_per_sqrt_hz=float(noise.vrw) / UG_PER_SQRT_HZ,
-        vel_noise_m_per_s=float(vel_noise_m_per_s),
+        vel_noise_m_per_s=float(quoted),
         kf_rate_hz=rate_used if rate_used is not None else kf_rate_hz,
     )
     return noise, info

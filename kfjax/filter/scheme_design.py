@@ -324,7 +324,6 @@ def _recursion(model, traj, noise: KalmanNoise, prior_sigma, w_ie, f_n, m: int):
                             jnp.asarray(prior_sigma, f64).reshape(n - 12)])
     P0 = jnp.diag(sig0**2)
     qdiag = jnp.concatenate([noise.process_density(), jnp.zeros(n - 12, f64)])
-    r2 = noise.vel_meas_density**2
     eye6 = jnp.eye(6, dtype=f64)
     lower = jnp.concatenate([jnp.zeros((n - 6, 6), f64), jnp.eye(n - 6, dtype=f64)], axis=1)
 
@@ -344,7 +343,7 @@ def _recursion(model, traj, noise: KalmanNoise, prior_sigma, w_ie, f_n, m: int):
         Phi = jnp.concatenate([jnp.concatenate([A, B], axis=1), lower], axis=0)
         half_q = jnp.diag(0.5 * T * qdiag)
         P = Phi @ (P + half_q) @ Phi.T + half_q
-        S = P[3:6, 3:6] + jnp.eye(3, dtype=f64) * (r2 / T)
+        S = P[3:6, 3:6] + jnp.eye(3, dtype=f64) * noise.vel_meas_var(T)
         S = 0.5 * (S + S.T)
         PHt = P[:, 3:6]
         K = jnp.linalg.solve(S, PHt.T).T

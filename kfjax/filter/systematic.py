@@ -219,7 +219,7 @@ def systematic_filter(data: CalData, noise: KalmanNoise, prior_sigma,
     P0 = jnp.diag(sig0**2)
     qdiag = jnp.concatenate([noise.process_density(), jnp.zeros(n - 12, f64)])
     half_q = jnp.diag(0.5 * T * qdiag)
-    R = jnp.eye(3) * noise.vel_meas_density**2 / T
+    R = jnp.eye(3) * noise.vel_meas_var(T)
     fb = float(config.feedback)
     steps = (data.dtheta_rad.reshape(n_kf, d, 3), data.dv_m_per_s.reshape(n_kf, d, 3))
     eye6 = jnp.eye(6, dtype=f64)

@@ -283,12 +283,15 @@ def calibrate_kf(
     measurements: str = "velocity",
     noise_info: dict | None = None,
     relinearisations: int = 1,
+    vel_noise_m_per_s="auto",
 ) -> BiasEstimate:
     """Two-position calibration with the 12-state KF (:func:`kfjax.filter.kalman.kalman_filter`).
 
     **Arguments:** ``logs`` (either kind of data), ``init`` (initial attitude: "truth", "coarse",
     "fine" over the first static segment; None: truth for a simulated log, else fine),
-    ``noise`` (:class:`KalmanNoise`; default: from the data), ``kf_rate_hz`` (None: the IMU rate), ``rotations`` and
+    ``noise`` (:class:`KalmanNoise`; default: from the data, with the zero-velocity noise
+    ``vel_noise_m_per_s``, default ``"auto"``: :func:`kfjax.filter.kf_noise.choose_kalman_noise`),
+    ``kf_rate_hz`` (None: the IMU rate), ``rotations`` and
     ``jump_sigma_deg`` (separate logs), ``feedback`` (1 closed loop, 0 open loop), ``linearise``,
     ``history`` (keep per-step estimates in ``extra["history"]``), the initial bias compensation
     (the prior mean), ``measurements`` (``"velocity"``, the paper's, or ``"velocity+earth-rate"``,
@@ -321,7 +324,8 @@ def calibrate_kf(
                       "arw_deg_per_sqrt_h": float(noise.arw) / DEG_PER_SQRT_H,
                       "vrw_ug_per_sqrt_hz": float(noise.vrw) / UG_PER_SQRT_HZ}
     if noise is None:
-        noise, noise_info = choose_kalman_noise(logs, kf_rate_hz=kf_rate_hz)
+        noise, noise_info = choose_kalman_noise(logs, kf_rate_hz=kf_rate_hz,
+                                                vel_noise_m_per_s=vel_noise_m_per_s)
     with jax.enable_x64(True):
         C0 = initial_attitude(logs[0], init, noise=noise)
         d = kf_decimation_for(logs[0].rate_hz, kf_rate_hz)

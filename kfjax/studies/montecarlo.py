@@ -145,7 +145,7 @@ def _kf_outputs(cfg):
 
 def montecarlo_kf(n_seeds: int, scenario: str = "psins", *, seed0: int = 0,
                   kf_rate_hz: float | None = 10.0, chunk: int = 50, devices=None,
-                  progress: bool = True, vel_noise_m_per_s=0.01, execution: str = "auto",
+                  progress: bool = True, vel_noise_m_per_s="auto", execution: str = "auto",
                   relinearisations: int = 1, **scenario_kw) -> MonteCarloResult:
     """Monte-Carlo of the two-position KF over seeds ``seed0 .. seed0 + n_seeds - 1``.
 
@@ -154,7 +154,8 @@ def montecarlo_kf(n_seeds: int, scenario: str = "psins", *, seed0: int = 0,
     ``static1_s``); ``kf_rate_hz`` (KF rate, Hz); ``chunk`` seeds per batched call (memory: one
     chunk of logs); ``devices`` the local devices to use (default all of this process's);
     ``progress`` a bar on a terminal; ``vel_noise_m_per_s``, the zero-velocity measurement noise
-    (m/s at 100 Hz, or ``"auto"``: :func:`kfjax.filter.kf_noise.choose_kalman_noise`);
+    (default ``"auto"``, as ``calibrate``: :func:`kfjax.filter.kf_noise.choose_kalman_noise`; or
+    m/s at 100 Hz, e.g. PSINS' 0.01);
     ``execution`` of the KF batch: ``"auto"`` (the measured rule,
     :func:`kfjax.studies.execution.choose_execution` with ``workload="kf"``), ``"vmap"``,
     ``"devices"``, ``"lax-map"`` or ``"loop"`` (the same numbers whichever runs);

@@ -69,11 +69,19 @@ IMU_BIAS_SIGMA = {"paper": (PAPER_GYRO_BIAS_SIGMA_DEG_PER_H, PAPER_ACCEL_BIAS_SI
                   "irregular": (PAPER_GYRO_BIAS_SIGMA_DEG_PER_H, PAPER_ACCEL_BIAS_SIGMA_UG)}
 
 
-def study_noise(cal, imu: str, bias_prior: str = "spec"):
+def study_noise(cal, imu: str, bias_prior: str = "spec", vel_noise_m_per_s=0.01):
     """The calibration KF's noise for a study log: the log's true white noise
     (:func:`kfjax.kalman_noise_for`) and, with ``bias_prior="spec"``, bias priors at the IMU's
-    turn-on sigma (the KF's own default, ``"default"``, is 10x a navigation-grade IMU)."""
-    noise = kalman_noise_for(cal)
+    turn-on sigma (the KF's own default, ``"default"``, is 10x a navigation-grade IMU); the
+    zero-velocity noise ``vel_noise_m_per_s`` (m/s at 100 Hz, default PSINS' 0.01 as F's
+    calibration pass, or ``"auto"``, the calibration KF's default:
+    :func:`kfjax.filter.kf_noise.choose_kalman_noise`)."""
+    if vel_noise_m_per_s == "auto":
+        from kfjax.filter.kf_noise import choose_kalman_noise
+
+        noise = choose_kalman_noise(cal, use_truth=True, vel_noise_m_per_s="auto")[0]
+    else:
+        noise = kalman_noise_for(cal, vel_noise_m_per_s=vel_noise_m_per_s)
     if bias_prior == "default":
         return noise
     g, a = IMU_BIAS_SIGMA[imu]
@@ -176,12 +184,12 @@ class _Seed:
     held out) and the truth."""
 
     def __init__(self, seed, imu, scale, bias_prior="spec",
-                 holdout_attitude_deg=HOLDOUT_ATTITUDE_DEG):
+                 holdout_attitude_deg=HOLDOUT_ATTITUDE_DEG, vel_noise_m_per_s=0.01):
         kf_rate = scale.get("kf_rate_hz", 10.0)
         self.cal, nav, nav2, self.x_true = simulate_study_data(
             seed, imu, scale, holdout_attitude_deg=holdout_attitude_deg)
         kw = dict(init="truth", kf_rate_hz=kf_rate, nav_rate_hz=kf_rate,
-                  noise=study_noise(self.cal, imu, bias_prior))
+                  noise=study_noise(self.cal, imu, bias_prior, vel_noise_m_per_s))
         self.data, self.cfg = build_loss_data(self.cal, nav, **kw)
         # the logs navigated with given calibrated biases (F's direct mode)
         self.in_sample = (self.data, dataclasses.replace(self.cfg, direct=True))
@@ -206,7 +214,8 @@ def holdout_study(seeds, *, imu: str = "paper", scale: dict | None = None,
                   methods=("kf", "two-position-analytic", "adagrad-fd", "gauss-newton",
                            "levenberg-marquardt", "map"),
                   max_steps: int = 200, ls_max_steps: int = 30, bias_prior: str = "spec",
-                  holdout_attitude_deg=HOLDOUT_ATTITUDE_DEG, progress=None) -> dict:
+                  holdout_attitude_deg=HOLDOUT_ATTITUDE_DEG, progress=None,
+                  vel_noise_m_per_s=0.01) -> dict:
     """Over ``seeds``: per method, the calibrated biases' error against the truth (scaled units,
     per axis), the in-sample F and the held-out RMSE (the second log navigated with the calibrated
     biases).  ``kf`` is the calibration KF alone (F's calibration pass from x = 0);
@@ -214,13 +223,14 @@ def holdout_study(seeds, *, imu: str = "paper", scale: dict | None = None,
     (``max_steps`` for the first-order ones, ``ls_max_steps`` for the rest).  The KF's noise is
     the log's true white noise with bias priors by ``bias_prior`` (:func:`study_noise`).  The
     held-out log's body attitude is ``holdout_attitude_deg`` (roll, pitch, heading deg; ``(0, 0,
-    0)``: the fitted log's own attitude).  Per seed (``per_seed``) each method also keeps its
-    calibrated biases (``biases``, scaled units)."""
+    0)``: the fitted log's own attitude); ``vel_noise_m_per_s`` the KF's zero-velocity noise
+    (:func:`study_noise`: default F's 0.01 m/s; ``"auto"`` the calibration KF's).  Per seed
+    (``per_seed``) each method also keeps its calibrated biases (``biases``, scaled units)."""
     scale = dict(QUICK_SCALE if scale is None else scale)
     rows = {m: {"error": [], "in_sample_m": [], "holdout_m": [], "wall_time_s": [], "biases": []}
             for m in methods}
     for seed in seeds:
-        sd = _Seed(seed, imu, scale, bias_prior, holdout_attitude_deg)
+        sd = _Seed(seed, imu, scale, bias_prior, holdout_attitude_deg, vel_noise_m_per_s)
         for m in methods:
             t0 = time.perf_counter()
             if m == "kf":
@@ -239,7 +249,8 @@ def holdout_study(seeds, *, imu: str = "paper", scale: dict | None = None,
             sd.score(rows[m], b)
     summary = _summary(rows)
     return {"imu": imu, "seeds": list(map(int, seeds)), "scale": scale, "methods": list(methods),
-            "bias_prior": bias_prior, "holdout_attitude_deg": list(map(float, holdout_attitude_deg)),
+            "bias_prior": bias_prior, "vel_noise_m_per_s": vel_noise_m_per_s,
+            "holdout_attitude_deg": list(map(float, holdout_attitude_deg)),
             "per_seed": rows, "summary": summary,
             "units": "error: deg/h (gyro x, y, z), micro-g (accelerometer x, y, z); RMSE: m"}
 
