@@ -1,7 +1,7 @@
 """The calibration KF's zero-velocity measurement noise: PSINS' fixed tolerance (0.01 m/s at
-100 Hz) against the rule ``--vel-noise auto`` (a tenth of the velocity noise the VRW puts into one
-KF step, ``R = (0.1 VRW)^2 T``), on simulated two-position logs with the noise taken from the
-data, and on the shipped real logs.
+100 Hz) against the rule ``--vel-noise auto``, the default (a twentieth of the velocity noise the
+VRW puts into one KF step, ``R = (0.05 VRW)^2 T``), on simulated two-position logs with the noise
+taken from the data, and on the shipped real logs.
 
 Simulated (the navigation-grade IMU of ``kfjax simulate two-position``: biases drawn per seed, its
 white noise; continuous logs turning 180 deg about x, y and z; KF at 1, 10 and 50 Hz; both
@@ -177,7 +177,7 @@ def main(argv=None) -> int:
         "machine": machine_info(),
         "config": {"seeds": args.seeds, "imu": "navigation grade (kfjax simulate two-position)",
                    "geometry": "140 s static, 20 s 180 deg turn, 140 s static, 100 Hz",
-                   "rules": {"fixed": "0.01 m/s at 100 Hz", "auto": "R = (0.1 VRW)^2 T"},
+                   "rules": {"fixed": "0.01 m/s at 100 Hz", "auto": "R = (0.05 VRW)^2 T"},
                    "noise": "from the data's static stretches", "init": "truth",
                    "relinearisations": 1, "resolved": "posterior sigma <= 0.5 prior"},
         "simulated": sim,

@@ -599,13 +599,23 @@ def limits(h, parts, targets) -> dict:
             f"{fd['wall_time_s']:.1f} s for {fd['iterations']}")
     if "montecarlo_nees_verdict" in unmet and h.get("montecarlo_nees_mean") is not None:
         lo, hi = h["montecarlo_nees_bounds_95"]
-        vel = _get(parts, "montecarlo", "summary", "noise", "vel_noise_m_per_s")
+        noise = _get(parts, "montecarlo", "summary", "noise") or {}
+        vel, rule = noise.get("vel_noise_m_per_s"), noise.get("vel_noise_rule", "given")
+        side = "below" if h["montecarlo_nees_mean"] < lo else "above"
+        if rule == "given":
+            why = (f"the filter's sigma are upper bounds, from PSINS' fixed zero-velocity "
+                   f"tolerance ({_fmt(vel)} m/s at 100 Hz) on a simulated base that is exactly "
+                   "still")
+        else:
+            why = (f"with the zero-velocity noise from the VRW ({rule}), what remains is the "
+                   "filter's initial attitude prior (0.1, 0.1, 0.5 deg) on seeds started from "
+                   "the true attitude: the sigma of the biases correlated with the attitude (the "
+                   "east gyro) come out too large; told of 1e-3 deg every component's error "
+                   "spread is 0.98-1.02 of its sigma but the vertical gyro's "
+                   "(docs: sweeps guide, Monte-Carlo)")
         out["montecarlo_nees_verdict"] = (
-            f"mean NEES {h['montecarlo_nees_mean']:.2f} below its 95 % bounds {lo:.2f}-{hi:.2f}: "
-            "the filter's sigma are upper bounds, from PSINS' fixed zero-velocity tolerance "
-            f"({_fmt(vel)} m/s at 100 Hz) on a simulated base that is exactly still; "
-            "vel_noise_m_per_s='auto' brings the NEES near the bounds "
-            "(benchmarks/bench_montecarlo.py), not the default (docs: calibration guide)")
+            f"mean NEES {h['montecarlo_nees_mean']:.2f} {side} its 95 % bounds "
+            f"{lo:.2f}-{hi:.2f}: {why}")
     return out
 
 
@@ -675,7 +685,22 @@ def main(argv=None) -> int:
     ap.add_argument("--cal-s", type=float, default=None, help=argparse.SUPPRESS)
     ap.add_argument("--nav-s", type=float, default=None, help=argparse.SUPPRESS)
     ap.add_argument("--_part", nargs=2, help=argparse.SUPPRESS)
+    ap.add_argument("--rebuild", metavar="REPORT.json",
+                    help="recompute the figures, targets and limits of an earlier report from "
+                         "its own parts (no measurement; after a change to how they are derived) "
+                         "and write it back (or to --json)")
     args = ap.parse_args(argv)
+    if args.rebuild:
+        path = Path(args.rebuild)
+        report = json.loads(path.read_text())
+        report["figures"], report["notes"] = headline(report["parts"])
+        report["targets"] = targets_table(report["figures"])
+        report["limits"] = limits(report["figures"], report["parts"], report["targets"])
+        out = Path(args.json) if args.json else path
+        _write_json(out, report)
+        _print_report(report)
+        print(f"rebuilt {out} from its parts")
+        return 0
     if args._part:
         res = PARTS[args._part[0]](json.loads(args._part[1]))
         if isinstance(res, dict):

@@ -127,8 +127,8 @@ def add_noise_options(p) -> None:
                         "0.1,1000; widen it for a tactical or MEMS IMU)")
     p.add_argument("--vel-noise", type=_vel_noise, default=None, metavar="M_PER_S|auto",
                    help="zero-velocity measurement noise: 'auto' (the calibration KF's default) "
-                        "is a tenth of the velocity noise the VRW puts into one KF step, "
-                        "R = (0.1 VRW)^2 T_kf, which makes the filter's NIS and sigma consistent "
+                        "is a twentieth of the velocity noise the VRW puts into one KF step, "
+                        "R = (0.05 VRW)^2 T_kf, which makes the filter's NIS and sigma consistent "
                         "on simulated static data; a number is m/s at 100 Hz, R = r^2 / T_kf "
                         "with r = vel_noise / sqrt(100 Hz) (density form; 0.01 is PSINS' "
                         "tolerance and the default of F's calibration pass: loss, sweep and the "
