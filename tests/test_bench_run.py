@@ -115,3 +115,26 @@ def test_run_py_quick_json(tmp_path):
     # F was not run: every figure that needs it is null with a note, never a crash
     assert rep["figures"]["F_W1_s"] is None and "F_W1_s" in rep["notes"]
     assert "speedup_F_vs_numpy" in proc.stdout  # the printed table
+
+
+def test_rebuild_recomputes_a_report_from_its_parts(tmp_path, capsys):
+    """``run.py --rebuild REPORT.json`` derives figures, targets and limits from the report's own
+    parts again (no measurement): a stale figure is replaced, the rest of the report is kept."""
+    from run import main as run_main
+
+    parts = {"F_W1": {"time_s": 2.0, "F_m": 1.0}, "numpy_W1": {"time_s": 100.0, "F_m": 1.0}}
+    machine = {"cpu_model": "cpu", "cpu_count": 2, "python": "3.11", "jax": "0", "numpy": "2",
+               "load_average_1_5_15min": [0.0, 0.0, 0.0]}
+    report = {"benchmark": "run.py (issue 9)", "quick": False, "machine": machine,
+              "load_average_end": [0.0, 0.0, 0.0], "run_s": 1.0, "parts": parts,
+              "figures": {"F_W1_s": 99.0, "speedup_F_vs_numpy": 1.0}, "targets": [],
+              "limits": {}}
+    path = tmp_path / "run.json"
+    path.write_text(json.dumps(report))
+    assert run_main(["--rebuild", str(path)]) == 0
+    out = json.loads(path.read_text())
+    assert out["figures"]["F_W1_s"] == 2.0 and out["figures"]["speedup_F_vs_numpy"] == 50.0
+    assert out["machine"] == machine and out["parts"] == parts
+    rows = {r["name"]: r for r in out["targets"]}
+    assert rows["F_W1_s"]["met"] is False and rows["speedup_F_vs_numpy"]["met"] is False
+    assert "rebuilt" in capsys.readouterr().out
