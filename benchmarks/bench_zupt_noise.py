@@ -8,7 +8,7 @@ white noise; continuous logs turning 180 deg about x, y and z; KF at 1, 10 and 5
 measurement sets; one relinearisation, ``calibrate``'s default; the initial attitude the truth;
 the KF's noise from the data's static stretches, as ``calibrate`` takes it): per case and rule,
 over ``--seeds`` seeds, the mean NIS against its 95 % bounds (pooled over the seeds), the verdicts,
-the resolved components (sigma <= 0.5 prior), the fraction of them within 3 sigma of the truth and
+the resolved components (sigma <= 0.25 prior, ``calibrate``'s rule), the fraction of them within 3 sigma of the truth and
 their rms z (1 for a filter whose sigma can be believed; well below 1 for a conservative one), the
 rms error against the truth, and the largest change of an estimate between the rules in units of
 the fixed rule's sigma.
@@ -79,6 +79,7 @@ def simulated(seeds) -> dict:
     from kfjax import simulate_two_position
     from kfjax.core.units import DEG_PER_H, UG
     from kfjax.filter.consistency import nis_bounds
+    from kfjax.filter.two_position import RESOLVED_SIGMA_RATIO
     from kfjax.sim._static import navigation_grade_error_model
 
     out = {}
@@ -100,7 +101,7 @@ def simulated(seeds) -> dict:
                                       np.asarray(lg.truth.accel_bias_m_per_s2) / UG]
                         r = _calibrate(lg, value, rate, meas, "truth")
                         runs[rule].append(r)
-                        resolved = r["ratio"] <= 0.5
+                        resolved = r["ratio"] <= RESOLVED_SIGMA_RATIO
                         zz = (r["estimate"] - truth) / r["sigma"]
                         z.extend(zz[resolved])
                         err.append(r["estimate"] - truth)
@@ -167,6 +168,7 @@ def main(argv=None) -> int:
     from _machine import machine_info
 
     import kfjax  # noqa: F401 - sets the whole-loop option before jax starts
+    from kfjax.filter.two_position import RESOLVED_SIGMA_RATIO
 
     t0 = time.perf_counter()
     sim = simulated(range(args.seeds))
@@ -179,7 +181,7 @@ def main(argv=None) -> int:
                    "geometry": "140 s static, 20 s 180 deg turn, 140 s static, 100 Hz",
                    "rules": {"fixed": "0.01 m/s at 100 Hz", "auto": "R = (0.05 VRW)^2 T"},
                    "noise": "from the data's static stretches", "init": "truth",
-                   "relinearisations": 1, "resolved": "posterior sigma <= 0.5 prior"},
+                   "relinearisations": 1, "resolved": f"posterior sigma <= {RESOLVED_SIGMA_RATIO:g} prior"},
         "simulated": sim,
         "real": rl,
         "run_s": time.perf_counter() - t0,

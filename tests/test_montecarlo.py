@@ -68,7 +68,7 @@ def test_summarise_counts_and_nees_on_synthetic_inputs():
     rng = np.random.default_rng(0)
     n = 400
     prior = np.full((n, 6), 10.0)
-    sig = np.array([1.0, 2.0, 20.0, 0.5, 1.0, 3.0])  # component 2 unobservable (> 0.9 prior)
+    sig = np.array([1.0, 2.0, 20.0, 0.5, 1.0, 2.5])  # component 2 unobservable (> 0.25 prior)
     P = np.tile(np.eye(12), (n, 1, 1))
     P[:, 6:, 6:] = np.diag(sig**2)
     truth = rng.standard_normal((n, 6))

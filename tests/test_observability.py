@@ -17,6 +17,7 @@ from kfjax.filter.observability import (
     observability_matrix,
     static_model,
 )
+from kfjax.filter.two_position import RESOLVED_SIGMA_RATIO
 
 LAT = np.deg2rad(34.2)
 
@@ -119,7 +120,7 @@ def test_cli_scenario_json_and_separate_logs(tmp_path, capsys):
 
 def test_kf_resolution_labels_and_the_one_position_warning():
     """calibrate_kf labels each component resolved / weak / not resolved from its posterior sigma
-    over its prior (resolved: <= 0.5; observable_* = resolved): a turn about z resolves the x and
+    over its prior (resolved: <= 0.25; observable_* = resolved): a turn about z resolves the x and
     y biases and leaves eps_z at its prior.  Two static logs with no turn between them are one
     position: the result warns and names what it does not resolve."""
     import warnings
@@ -139,7 +140,8 @@ def test_kf_resolution_labels_and_the_one_position_warning():
     assert d["resolution"]["eps_z"] == "not resolved"
     assert d["observable_gyro"] == [d["resolution"][n] == "resolved"
                                     for n in ("eps_x", "eps_y", "eps_z")]
-    assert all((d["sigma_over_prior"][n] <= 0.5) == (d["resolution"][n] == "resolved")
+    assert all((d["sigma_over_prior"][n] <= RESOLVED_SIGMA_RATIO)
+               == (d["resolution"][n] == "resolved")
                for n in d["resolution"])
     static = simulate_static(errors=err, seed=2, duration_s=120.0)
     with pytest.warns(KfjaxWarning, match="one static position.*not resolved: .*eps_x"):

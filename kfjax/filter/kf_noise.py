@@ -48,7 +48,7 @@ DEFAULT_VEL_NOISE_M_PER_S = 0.01
 #: (``benchmarks/bench_zupt_noise.py``: simulated navigation-grade two-position logs turning about
 #: x, y and z, KF at 1, 10 and 50 Hz, both measurement sets, 10 seeds, noise from the data): mean
 #: NIS 2.99-3.05, inside its pooled 95 % bounds in every case (0.001-0.08 with 0.01 m/s), every
-#: run "consistent", rms z of the resolved components 0.88-1.12 (0.70-1.14 with 0.01 m/s), 98-100 %
+#: run "consistent", rms z of the resolved components 0.87-1.12 (0.70-1.14 with 0.01 m/s), 100 %
 #: within 3 sigma; open loop (``feedback=0``) consistent too.  Not F's default: far from the KF's
 #: prior F turns non-finite with R that small (the paper's AdaGrad-FD probes x = 50 scaled units at
 #: its first step: eps_x 20-50 scaled units gives F 9e4-9e6 m with 0.01 m/s and NaN with this

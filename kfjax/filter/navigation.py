@@ -131,7 +131,7 @@ class BiasCompensation:
         Unless ``apply_all``, the components the result itself marks as not determined are
         applied as 0 and listed in ``withheld``: ``separable_gyro``/``separable_accel`` false (the
         analytic method), ``observable_gyro``/``observable_accel`` false (the KF: posterior sigma
-        above 0.5 of the prior, :data:`kfjax.filter.two_position.RESOLVED_SIGMA_RATIO`), and
+        above 0.25 of the prior, :data:`kfjax.filter.two_position.RESOLVED_SIGMA_RATIO`), and
         every component of a KF run whose ``consistency`` verdict is ``diverged``, and the
         components an optimiser result lists in ``uninformed`` (names eps_x ... nab_z: directions
         its objective F does not inform, :mod:`kfjax.optimise.uncertainty`), unless the result

@@ -55,10 +55,15 @@ from kfjax.filter.positions import (
 )
 
 #: A KF bias component is *resolved* by the data when its posterior sigma is at most this fraction
-#: of its prior sigma (the data carry at least three times the prior's information about it);
+#: of its prior sigma (the data carry at least 15 times the prior's information about it);
 #: ``observable_gyro``/``observable_accel`` flag the resolved components, and only those are
-#: applied by ``navigate --biases`` unless told otherwise.
-RESOLVED_SIGMA_RATIO = 0.5
+#: applied by ``navigate --biases`` unless told otherwise.  Measured on simulated two-position
+#: logs (x, y, z turns, both measurement sets, KF consistent): the components a turn separates
+#: come out at 0.0003-0.09 of the prior, the rest at 0.31 or above; the weak ones in between are
+#: real but slow information, e.g. the accelerometer along the axis of a turn about a horizontal
+#: axis, which only the Earth rate's coupling with the tilt informs (0.31-0.59 of the prior,
+#: errors of 400-650 micro-g against the truth's 100): at the former 0.5 they were applied.
+RESOLVED_SIGMA_RATIO = 0.25
 #: ... *weak* when at most this fraction (the data say something, not enough to apply it), and
 #: *not resolved* above it (e.g. eps_z and nab_z with a turn about z: at their prior).
 WEAK_SIGMA_RATIO = 0.9

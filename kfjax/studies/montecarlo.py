@@ -9,7 +9,7 @@ chunks run by :func:`kfjax.studies.sweep.batched_map` with the execution of
 (:func:`kfjax.filter.kf_noise.choose_kalman_noise` with ``use_truth=True``) and the truth's initial
 attitude, and compares the calibrated biases with the simulated ones:
 
-- **observable** components: posterior sigma at most ``OBSERVABLE_SIGMA_RATIO`` (0.5) of the
+- **observable** components: posterior sigma at most ``OBSERVABLE_SIGMA_RATIO`` (0.25) of the
   prior, as :func:`kfjax.calibrate_kf` decides (with a turn about z, eps_z stays unobservable);
 - ``within_3sigma``: fraction of the observable (seed, component) pairs with
   ``|estimate - truth| <= 3 sigma`` (a consistent Gaussian filter: 0.9973);
