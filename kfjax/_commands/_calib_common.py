@@ -142,7 +142,8 @@ KF_VEL_NOISE_DEFAULT = "auto"
 F_VEL_NOISE_DEFAULT = 0.01
 
 
-def noise_from_args(args, logs=None, *, quiet: bool = False, vel_noise_default="auto"):
+def noise_from_args(args, logs=None, *, quiet: bool = False,
+                    vel_noise_default=KF_VEL_NOISE_DEFAULT):
     """``(KalmanNoise, info)`` of the ``--noise/--arw/--vrw/--vel-noise/--bias-prior`` options for
     ``logs`` (see :func:`kfjax.filter.kf_noise.choose_kalman_noise`: without options, from the data);
     without ``--vel-noise`` the zero-velocity noise is ``vel_noise_default``
@@ -166,7 +167,7 @@ def noise_from_args(args, logs=None, *, quiet: bool = False, vel_noise_default="
     return noise, info
 
 
-def vel_noise_of(args, default="auto"):
+def vel_noise_of(args, default=KF_VEL_NOISE_DEFAULT):
     """``--vel-noise`` as given, else ``default``."""
     v = getattr(args, "vel_noise", None)
     return default if v is None else v

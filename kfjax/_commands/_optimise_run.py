@@ -82,12 +82,15 @@ def run_optimiser(args, t0: float) -> int:
 
     from kfjax._commands._calib_common import (
         F_VEL_NOISE_DEFAULT,
+        KF_VEL_NOISE_DEFAULT,
         noise_from_args,
         parse_rotation,
         truth_dict,
+        vel_noise_of,
     )
     from kfjax._commands._common import load_input, write_json
     from kfjax.filter.align import default_init
+    from kfjax.filter.kf_noise import with_vel_noise
     from kfjax.objective.loss import build_loss_data, evaluate
     from kfjax.objective.theta import theta_names, to_sensor_errors
     from kfjax.optimise import minimise_loss
@@ -137,7 +140,8 @@ def run_optimiser(args, t0: float) -> int:
         out["sigma_source"] = res.extra["sigma_source"]
         out["uninformed"] = list(res.extra["uninformed"])
     if not args.direct and model == "biases" and not args.learn_noise:
-        kf_noise, _ = noise_from_args(args, logs, quiet=True)  # the calibration KF's own noise
+        # the calibration KF's own zero-velocity noise, on the same noise estimate
+        kf_noise = with_vel_noise(noise, vel_noise_of(args, KF_VEL_NOISE_DEFAULT))
         out["kf_estimate"] = _kf_estimate(data, cfg, kf_noise)
     out.update(res.to_dict())
     out["x_meaning"] = res.extra["x_meaning"]

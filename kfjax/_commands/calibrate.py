@@ -96,12 +96,15 @@ def register(sub) -> None:
 def run(args) -> int:
     from kfjax._commands._calib_common import (
         F_VEL_NOISE_DEFAULT,
+        KF_VEL_NOISE_DEFAULT,
         noise_from_args,
         parse_rotation,
         truth_dict,
+        vel_noise_of,
     )
     from kfjax._commands._common import load_input, write_json
     from kfjax.filter.align import default_init
+    from kfjax.filter.kf_noise import with_vel_noise
     from kfjax.filter.two_position import calibrate_analytic, calibrate_kf
     from kfjax.optimise._minimise import METHODS
 
@@ -136,7 +139,7 @@ def run(args) -> int:
         # simulated logs, benchmarks/bench_zupt_noise.py); the systematic filter keeps PSINS'
         kf12 = args.method == "kf" and model == "biases"
         noise, noise_info = noise_from_args(
-            args, logs, vel_noise_default="auto" if kf12 else F_VEL_NOISE_DEFAULT)
+            args, logs, vel_noise_default=KF_VEL_NOISE_DEFAULT if kf12 else F_VEL_NOISE_DEFAULT)
     if args.method == "kf" and model != "biases":
         from kfjax._commands._calib_common import systematic_prior_from_args
         from kfjax.filter.systematic import calibrate_systematic
@@ -164,7 +167,7 @@ def run(args) -> int:
         from kfjax.objective.loss import build_loss_data, evaluate
 
         # F's calibration pass takes F's zero-velocity noise (as `kfjax loss`), not the KF's
-        noise, _ = noise_from_args(args, logs, quiet=True, vel_noise_default=F_VEL_NOISE_DEFAULT)
+        noise = with_vel_noise(noise, vel_noise_of(args, F_VEL_NOISE_DEFAULT))
         x = jnp.asarray(est.x_scaled)
         for key, direct in (("loss_m", False), ("nav_rmse_m", True)):
             data, cfg = build_loss_data(logs, nav, init=init, noise=noise, rotations=rotations,

@@ -54,7 +54,12 @@ def run(args) -> int:
 
     from kfjax._commands._calib_common import truth_dict
     from kfjax._commands._common import save_figure, write_json
-    from kfjax.filter.kf_noise import choose_kalman_noise, describe_noise
+    from kfjax.filter.kf_noise import (
+        DEFAULT_VEL_NOISE_M_PER_S,
+        choose_kalman_noise,
+        describe_noise,
+        with_vel_noise,
+    )
     from kfjax.filter.navigation import BiasCompensation, navigate_log, plot_navigation
     from kfjax.filter.two_position import calibrate_analytic, calibrate_kf
     from kfjax.io.load import load_log, save_log
@@ -92,7 +97,7 @@ def run(args) -> int:
     # a user's defaults: the calibration KF's zero-velocity noise 'auto', F's PSINS' 0.01 m/s
     noise, noise_info = choose_kalman_noise(cal, kf_rate_hz=args.kf_rate_hz,
                                             vel_noise_m_per_s="auto")
-    noise_F = choose_kalman_noise(cal, kf_rate_hz=args.kf_rate_hz)[0]
+    noise_F = with_vel_noise(noise, DEFAULT_VEL_NOISE_M_PER_S)
     print(f"{stamp()} {describe_noise(noise_info)}")
     analytic = calibrate_analytic([cal])
     kf = calibrate_kf([cal], init="truth", noise=noise, kf_rate_hz=args.kf_rate_hz,

@@ -21,6 +21,7 @@ quantisation-dominated short tau (``ARW = 0``) still gives the filter the white 
 from __future__ import annotations
 
 import json
+import math
 
 import numpy as np
 
@@ -60,7 +61,7 @@ def kalman_noise_for(log=None, *, fit_path=None, arw=None, vrw=None, vel_noise_m
     """KF noise for ``log``: ARW/VRW from an Allan fit JSON (``fit_path``), else from a simulated
     log's truth (RMS over axes), else the :meth:`KalmanNoise.from_human` defaults; ``arw``
     (deg/sqrt(h)) and ``vrw`` (micro-g/sqrt(Hz)) override; the zero-velocity measurement noise is
-    ``vel_noise_m_per_s`` at 100 Hz (density form)."""
+    ``vel_noise_m_per_s`` at 100 Hz (density form) or ``"auto"`` (:func:`with_vel_noise`)."""
     from kfjax.filter.kalman import KalmanNoise
 
     kw = {}
@@ -76,8 +77,31 @@ def kalman_noise_for(log=None, *, fit_path=None, arw=None, vrw=None, vel_noise_m
         kw["arw_deg_per_sqrt_h"] = arw
     if vrw is not None:
         kw["vrw_ug_per_sqrt_hz"] = vrw
-    return KalmanNoise.from_human(vel_noise_m_per_s=vel_noise_m_per_s, vel_noise_rate_hz=100.0,
-                                  **kw)
+    return with_vel_noise(KalmanNoise.from_human(**kw), vel_noise_m_per_s)
+
+
+def with_vel_noise(noise, vel_noise_m_per_s):
+    """``noise`` (:class:`~kfjax.filter.kalman.KalmanNoise`) with its zero-velocity measurement
+    noise replaced, the rest kept: ``"auto"`` is the fraction :data:`ZUPT_NOISE_FRACTION` of the
+    VRW's velocity noise per KF step (``R = (f VRW)^2 T`` at every rate; needs a positive VRW), a
+    number is a tolerance in m/s at 100 Hz (``R = r^2 / T``, ``r = vel_noise / sqrt(100 Hz)``).
+    One noise estimate serves the calibration KF (``"auto"``) and F's calibration pass (PSINS'
+    0.01 m/s) without taking the noise from the data twice."""
+    import equinox as eqx
+
+    from kfjax.filter.kalman import _f64
+
+    if vel_noise_m_per_s == "auto":
+        if not (np.isfinite(float(noise.vrw)) and float(noise.vrw) > 0):
+            raise ConfigError("--vel-noise auto needs a positive VRW")
+        density, fraction = 0.0, ZUPT_NOISE_FRACTION
+    else:
+        v = float(vel_noise_m_per_s)
+        if not (np.isfinite(v) and v > 0):
+            raise ConfigError(f"--vel-noise {v}: must be positive (m/s at 100 Hz)")
+        density, fraction = v / math.sqrt(100.0), 0.0
+    return eqx.tree_at(lambda n: (n.vel_meas_density, n.vel_meas_vrw_fraction), noise,
+                       (_f64(density), _f64(fraction)))
 
 
 def _static_stretches_s(log, d: int, n_kf: int):
@@ -278,26 +302,16 @@ def choose_kalman_noise(logs=None, *, fit_path=None, arw=None, vrw=None,
     for k, v in kw.items():
         if not np.all(np.isfinite(v)) or np.any(np.asarray(v) < 0):
             raise ConfigError(f"KF noise {k} = {v} must be finite and non-negative")
-    fraction = 0.0
+    noise = with_vel_noise(KalmanNoise.from_human(**kw), vel_noise_m_per_s)
     if vel_noise_m_per_s == "auto":  # R = (f VRW)^2 T at every KF rate (KalmanNoise.vel_meas_var)
-        fraction = ZUPT_NOISE_FRACTION
         T = 1.0 / (rate_used if rate_used is not None else (kf_rate_hz or 10.0))
-        vrw_si = float(KalmanNoise.from_human(**{k: v for k, v in kw.items()
-                                                 if k == "vrw_ug_per_sqrt_hz"}).vrw)
-        quoted = fraction * vrw_si * T * 10.0  # the same R as a tolerance at 100 Hz, for the text
-        vel_noise_m_per_s = 0.0
-        if not (np.isfinite(quoted) and quoted > 0):
-            raise ConfigError("--vel-noise auto needs a positive VRW")
+        # the same R at this rate as a tolerance at 100 Hz, for the text
+        quoted = ZUPT_NOISE_FRACTION * float(noise.vrw) * T * math.sqrt(100.0)
         info["vel_noise_rule"] = (f"{ZUPT_NOISE_FRACTION:g} x the velocity noise of a KF step "
                                   "(VRW sqrt(T))")
     else:
-        vel_noise_m_per_s = float(vel_noise_m_per_s)
-        quoted = vel_noise_m_per_s
+        quoted = float(vel_noise_m_per_s)
         info["vel_noise_rule"] = "given"
-        if not (np.isfinite(vel_noise_m_per_s) and vel_noise_m_per_s > 0):
-            raise ConfigError(f"--vel-noise {vel_noise_m_per_s}: must be positive (m/s at 100 Hz)")
-    noise = KalmanNoise.from_human(vel_noise_m_per_s=vel_noise_m_per_s, vel_noise_rate_hz=100.0,
-                                   vel_noise_vrw_fraction=fraction, **kw)
     info.update(
         arw_deg_per_sqrt_h=float(noise.arw) / DEG_PER_SQRT_H,
         vrw_ug_per_sqrt_hz=float(noise.vrw) / UG_PER_SQRT_HZ,

@@ -75,13 +75,8 @@ def study_noise(cal, imu: str, bias_prior: str = "spec", vel_noise_m_per_s=0.01)
     turn-on sigma (the KF's own default, ``"default"``, is 10x a navigation-grade IMU); the
     zero-velocity noise ``vel_noise_m_per_s`` (m/s at 100 Hz, default PSINS' 0.01 as F's
     calibration pass, or ``"auto"``, the calibration KF's default:
-    :func:`kfjax.filter.kf_noise.choose_kalman_noise`)."""
-    if vel_noise_m_per_s == "auto":
-        from kfjax.filter.kf_noise import choose_kalman_noise
-
-        noise = choose_kalman_noise(cal, use_truth=True, vel_noise_m_per_s="auto")[0]
-    else:
-        noise = kalman_noise_for(cal, vel_noise_m_per_s=vel_noise_m_per_s)
+    :func:`kfjax.filter.kf_noise.with_vel_noise`)."""
+    noise = kalman_noise_for(cal, vel_noise_m_per_s=vel_noise_m_per_s)
     if bias_prior == "default":
         return noise
     g, a = IMU_BIAS_SIGMA[imu]
